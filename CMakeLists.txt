@@ -1,0 +1,75 @@
+cmake_minimum_required(VERSION 3.25)
+project(px-hpc VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(PX_NATIVE "Optimise for the build machine (-march=native)" OFF)
+option(PX_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(PX_BUILD_TESTS "Build the test suite" ON)
+
+set(PX_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
+if(PX_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(PX_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# ---- dependencies: Debian 12 packages only ---------------------------------------------------
+find_package(MPI REQUIRED COMPONENTS C CXX)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PETSC REQUIRED IMPORTED_TARGET PETSc>=3.18)
+pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-openmpi)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus>=3.3)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# pkg-config imported targets put their include dirs as normal (-I) paths; mark them SYSTEM so
+# warnings inside third-party headers do not break a warnings-clean build (pitfalls.md).
+foreach(tgt PkgConfig::PETSC PkgConfig::HDF5 PkgConfig::TOMLPP)
+  get_target_property(_inc ${tgt} INTERFACE_INCLUDE_DIRECTORIES)
+  if(_inc)
+    set_target_properties(${tgt} PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${_inc}")
+  endif()
+endforeach()
+
+configure_file(include/px/core/version.hpp.in ${CMAKE_BINARY_DIR}/generated/px/core/version.hpp)
+
+# ---- library px: one folder per layer (core, config, grid, parallel, dem) ---------------------
+add_library(px
+  src/core/about.cpp
+  src/core/error.cpp
+  src/core/log.cpp
+  src/core/timers.cpp
+  src/config/reader.cpp
+  src/config/case.cpp
+  src/grid/decomposition.cpp
+  src/parallel/exchange.cpp
+  src/dem/particles.cpp
+  src/dem/contact.cpp
+  src/dem/neighbor.cpp
+  src/dem/placement.cpp
+  src/dem/engine.cpp
+)
+target_include_directories(px PUBLIC include ${CMAKE_BINARY_DIR}/generated)
+target_compile_options(px PRIVATE ${PX_WARNINGS})
+target_link_libraries(px
+  PUBLIC MPI::MPI_CXX PkgConfig::PETSC Eigen3::Eigen fmt::fmt
+  PRIVATE PkgConfig::TOMLPP PkgConfig::HDF5)
+
+add_executable(px-hpc solvers/px-hpc/main.cpp)
+target_compile_options(px-hpc PRIVATE ${PX_WARNINGS})
+target_link_libraries(px-hpc PRIVATE px CLI11::CLI11)
+set_target_properties(px-hpc PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(PX_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

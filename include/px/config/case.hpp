@@ -1,0 +1,145 @@
+#pragma once
+/// \file The validated case: typed, immutable parameter structs read from a TOML case file
+/// (docs/case-reference.md documents every key). Everything here is checked before any time
+/// stepping; a bad value throws px::InputError naming file, line, key, value and what is allowed.
+#include "px/core/vec.hpp"
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace px::config {
+
+enum class Integrator { VelocityVerlet, EulerThesis, EulerSymplectic, AdamsBashforth2 };
+const char* name(Integrator i);
+
+enum class SizeKind { Monodisperse, Uniform, Normal, Lognormal, Discrete };
+const char* name(SizeKind k);
+
+/// Diameter distribution of one particle type [m]. Normal and lognormal are given by the mean
+/// and standard deviation of the diameter itself and are truncated to [d_min, d_max].
+struct SizeDistribution {
+  SizeKind kind = SizeKind::Monodisperse;
+  double d = 0;                 ///< monodisperse diameter [m]
+  double d_min = 0, d_max = 0;  ///< bounds (uniform, normal, lognormal) [m]
+  double d_mean = 0, d_std = 0; ///< normal, lognormal [m]
+  std::vector<double> diameters, fractions; ///< discrete: sizes [m] and number fractions [-]
+  double smallest() const;
+  double largest() const;
+  double mean_volume() const; ///< expected particle volume [m^3] (for bulk-volume fills)
+};
+
+struct ParticleType {
+  std::string name;
+  double density = 0; ///< [kg/m^3]
+  SizeDistribution size;
+};
+
+/// Linear spring-dashpot with Coulomb slider (physics.md §4) for one pair of types or a wall.
+struct ContactLaw {
+  double kn = 0;          ///< normal stiffness [N/m]
+  double kt = 0;          ///< tangential stiffness [N/m]
+  double restitution = 1; ///< normal coefficient of restitution e in (0, 1]
+  double friction = 0;    ///< Coulomb coefficient mu >= 0
+  double zeta_n = 0;      ///< normal damping ratio, from e: -ln e / sqrt(pi^2 + ln^2 e)
+  double zeta_t = 0;      ///< tangential damping ratio (default zeta_n, thesis Eq. 2.3.4)
+};
+
+struct ContactSection {
+  bool clip_attractive = false;          ///< clip the normal force at zero (no pull)
+  std::vector<ContactLaw> pair;          ///< ntypes x ntypes, symmetric
+  std::vector<ContactLaw> wall;          ///< per type
+  const ContactLaw& of(int a, int b, int ntypes) const { return pair[a * ntypes + b]; }
+};
+
+enum class PlacementMethod { Lattice, File };
+enum class FileFormat { LammpsData, Csv };
+
+struct Placement {
+  PlacementMethod method = PlacementMethod::Lattice;
+  int type = 0;                  ///< index into Case::types
+  // lattice
+  Vec3 lo{0, 0, 0}, hi{0, 0, 0}; ///< fill region [m]
+  std::int64_t count = 0;        ///< resolved particle count (given, or from a bulk volume)
+  double bulk_volume = 0;        ///< [m^3], 0 if the count was given
+  double packing_fraction = 0.6; ///< solid fraction of the bulk volume [-]
+  double spacing = 1.1;          ///< lattice spacing / largest diameter [-]
+  double jitter = 0;             ///< random displacement / half the gap [-]
+  std::int64_t capacity = 0;     ///< lattice sites in the region (derived)
+  Vec3 velocity{0, 0, 0};        ///< [m/s]
+  double velocity_jitter = 0;    ///< uniform in [-v, v] per component [m/s]
+  // file
+  std::string path; ///< resolved against the case file's folder
+  FileFormat format = FileFormat::LammpsData;
+  std::array<int, 2> tile{1, 1}; ///< lateral copies in x and y
+  Vec3 offset{0, 0, 0};          ///< shift of the file's coordinates [m]
+  Vec3 tile_period{0, 0, 0};     ///< tile spacing [m]; default: the file's box (LAMMPS data)
+};
+
+struct Domain {
+  Vec3 size{0, 0, 0};                 ///< column [0,Lx] x [0,Ly] x [0,Lz] [m]
+  std::array<bool, 2> periodic{false, false}; ///< x, y
+  bool top_wall = true;
+  std::array<int, 3> cells{0, 0, 0}; ///< fluid grid (defines the decomposition)
+};
+
+struct Run {
+  double dt = 0;              ///< particle time step [s]
+  std::int64_t steps = 0;     ///< number of steps
+  Integrator integrator = Integrator::VelocityVerlet;
+  bool allow_unsafe_dt = false;
+  std::uint64_t seed = 12345;
+  Vec3 gravity{0, 0, -9.81};  ///< [m/s^2]
+};
+
+struct Output {
+  std::string directory;          ///< output folder
+  std::int64_t progress_every = 0;    ///< steps between progress lines (0: about 20 per run)
+  std::int64_t diagnostics_every = 0; ///< steps between diagnostics rows (0: about 100 per run)
+  bool final_state = true;        ///< write the final particle state (CSV, one file per rank)
+};
+
+struct Watchdog {
+  double max_overlap = 0.1; ///< largest overlap / smaller diameter before stopping [-]
+};
+
+struct Case {
+  std::string file;   ///< case file path as given
+  std::string name;   ///< file stem
+  Run run;
+  Domain domain;
+  std::array<int, 3> ranks{0, 0, 1}; ///< rank grid, 0 = let PETSc decide
+  double skin = 0;                   ///< neighbour-list skin [m]
+  std::vector<ParticleType> types;
+  ContactSection contact;
+  std::vector<Placement> placement;
+  Output output;
+  Watchdog watchdog;
+
+  int ntypes() const { return int(types.size()); }
+  double largest_diameter() const;
+  double smallest_diameter() const;
+};
+
+/// Derived values printed by --check and used by the time-step rule (physics.md §9.2).
+struct Derived {
+  double t_contact = 0;          ///< pi sqrt(m*_min / kn) minimised over pairs and walls [s]
+  std::string t_contact_setter;  ///< which pair or wall sets it
+  double dt_max = 0;             ///< refuse dt above t_c / 10 [s]
+  double dt_warn = 0;            ///< warn above t_c / 20 [s]
+  double ghost_cutoff = 0;       ///< d_max + skin [m]
+};
+Derived derive(const Case& c);
+
+/// Load and validate a case. `overrides` are "dotted.key=TOML value" strings (--set), applied
+/// before validation. Throws InputError.
+Case load_case(const std::string& path, const std::vector<std::string>& overrides = {});
+/// Same, from TOML text (tests); `file` names it in messages, `dir` resolves relative paths.
+Case load_case_text(const std::string& text, const std::string& file,
+                    const std::vector<std::string>& overrides = {}, const std::string& dir = ".");
+
+/// Human-readable resolved configuration with defaults and derived values (for --check).
+std::string describe(const Case& c);
+
+} // namespace px::config

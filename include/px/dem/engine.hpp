@@ -1,0 +1,101 @@
+#pragma once
+/// \file The DEM engine: owns the particle store, the pair and wall lists, the exchange with
+/// neighbour blocks, and runs the time loop (integrate, migrate/refresh ghosts, forces,
+/// watchdogs). It takes an explicit communicator and a validated case, so tests can run the
+/// same scene on MPI_COMM_SELF and on MPI_COMM_WORLD side by side.
+#include "px/config/case.hpp"
+#include "px/core/log.hpp"
+#include "px/core/timers.hpp"
+#include "px/dem/contact.hpp"
+#include "px/dem/neighbor.hpp"
+#include "px/dem/particles.hpp"
+#include "px/grid/decomposition.hpp"
+#include "px/parallel/exchange.hpp"
+
+#include <memory>
+#include <mpi.h>
+
+namespace px::dem {
+
+/// Global scalars of the particle state (collective to compute).
+struct Stats {
+  std::int64_t n = 0;             ///< particles
+  double ke_trans = 0, ke_rot = 0; ///< [J]
+  double contacts = 0;            ///< particle-particle contacts (delta > 0)
+  double wall_contacts = 0;
+  double max_overlap = 0;         ///< largest delta / smaller diameter [-]
+  double top = 0;                 ///< highest z + r [m]
+  double momentum[3] = {0, 0, 0}; ///< [kg m/s]
+};
+
+/// Counters that show the parallel paths were exercised (summed over ranks by counters()).
+struct Counters {
+  std::int64_t rebuilds = 0;
+  std::int64_t migrations = 0;          ///< particles sent to another rank
+  std::int64_t cross_contacts = 0;      ///< contact-steps between an owned particle and a ghost
+  std::int64_t cross_sliding = 0;       ///< of those, at the Coulomb limit
+  std::int64_t empty_rank_steps = 0;    ///< steps a rank owned no particle
+};
+
+class Engine {
+public:
+  Engine(MPI_Comm comm, const config::Case& c, bool quiet = false);
+  ~Engine();
+
+  /// Place particles, build lists and evaluate the initial forces. Collective.
+  void setup();
+  /// Advance one step. Collective. Throws RuntimeFailure from a watchdog.
+  void step();
+  /// Run `n` steps with progress output and diagnostics rows (rank 0).
+  void run(std::int64_t n);
+
+  Stats stats() const;
+  Counters counters() const; ///< summed over ranks
+  const PhaseTimers& timers() const { return timers_; }
+  ParticleStore& particles() { return p_; }
+  const ParticleStore& particles() const { return p_; }
+  const grid::Decomposition& decomposition() const { return *dec_; }
+  std::int64_t step_index() const { return step_; }
+  double time() const { return double(step_) * c_.run.dt; }
+  std::int64_t global_count() const { return n_global_; }
+  double loop_seconds() const { return loop_seconds_; }
+  /// Write all owned particles as CSV into one file (collective MPI-IO, no gather).
+  void write_state_csv(const std::string& path) const;
+  /// Force a neighbour rebuild (migration, ghosts, lists) before the next force evaluation.
+  void rebuild();
+
+private:
+  void pre_force();
+  void compute_forces();
+  void post_force();
+  void check_watchdogs(double disp2, double flags[3]);
+  [[noreturn]] void fail(int code);
+  template <bool kClip> void pair_forces();
+  template <bool kClip> void wall_forces();
+  void pack_history();
+  void unpack_history();
+  void build_walls();
+
+  MPI_Comm comm_;
+  const config::Case& c_;
+  config::Derived derived_;
+  Log log_;
+  std::unique_ptr<grid::Decomposition> dec_;
+  std::unique_ptr<parallel::ParticleExchange> ex_;
+  ParticleStore p_;
+  NeighborGrid grid_;
+  PairList pairs_;
+  WallList walls_;
+  HistoryRows hist_;
+  LawTable laws_;
+  PhaseTimers timers_;
+  Counters counters_;
+  std::vector<std::uint32_t> perm_;
+  std::int64_t step_ = 0, n_global_ = 0;
+  double bin_ = 0, max_overlap_ = 0, loop_seconds_ = 0;
+  std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
+  bool active_wall_[6] = {false, false, false, false, false, false};
+  int rank_ = 0;
+};
+
+} // namespace px::dem

@@ -1,0 +1,47 @@
+#pragma once
+/// \file Neighbour search on a grid of bins with the 13-cell half stencil (physics.md §8.2) and
+/// the Verlet pair list it produces. One list at the longest range serves all pair models:
+/// a pair is listed when |x_i - x_j| < r_i + r_j + skin, so a model with a longer range simply
+/// builds the list with a larger `extra`. Each pair is stored once with the smaller global id
+/// first, so a pair that two ranks both compute (one particle a ghost) is evaluated with
+/// identical arithmetic on both.
+#include "px/dem/particles.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace px::dem {
+
+struct PairList {
+  std::vector<std::uint32_t> i, j; ///< particle slots, id[i] < id[j]
+  std::vector<Vec3> shear;         ///< tangential spring per pair [m]
+  std::size_t size() const { return i.size(); }
+  void clear() { i.clear(), j.clear(), shear.clear(); }
+};
+
+/// Particle-wall candidates (particles within r + skin of an active wall).
+struct WallList {
+  std::vector<std::uint32_t> i;
+  std::vector<std::uint8_t> wall; ///< 0..5 = x-, x+, y-, y+, z-, z+
+  std::vector<Vec3> shear;
+  std::size_t size() const { return i.size(); }
+  void clear() { i.clear(), wall.clear(), shear.clear(); }
+};
+
+class NeighborGrid {
+public:
+  /// Build the pair list over owned + ghost particles of `p`: pairs with at least one owned
+  /// particle and distance < r_i + r_j + extra. `bin` is the bin edge (>= d_max + extra).
+  void build(const ParticleStore& p, double bin, double extra, PairList& out);
+  /// Permutation of owned particles that orders them by bin (for memory locality).
+  void sort_order(const ParticleStore& p, double bin, std::vector<std::uint32_t>& perm);
+
+private:
+  void bin_particles(const ParticleStore& p, std::size_t count, double bin);
+  Vec3 lo_;
+  double inv_bin_ = 1;
+  int nb_[3] = {1, 1, 1};
+  std::vector<std::uint32_t> start_, items_, cell_of_, fill_;
+};
+
+} // namespace px::dem

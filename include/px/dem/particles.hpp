@@ -1,0 +1,61 @@
+#pragma once
+/// \file Particle store: structure of arrays, owned particles in [0, n_owned), ghosts in
+/// [n_owned, n_owned + n_ghost). Each field's parallel policy:
+///   - made with a ghost  : id, type, radius, mass (static), x, v, w
+///   - refreshed each step: x, v, w of ghosts (forward communication)
+///   - moved on migration : all owned fields, contact history, integrator history
+///   - never communicated : f, t (newton off: a rank computes the forces on its own particles)
+#include "px/core/vec.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace px::dem {
+
+/// Per-particle contact history as compressed rows, only valid during a rebuild (between
+/// rebuilds the history lives in the pair list). Partner < 0 means wall -(partner + 1).
+struct HistoryRows {
+  std::vector<std::int64_t> offset;  ///< n_owned + 1
+  std::vector<std::int64_t> partner; ///< partner global id, or -(wall + 1)
+  std::vector<Vec3> shear;           ///< tangential spring displacement [m]
+  void clear() { offset.clear(), partner.clear(), shear.clear(); }
+};
+
+class ParticleStore {
+public:
+  /// `ab2_history`: allocate Adams-Bashforth history arrays (only when that integrator runs).
+  explicit ParticleStore(bool ab2_history = false) : ab2_(ab2_history) {}
+
+  std::size_t n_owned = 0, n_ghost = 0;
+  std::size_t size() const { return n_owned + n_ghost; }
+
+  std::vector<std::int64_t> id;
+  std::vector<std::int32_t> type;
+  std::vector<double> radius, mass, inv_mass, inv_inertia;
+  std::vector<Vec3> x, v, w, f, t;
+  std::vector<Vec3> x0;                 ///< position at the last neighbour rebuild (owned)
+  std::vector<Vec3> a_prev, v_prev, alpha_prev, w_prev; ///< Adams-Bashforth 2 history (owned)
+  bool ab2() const { return ab2_; }
+
+  /// Resize every array to hold `n` particles (owned + ghost); keeps existing content.
+  void resize(std::size_t n);
+  void reserve(std::size_t n);
+  /// Append an owned particle (only between set-up steps; moves ghosts if present).
+  std::size_t add(std::int64_t gid, int ty, double r, double density, const Vec3& pos,
+                  const Vec3& vel, const Vec3& omega);
+  /// Set mass-derived fields for particle i from radius and density.
+  void set_mass(std::size_t i, double r, double density);
+  /// Copy particle `from` to slot `to` (all owned fields).
+  void copy(std::size_t from, std::size_t to);
+  /// Reorder owned particles: new slot k holds old particle perm[k].
+  void permute_owned(const std::vector<std::uint32_t>& perm, HistoryRows* hist);
+
+private:
+  bool ab2_;
+  std::vector<std::int64_t> tmp_i64_;
+  std::vector<double> tmp_d_;
+  std::vector<Vec3> tmp_v_;
+  std::vector<std::int32_t> tmp_i32_;
+};
+
+} // namespace px::dem

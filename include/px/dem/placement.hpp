@@ -1,0 +1,24 @@
+#pragma once
+/// \file Initial placement of particles: lattice fills (count or bulk volume, optional jitter and
+/// random velocity), reading positions/radii from a file (LAMMPS data or CSV), and lateral
+/// tiling of a settled bed. Every rank walks the same global sequence and keeps only the
+/// particles its block owns, so no rank stores all particles. Random numbers come from a
+/// counter-based hash of (seed, global id, draw), so the state does not depend on the rank count.
+#include "px/config/case.hpp"
+#include "px/dem/particles.hpp"
+#include "px/grid/decomposition.hpp"
+
+#include <cstdint>
+
+namespace px::dem {
+
+/// Uniform number in [0, 1) from (seed, id, draw): splitmix64 hashing.
+double hash_uniform(std::uint64_t seed, std::uint64_t id, std::uint64_t draw);
+/// One diameter drawn from a size distribution for particle `id` [m].
+double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id);
+
+/// Place all particles of the case into `p` (owned ones only). Returns the global count.
+std::int64_t place_particles(const config::Case& c, const grid::Decomposition& dec,
+                             ParticleStore& p);
+
+} // namespace px::dem

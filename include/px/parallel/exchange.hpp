@@ -1,0 +1,48 @@
+#pragma once
+/// \file Particle communication between the blocks of a Decomposition: migration of owned
+/// particles to their new owner (with contact and integrator history), creation of ghost
+/// particles within the cutoff of a block face (26 neighbour channels, periodic images with a
+/// shift, also on one rank), and the per-step refresh of ghost positions and velocities.
+/// Message order and receive order are fixed by the channel list, so no result depends on
+/// message arrival order.
+#include "px/dem/particles.hpp"
+#include "px/grid/decomposition.hpp"
+
+#include <cstddef>
+#include <vector>
+
+namespace px::parallel {
+
+class ParticleExchange {
+public:
+  ParticleExchange(const grid::Decomposition& dec, double cutoff);
+
+  /// Wrap periodic coordinates and send every owned particle whose cell lies in another block
+  /// to that block's rank, with its history rows. Returns the number of particles sent by this
+  /// rank. Throws RuntimeFailure (collectively) if a particle jumped further than a neighbour.
+  std::size_t migrate(dem::ParticleStore& p, dem::HistoryRows& hist);
+  /// Rebuild the ghost lists and append ghosts (clears old ghosts).
+  void build_ghosts(dem::ParticleStore& p);
+  /// Refresh positions, velocities and angular velocities of all ghosts.
+  void forward(dem::ParticleStore& p);
+
+  double cutoff() const { return cutoff_; }
+
+private:
+  struct Channel {
+    int offset[3];
+    int send_rank = -1, recv_rank = -1; ///< -1: no neighbour that way
+    Vec3 shift{0, 0, 0};                ///< added to positions sent this way
+    std::vector<std::uint32_t> send_idx;
+    std::size_t recv_count = 0, recv_start = 0;
+  };
+  const grid::Decomposition& dec_;
+  double cutoff_;
+  std::vector<Channel> ch_;
+  std::vector<int> neighbours_; ///< unique ranks of all channels (not self), sorted
+  std::vector<std::vector<double>> sbuf_, rbuf_;
+  std::vector<std::vector<char>> mbuf_s_, mbuf_r_;
+  std::vector<std::uint32_t> keep_;
+};
+
+} // namespace px::parallel

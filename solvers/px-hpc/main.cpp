@@ -1,0 +1,118 @@
+/// px-hpc: the command line. Parse, check, run; report an error once on rank 0.
+#include "px/config/case.hpp"
+#include "px/core/about.hpp"
+#include "px/core/error.hpp"
+#include "px/core/log.hpp"
+#include "px/dem/engine.hpp"
+
+#include <CLI/CLI.hpp>
+#include <filesystem>
+#include <fmt/format.h>
+#include <petscsys.h>
+
+namespace {
+
+int run_case(const std::string& file, const std::vector<std::string>& sets,
+             const std::string& outdir, bool check_only) {
+  MPI_Comm comm = PETSC_COMM_WORLD;
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  px::Log log(comm);
+  try {
+    px::config::Case c = px::config::load_case(file, sets);
+    if (!outdir.empty()) c.output.directory = outdir;
+    if (check_only) {
+      log.info(px::config::describe(c));
+      log.info(fmt::format("{}: OK", file));
+      return px::kExitOk;
+    }
+    const auto d = px::config::derive(c);
+    if (c.run.dt > d.dt_max)
+      log.warnf("run.dt = {} s is above t_c/10 = {:.4g} s: running only because "
+                "run.allow_unsafe_dt = true",
+                c.run.dt, d.dt_max);
+    else if (c.run.dt > d.dt_warn)
+      log.warnf("run.dt = {} s gives only {:.1f} steps per contact (t_c = {:.4g} s, set by {}); "
+                "20-50 are recommended",
+                c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter);
+    if (rank == 0) std::filesystem::create_directories(c.output.directory);
+    MPI_Barrier(comm);
+    log.info(px::about());
+    px::dem::Engine engine(comm, c);
+    engine.setup();
+    engine.run(c.run.steps);
+    const auto s = engine.stats();
+    const auto k = engine.counters();
+    const double loop = engine.loop_seconds();
+    log.infof("done: {} steps of {} particles in {:.3f} s loop time: {:.4g} particle-steps/s",
+              c.run.steps, engine.global_count(), loop,
+              loop > 0 ? double(c.run.steps) * double(engine.global_count()) / loop : 0.0);
+    log.infof("final: KE {:.6g} J ({:.6g} J/particle), contacts/particle {:.4f}, top {:.6g} m, "
+              "largest overlap {:.4g} d, rebuilds {}, migrations {}",
+              s.ke_trans + s.ke_rot, (s.ke_trans + s.ke_rot) / double(std::max<std::int64_t>(1, s.n)),
+              s.n ? 2 * s.contacts / double(s.n) : 0.0, s.top, s.max_overlap, k.rebuilds,
+              k.migrations);
+    const std::string timers = engine.timers().report(comm, loop);
+    log.info("time per phase (max/mean over ranks shows load imbalance):\n" + timers);
+    if (c.output.final_state) engine.write_state_csv(c.output.directory + "/final_particles.csv");
+    log.infof("output written to {}/ (diagnostics.csv{})",
+              std::filesystem::absolute(c.output.directory).string(),
+              c.output.final_state ? ", final_particles.csv" : "");
+    return px::kExitOk;
+  } catch (const px::InputError& e) {
+    if (rank == 0) fmt::print(stderr, "px-hpc: input error: {}\n", e.what());
+    return px::kExitInput;
+  } catch (const px::RuntimeFailure& e) {
+    if (rank == 0) fmt::print(stderr, "px-hpc: run stopped: {}\n", e.what());
+    return px::kExitBlowUp;
+  }
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"px-hpc: MPI-parallel CFD-DEM solver for fluidized beds.\n"
+               "Usage: mpirun -np N px-hpc case.toml [options] [-petsc_options]"};
+  std::string file, outdir;
+  std::vector<std::string> sets;
+  bool check = false;
+  app.add_option("case", file, "TOML case file (docs/case-reference.md)")->required();
+  app.add_flag("--check", check,
+               "validate the case and print the resolved configuration with defaults and "
+               "derived values (masses, contact time, largest safe dt), then exit");
+  app.add_option("--set", sets,
+                 "override a case key: section.key=VALUE, VALUE in TOML syntax (strings in "
+                 "quotes: --set run.integrator='\"euler\"'); repeatable")
+      ->allow_extra_args(false);
+  app.add_option("--output", outdir, "output folder (overrides output.directory)");
+  app.set_version_flag("--version", px::about());
+  app.allow_extras(); // PETSc options (-ksp_type cg, -log_view, ...) pass through
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e); // --help, --version and usage errors, before MPI starts
+  }
+  for (const auto& x : app.remaining())
+    if (x.size() > 1 && x[0] == '-' && x[1] == '-') {
+      fmt::print(stderr, "px-hpc: unknown option '{}' (see px-hpc --help; PETSc options take a "
+                         "single dash)\n",
+                 x);
+      return px::kExitInput;
+    }
+  std::vector<std::string> extras = app.remaining();
+  std::vector<char*> pargv{argv[0]};
+  for (auto& x : extras) pargv.push_back(x.data());
+  pargv.push_back(nullptr);
+  int pargc = int(pargv.size()) - 1;
+  char** pa = pargv.data();
+  if (PetscInitialize(&pargc, &pa, nullptr, nullptr)) return px::kExitInternal;
+  int code = px::kExitInternal;
+  try {
+    code = run_case(file, sets, outdir, check);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "px-hpc: internal error: {}\n", e.what());
+    MPI_Abort(PETSC_COMM_WORLD, px::kExitInternal);
+  }
+  PetscFinalize();
+  return code;
+}

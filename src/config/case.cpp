@@ -1,0 +1,506 @@
+#include "px/config/case.hpp"
+
+#include "reader.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fmt/format.h>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+namespace px::config {
+
+namespace {
+constexpr double kPi = std::numbers::pi;
+
+double sphere_volume(double d) { return kPi * d * d * d / 6.0; }
+double zeta_from_restitution(double e) {
+  // Damped oscillator: e = exp(-pi zeta / sqrt(1 - zeta^2))  =>  zeta = -ln e / sqrt(pi^2 + ln^2 e)
+  const double l = std::log(e);
+  return -l / std::sqrt(kPi * kPi + l * l);
+}
+
+const std::vector<std::string> kIntegrators{"velocity-verlet", "euler", "symplectic-euler",
+                                            "adams-bashforth-2"};
+const std::vector<std::string> kSizeKinds{"monodisperse", "uniform", "normal", "lognormal",
+                                          "discrete"};
+
+SizeDistribution read_size(Table& t) {
+  SizeDistribution s;
+  const std::string k = t.choice("size_distribution", "monodisperse", kSizeKinds);
+  s.kind = SizeKind(std::find(kSizeKinds.begin(), kSizeKinds.end(), k) - kSizeKinds.begin());
+  switch (s.kind) {
+  case SizeKind::Monodisperse: s.d = t.real("diameter", std::nullopt, Range::positive()); break;
+  case SizeKind::Uniform:
+  case SizeKind::Normal:
+  case SizeKind::Lognormal:
+    s.d_min = t.real("d_min", std::nullopt, Range::positive());
+    s.d_max = t.real("d_max", std::nullopt, Range::positive());
+    if (s.d_max < s.d_min)
+      t.fail("d_max", fmt::format("= {} is smaller than d_min = {}", s.d_max, s.d_min));
+    if (s.kind != SizeKind::Uniform) {
+      s.d_mean = t.real("d_mean", std::nullopt, Range::positive());
+      s.d_std = t.real("d_std", std::nullopt, Range::positive());
+      if (s.d_mean < s.d_min || s.d_mean > s.d_max)
+        t.fail("d_mean", fmt::format("= {} lies outside [d_min, d_max] = [{}, {}]", s.d_mean,
+                                     s.d_min, s.d_max));
+    }
+    break;
+  case SizeKind::Discrete: {
+    s.diameters = t.reals("diameters", std::nullopt, Range::positive());
+    s.fractions = t.reals("fractions", std::nullopt, Range::positive());
+    if (s.diameters.empty()) t.fail("diameters", "must list at least one diameter");
+    if (s.fractions.size() != s.diameters.size())
+      t.fail("fractions", fmt::format("has {} entries but diameters has {}: give one number "
+                                      "fraction per diameter",
+                                      s.fractions.size(), s.diameters.size()));
+    double sum = 0;
+    for (double f : s.fractions) sum += f;
+    if (std::abs(sum - 1.0) > 1e-9)
+      t.fail("fractions", fmt::format("sum to {}: number fractions must sum to 1", sum));
+    break;
+  }
+  }
+  return s;
+}
+
+ContactLaw read_law(Table& t, const ContactLaw* def) {
+  ContactLaw c;
+  c.kn = t.real("kn", def ? std::optional(def->kn) : std::nullopt, Range::positive());
+  // kt defaults to 2/7 kn (equal normal and tangential periods, physics.md §4.8), or to the
+  // inherited kt when this table only overrides other keys.
+  const double kt_def = (def && !t.has("kn")) ? def->kt : 2.0 / 7.0 * c.kn;
+  c.kt = t.real("kt", kt_def, Range::nonnegative());
+  c.restitution = t.real("restitution", def ? std::optional(def->restitution) : std::nullopt,
+                         Range{0.0, 1.0, true, false});
+  c.friction = t.real("friction", def ? std::optional(def->friction) : std::nullopt,
+                      Range::nonnegative());
+  c.zeta_n = zeta_from_restitution(c.restitution);
+  c.zeta_t = t.real("tangential_damping_ratio",
+                    def && !t.has("restitution") ? std::optional(def->zeta_t)
+                                                 : std::optional(c.zeta_n),
+                    Range{0.0, 1.0, false, true});
+  return c;
+}
+
+int type_index(const Case& c, Table& t, const std::string& key, const std::string& name) {
+  for (int i = 0; i < c.ntypes(); ++i)
+    if (c.types[i].name == name) return i;
+  std::vector<std::string> names;
+  for (const auto& ty : c.types) names.push_back(ty.name);
+  const std::string near = nearest(name, names);
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "\"" : ", \"") + n + "\"";
+  t.fail(key, fmt::format("= \"{}\" is not a particle type; defined types: {}{}", name, list,
+                          near.empty() ? "" : fmt::format(" (did you mean \"{}\"?)", near)));
+}
+
+/// Lattice capacity of a box for spacing a: sites at lo + (i + 1/2) a.
+std::int64_t lattice_capacity(const Vec3& lo, const Vec3& hi, double a) {
+  std::int64_t n = 1;
+  for (int k = 0; k < 3; ++k) n *= std::max<std::int64_t>(0, std::int64_t(std::floor((hi[k] - lo[k]) / a + 1e-9)));
+  return n;
+}
+
+void apply_override(toml::table& root, const std::string& ov, const std::string& file) {
+  const auto eq = ov.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw InputError(fmt::format("--set '{}': expected section.key=value (value in TOML syntax, "
+                                 "strings in quotes)",
+                                 ov));
+  const std::string path = ov.substr(0, eq), value = ov.substr(eq + 1);
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + value);
+  } catch (const toml::parse_error& e) {
+    throw InputError(fmt::format("--set '{}': the value '{}' is not valid TOML ({}); strings "
+                                 "need quotes, e.g. --set run.integrator='\"euler\"'",
+                                 ov, value, e.description()));
+  }
+  std::vector<std::string> parts;
+  std::stringstream ss(path);
+  for (std::string p; std::getline(ss, p, '.');) parts.push_back(p);
+  toml::node* cur = &root;
+  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+    const std::string& p = parts[i];
+    if (auto* tbl = cur->as_table()) {
+      if (!tbl->contains(p)) tbl->insert(p, toml::table{});
+      cur = tbl->get(p);
+    } else if (auto* arr = cur->as_array()) {
+      char* end = nullptr;
+      const long idx = std::strtol(p.c_str(), &end, 10);
+      if (*end || idx < 0 || std::size_t(idx) >= arr->size())
+        throw InputError(fmt::format("--set '{}': '{}' must index the array (0..{})", ov, p,
+                                     arr->size() - 1));
+      cur = arr->get(std::size_t(idx));
+    } else {
+      throw InputError(fmt::format("--set '{}': '{}' is not a table in {}", ov, p, file));
+    }
+  }
+  auto* tbl = cur->as_table();
+  if (!tbl) throw InputError(fmt::format("--set '{}': parent of '{}' is not a table", ov, parts.back()));
+  tbl->insert_or_assign(parts.back(), *parsed.get("v"));
+}
+
+Case build(toml::table& root, const std::string& file, const std::string& dir) {
+  Case c;
+  c.file = file;
+  c.name = std::filesystem::path(file).stem().string();
+  Table top(&root, "", file);
+
+  // ---- particle types -------------------------------------------------------------------
+  auto ptabs = top.array_of_tables("particles");
+  if (ptabs.empty())
+    top.fail("particles", "is required: define at least one particle type with [[particles]] "
+                          "(name, density, diameter)");
+  for (auto& t : ptabs) {
+    ParticleType p;
+    p.name = t.string("name", std::nullopt);
+    for (const auto& o : c.types)
+      if (o.name == p.name) t.fail("name", fmt::format("= \"{}\" is defined twice", p.name));
+    p.density = t.real("density", std::nullopt, Range::positive());
+    p.size = read_size(t);
+    t.finish();
+    c.types.push_back(p);
+  }
+  const int nt = c.ntypes();
+
+  // ---- run ---------------------------------------------------------------------------------
+  {
+    Table t = top.sub("run");
+    c.run.dt = t.real("dt", std::nullopt, Range::positive());
+    const bool has_steps = t.has("steps"), has_end = t.has("end_time");
+    if (has_steps && has_end)
+      t.fail("end_time", "and run.steps are both given: give one of them");
+    if (has_end) {
+      const double end = t.real("end_time", std::nullopt, Range::positive());
+      c.run.steps = std::int64_t(std::llround(end / c.run.dt));
+    } else {
+      c.run.steps = t.integer("steps", std::nullopt, Range::nonnegative());
+    }
+    const std::string in = t.choice("integrator", "velocity-verlet", kIntegrators);
+    c.run.integrator = Integrator(std::find(kIntegrators.begin(), kIntegrators.end(), in) -
+                                  kIntegrators.begin());
+    c.run.allow_unsafe_dt = t.boolean("allow_unsafe_dt", false);
+    c.run.seed = std::uint64_t(t.integer("seed", 12345, Range::nonnegative()));
+    c.run.gravity = t.vec3("gravity", Vec3(0, 0, -9.81));
+    t.finish();
+  }
+
+  // ---- domain ------------------------------------------------------------------------------
+  {
+    Table t = top.sub("domain");
+    c.domain.size = t.vec3("size", std::nullopt, Range::positive());
+    auto per = t.booleans("periodic", 2, std::vector<bool>{false, false});
+    c.domain.periodic = {per[0], per[1]};
+    c.domain.top_wall = t.boolean("top_wall", true);
+    const double dmax = c.largest_diameter();
+    // Default fluid grid: cells of about 3 largest diameters (CFD-DEM rule of thumb), >= 2.
+    std::vector<std::int64_t> def(3);
+    for (int k = 0; k < 3; ++k)
+      def[k] = std::max<std::int64_t>(2, std::int64_t(std::floor(c.domain.size[k] / (3 * dmax))));
+    auto cells = t.integers("cells", 3, def, Range{1, 1e9});
+    for (int k = 0; k < 3; ++k) c.domain.cells[k] = int(cells[k]);
+    t.finish();
+  }
+
+  // ---- parallel ----------------------------------------------------------------------------
+  {
+    Table t = top.sub("parallel");
+    auto r = t.integers("ranks", 3, std::vector<std::int64_t>{0, 0, 1}, Range{0, 1e6});
+    c.ranks = {int(r[0]), int(r[1]), int(r[2])};
+    t.finish();
+  }
+
+  // ---- neighbour list ------------------------------------------------------------------------
+  {
+    Table t = top.sub("neighbor");
+    c.skin = t.real("skin", 0.1 * c.largest_diameter(), Range::positive());
+    t.finish();
+  }
+
+  // ---- contact laws ------------------------------------------------------------------------
+  {
+    Table t = top.sub("contact");
+    c.contact.clip_attractive = t.boolean("clip_attractive_damping", false);
+    Table tp = t.sub("particle");
+    const ContactLaw dpp = read_law(tp, nullptr);
+    tp.finish();
+    Table tw = t.sub("wall");
+    const ContactLaw dpw = tw.has("kn") || tw.has("restitution") || tw.has("friction")
+                               ? read_law(tw, &dpp)
+                               : dpp;
+    tw.finish();
+    c.contact.pair.assign(nt * nt, dpp);
+    c.contact.wall.assign(nt, dpw);
+    for (auto& pt : t.array_of_tables("pairs")) {
+      auto names = pt.strings("types");
+      if (names.size() != 2) pt.fail("types", "must name exactly two particle types");
+      const int a = type_index(c, pt, "types", names[0]), b = type_index(c, pt, "types", names[1]);
+      const ContactLaw l = read_law(pt, &dpp);
+      pt.finish();
+      c.contact.pair[a * nt + b] = c.contact.pair[b * nt + a] = l;
+    }
+    for (auto& wt : t.array_of_tables("walls")) {
+      const int a = type_index(c, wt, "type", wt.string("type", std::nullopt));
+      c.contact.wall[a] = read_law(wt, &dpw);
+      wt.finish();
+    }
+    t.finish();
+  }
+
+  // ---- placement -------------------------------------------------------------------------
+  auto pls = top.array_of_tables("placement");
+  if (pls.empty())
+    top.fail("placement", "is required: add a [[placement]] (method = \"lattice\" or \"file\")");
+  for (auto& t : pls) {
+    Placement p;
+    const std::string m = t.choice("method", std::nullopt, {"lattice", "file"});
+    p.method = m == "lattice" ? PlacementMethod::Lattice : PlacementMethod::File;
+    p.type = nt == 1 && !t.has("type") ? 0 : type_index(c, t, "type", t.string("type", std::nullopt));
+    p.velocity = t.vec3("velocity", Vec3(0, 0, 0));
+    p.velocity_jitter = t.real("velocity_jitter", 0.0, Range::nonnegative());
+    if (p.method == PlacementMethod::Lattice) {
+      p.lo = t.vec3("region_lo", Vec3(0, 0, 0));
+      p.hi = t.vec3("region_hi", c.domain.size);
+      for (int k = 0; k < 3; ++k) {
+        if (p.lo[k] < 0 || p.hi[k] > c.domain.size[k] * (1 + 1e-12) || p.hi[k] <= p.lo[k])
+          t.fail(p.lo[k] < 0 ? "region_lo" : "region_hi",
+                 fmt::format("= [{}, {}, {}] .. [{}, {}, {}] is not a box inside the column "
+                             "[0, {}] x [0, {}] x [0, {}]",
+                             p.lo[0], p.lo[1], p.lo[2], p.hi[0], p.hi[1], p.hi[2],
+                             c.domain.size[0], c.domain.size[1], c.domain.size[2]));
+      }
+      p.spacing = t.real("spacing", 1.1, Range{1.0, 100.0});
+      p.jitter = t.real("jitter", 0.0, Range{0.0, 1.0});
+      const double dmax = c.types[p.type].size.largest();
+      p.capacity = lattice_capacity(p.lo, p.hi, p.spacing * dmax);
+      if (t.has("count") && t.has("bulk_volume"))
+        t.fail("bulk_volume", "and count are both given: give one of them");
+      if (t.has("bulk_volume")) {
+        p.bulk_volume = t.real("bulk_volume", std::nullopt, Range::positive());
+        p.packing_fraction = t.real("packing_fraction", 0.6, Range{0.0, 0.74048, true, false});
+        p.count = std::int64_t(std::llround(p.packing_fraction * p.bulk_volume /
+                                            c.types[p.type].size.mean_volume()));
+      } else {
+        p.count = t.integer("count", std::nullopt, Range{1, 1e12});
+      }
+      if (p.count > p.capacity)
+        t.fail(t.has("count") ? "count" : "bulk_volume",
+               fmt::format("asks for {} particles but the fill region holds only {} on a lattice "
+                           "of spacing {} x d_max = {} m: enlarge region_lo/region_hi, lower the "
+                           "count or the spacing",
+                           p.count, p.capacity, p.spacing, p.spacing * dmax));
+    } else {
+      p.path = t.string("path", std::nullopt);
+      if (std::filesystem::path(p.path).is_relative())
+        p.path = (std::filesystem::path(dir) / p.path).string();
+      if (!std::filesystem::exists(p.path))
+        t.fail("path", fmt::format("= \"{}\": file not found", p.path));
+      const std::string f = t.choice("format", "lammps-data", {"lammps-data", "csv"});
+      p.format = f == "csv" ? FileFormat::Csv : FileFormat::LammpsData;
+      auto tile = t.integers("tile", 2, std::vector<std::int64_t>{1, 1}, Range{1, 1e4});
+      p.tile = {int(tile[0]), int(tile[1])};
+      p.offset = t.vec3("offset", Vec3(0, 0, 0));
+      p.tile_period = t.vec3("tile_period", Vec3(0, 0, 0), Range::nonnegative());
+      if ((p.tile[0] > 1 || p.tile[1] > 1) && p.format == FileFormat::Csv &&
+          p.tile_period.head<2>().minCoeff() <= 0)
+        t.fail("tile_period", "is required to tile a CSV file (its box is not in the file)");
+    }
+    t.finish();
+    c.placement.push_back(p);
+  }
+
+  // ---- output & watchdog -----------------------------------------------------------------
+  {
+    Table t = top.sub("output");
+    c.output.directory = t.string("directory", "output/" + c.name);
+    c.output.progress_every = t.integer("progress_every", 0, Range::nonnegative());
+    c.output.diagnostics_every = t.integer("diagnostics_every", 0, Range::nonnegative());
+    c.output.final_state = t.boolean("final_state", true);
+    t.finish();
+  }
+  {
+    Table t = top.sub("watchdog");
+    c.watchdog.max_overlap = t.real("max_overlap", 0.1, Range{0.0, 1.0, true, false});
+    t.finish();
+  }
+  top.finish();
+
+  // ---- cross-checks that need several sections -----------------------------------------------
+  const Derived d = derive(c);
+  if (c.run.dt > d.dt_max && !c.run.allow_unsafe_dt) {
+    Table t = Table(root.get_as<toml::table>("run"), "run", file);
+    t.fail("dt", fmt::format("= {} s exceeds t_c/10 = {:.4g} s (contact time t_c = {:.4g} s, set "
+                             "by {}): use dt <= {:.4g} s (20-50 steps per contact recommended), "
+                             "or set run.allow_unsafe_dt = true",
+                             c.run.dt, d.dt_max, d.t_contact, d.t_contact_setter, d.dt_max));
+  }
+  return c;
+}
+
+} // namespace
+
+const char* name(Integrator i) { return kIntegrators[int(i)].c_str(); }
+const char* name(SizeKind k) { return kSizeKinds[int(k)].c_str(); }
+
+double SizeDistribution::smallest() const {
+  switch (kind) {
+  case SizeKind::Monodisperse: return d;
+  case SizeKind::Discrete: return *std::min_element(diameters.begin(), diameters.end());
+  default: return d_min;
+  }
+}
+double SizeDistribution::largest() const {
+  switch (kind) {
+  case SizeKind::Monodisperse: return d;
+  case SizeKind::Discrete: return *std::max_element(diameters.begin(), diameters.end());
+  default: return d_max;
+  }
+}
+double SizeDistribution::mean_volume() const {
+  switch (kind) {
+  case SizeKind::Monodisperse: return sphere_volume(d);
+  case SizeKind::Discrete: {
+    double v = 0;
+    for (std::size_t i = 0; i < diameters.size(); ++i) v += fractions[i] * sphere_volume(diameters[i]);
+    return v;
+  }
+  default: {
+    // Numerical expectation over the truncated density (midpoint rule, 2000 bins).
+    const int n = 2000;
+    double num = 0, den = 0;
+    for (int i = 0; i < n; ++i) {
+      const double x = d_min + (i + 0.5) * (d_max - d_min) / n;
+      double w = 1.0;
+      if (kind == SizeKind::Normal) w = std::exp(-0.5 * std::pow((x - d_mean) / d_std, 2));
+      if (kind == SizeKind::Lognormal) {
+        const double s2 = std::log(1 + d_std * d_std / (d_mean * d_mean));
+        const double mu = std::log(d_mean) - 0.5 * s2;
+        w = std::exp(-0.5 * std::pow(std::log(x) - mu, 2) / s2) / x;
+      }
+      num += w * sphere_volume(x);
+      den += w;
+    }
+    return den > 0 ? num / den : sphere_volume(0.5 * (d_min + d_max));
+  }
+  }
+}
+
+double Case::largest_diameter() const {
+  double d = 0;
+  for (const auto& t : types) d = std::max(d, t.size.largest());
+  return d;
+}
+double Case::smallest_diameter() const {
+  double d = std::numeric_limits<double>::infinity();
+  for (const auto& t : types) d = std::min(d, t.size.smallest());
+  return d;
+}
+
+Derived derive(const Case& c) {
+  Derived d;
+  d.t_contact = std::numeric_limits<double>::infinity();
+  const int nt = c.ntypes();
+  auto mmin = [&](int a) { return c.types[a].density * sphere_volume(c.types[a].size.smallest()); };
+  for (int a = 0; a < nt; ++a) {
+    for (int b = a; b < nt; ++b) {
+      const double ma = mmin(a), mb = mmin(b), ms = ma * mb / (ma + mb);
+      const double tc = kPi * std::sqrt(ms / c.contact.of(a, b, nt).kn);
+      if (tc < d.t_contact)
+        d.t_contact = tc, d.t_contact_setter = fmt::format("particle pair {}-{}", c.types[a].name,
+                                                           c.types[b].name);
+    }
+    const double tc = kPi * std::sqrt(mmin(a) / c.contact.wall[a].kn); // wall: m* = m
+    if (tc < d.t_contact)
+      d.t_contact = tc, d.t_contact_setter = fmt::format("wall-{}", c.types[a].name);
+  }
+  d.dt_max = d.t_contact / 10.0;
+  d.dt_warn = d.t_contact / 20.0;
+  d.ghost_cutoff = c.largest_diameter() + c.skin;
+  return d;
+}
+
+Case load_case_text(const std::string& text, const std::string& file,
+                    const std::vector<std::string>& overrides, const std::string& dir) {
+  toml::table root;
+  try {
+    root = toml::parse(text, file);
+  } catch (const toml::parse_error& e) {
+    throw InputError(fmt::format("{}:{}:{}: TOML syntax error: {}", file, e.source().begin.line,
+                                 e.source().begin.column, e.description()));
+  }
+  for (const auto& ov : overrides) apply_override(root, ov, file);
+  return build(root, file, dir);
+}
+
+Case load_case(const std::string& path, const std::vector<std::string>& overrides) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("{}: cannot open the case file", path));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const auto dir = std::filesystem::path(path).parent_path();
+  return load_case_text(ss.str(), path, overrides, dir.empty() ? "." : dir.string());
+}
+
+std::string describe(const Case& c) {
+  const Derived d = derive(c);
+  std::string o;
+  auto line = [&]<class... A>(fmt::format_string<A...> f, A&&... a) {
+    o += fmt::format(f, std::forward<A>(a)...) + "\n";
+  };
+  line("case {} ({})", c.name, c.file);
+  line("[run]      dt = {} s, steps = {} (t_end = {} s), integrator = {}, seed = {}", c.run.dt,
+       c.run.steps, c.run.dt * double(c.run.steps), name(c.run.integrator), c.run.seed);
+  line("           gravity = [{}, {}, {}] m/s^2, allow_unsafe_dt = {}", c.run.gravity[0],
+       c.run.gravity[1], c.run.gravity[2], c.run.allow_unsafe_dt);
+  line("[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}, cells = [{}, {}, {}]",
+       c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
+       c.domain.periodic[1], c.domain.top_wall, c.domain.cells[0], c.domain.cells[1],
+       c.domain.cells[2]);
+  line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
+  line("[neighbor] skin = {} m; ghost cutoff d_max + skin = {} m", c.skin, d.ghost_cutoff);
+  for (const auto& t : c.types) {
+    const double ms = t.density * sphere_volume(t.size.smallest());
+    const double ml = t.density * sphere_volume(t.size.largest());
+    line("particles  '{}': density {} kg/m^3, {} diameter {}..{} m, mass {:.6g}..{:.6g} kg", t.name,
+         t.density, name(t.size.kind), t.size.smallest(), t.size.largest(), ms, ml);
+  }
+  const int nt = c.ntypes();
+  for (int a = 0; a < nt; ++a)
+    for (int b = a; b < nt; ++b) {
+      const auto& l = c.contact.of(a, b, nt);
+      line("contact    {}-{}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
+           c.types[a].name, c.types[b].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n,
+           l.zeta_t);
+    }
+  for (int a = 0; a < nt; ++a) {
+    const auto& l = c.contact.wall[a];
+    line("wall       {}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
+         c.types[a].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t);
+  }
+  line("           clip_attractive_damping = {}", c.contact.clip_attractive);
+  for (std::size_t i = 0; i < c.placement.size(); ++i) {
+    const auto& p = c.placement[i];
+    if (p.method == PlacementMethod::Lattice)
+      line("placement  [{}] lattice of '{}': {} particles (lattice capacity {}, spacing {} d_max){}",
+           i, c.types[p.type].name, p.count, p.capacity, p.spacing,
+           p.bulk_volume > 0 ? fmt::format(", from bulk volume {} m^3 at packing fraction {}",
+                                           p.bulk_volume, p.packing_fraction)
+                             : "");
+    else
+      line("placement  [{}] file {} ({}), tile {} x {}", i, p.path,
+           p.format == FileFormat::Csv ? "csv" : "lammps-data", p.tile[0], p.tile[1]);
+  }
+  line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
+       d.t_contact_setter);
+  line("           largest safe dt (t_c/10) = {:.6g} s; dt gives {:.1f} steps per contact",
+       d.dt_max, d.t_contact / c.run.dt);
+  line("[output]   directory = {}, final_state = {}", c.output.directory, c.output.final_state);
+  line("[watchdog] max_overlap = {} of the smaller diameter", c.watchdog.max_overlap);
+  return o;
+}
+
+} // namespace px::config

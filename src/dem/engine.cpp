@@ -1,0 +1,479 @@
+#include "px/dem/engine.hpp"
+
+#include "px/core/error.hpp"
+#include "px/dem/placement.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+namespace px::dem {
+
+using config::Integrator;
+
+Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
+    : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
+      p_(c.run.integrator == Integrator::AdamsBashforth2), laws_(c.contact, c.ntypes()) {
+  MPI_Comm_rank(comm, &rank_);
+  active_wall_[0] = active_wall_[1] = !c.domain.periodic[0];
+  active_wall_[2] = active_wall_[3] = !c.domain.periodic[1];
+  active_wall_[4] = true;
+  active_wall_[5] = c.domain.top_wall;
+  bin_ = c.largest_diameter() + c.skin;
+}
+
+Engine::~Engine() = default;
+
+void Engine::setup() {
+  dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, derived_.ghost_cutoff);
+  ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, derived_.ghost_cutoff);
+  n_global_ = place_particles(c_, *dec_, p_);
+  std::int64_t local = std::int64_t(p_.n_owned), sum = 0;
+  MPI_Allreduce(&local, &sum, 1, MPI_INT64_T, MPI_SUM, comm_);
+  if (sum != n_global_)
+    throw std::logic_error("placement: owned particles do not add up to the global count");
+  hist_.offset.assign(p_.n_owned + 1, 0);
+  rebuild();
+  compute_forces();
+  if (p_.ab2()) // first Adams-Bashforth step reduces to forward Euler: history = current values
+    for (std::size_t i = 0; i < p_.n_owned; ++i) {
+      p_.a_prev[i] = p_.f[i] * p_.inv_mass[i], p_.v_prev[i] = p_.v[i];
+      p_.alpha_prev[i] = p_.t[i] * p_.inv_inertia[i], p_.w_prev[i] = p_.w[i];
+    }
+  double flags[3] = {0, 0, 0};
+  check_watchdogs(0.0, flags);
+  log_.infof("set-up: {} particles on {} ranks (rank grid {} x {} x {}), {} pairs in the list, "
+             "contact time {:.4g} s ({:.1f} steps per contact)",
+             n_global_, dec_->size(), dec_->procs()[0], dec_->procs()[1], dec_->procs()[2],
+             [&] {
+               std::int64_t np = std::int64_t(pairs_.size()), s = 0;
+               MPI_Allreduce(&np, &s, 1, MPI_INT64_T, MPI_SUM, comm_);
+               return s;
+             }(),
+             derived_.t_contact, derived_.t_contact / c_.run.dt);
+}
+
+void Engine::pack_history() {
+  const std::size_t no = p_.n_owned;
+  hist_.offset.assign(no + 1, 0);
+  for (std::size_t k = 0; k < pairs_.size(); ++k) {
+    if (pairs_.shear[k].squaredNorm() == 0) continue;
+    if (pairs_.i[k] < no) ++hist_.offset[pairs_.i[k] + 1];
+    if (pairs_.j[k] < no) ++hist_.offset[pairs_.j[k] + 1];
+  }
+  for (std::size_t k = 0; k < walls_.size(); ++k)
+    if (walls_.shear[k].squaredNorm() != 0) ++hist_.offset[walls_.i[k] + 1];
+  for (std::size_t a = 0; a < no; ++a) hist_.offset[a + 1] += hist_.offset[a];
+  hist_.partner.resize(std::size_t(hist_.offset[no]));
+  hist_.shear.resize(std::size_t(hist_.offset[no]));
+  perm_.assign(hist_.offset.begin(), hist_.offset.end() - 1); // fill cursors
+  auto put = [&](std::uint32_t o, std::int64_t partner, const Vec3& s) {
+    hist_.partner[perm_[o]] = partner, hist_.shear[perm_[o]] = s, ++perm_[o];
+  };
+  for (std::size_t k = 0; k < pairs_.size(); ++k) {
+    if (pairs_.shear[k].squaredNorm() == 0) continue;
+    const auto i = pairs_.i[k], j = pairs_.j[k];
+    if (i < no) put(i, p_.id[j], pairs_.shear[k]);
+    if (j < no) put(j, p_.id[i], pairs_.shear[k]);
+  }
+  for (std::size_t k = 0; k < walls_.size(); ++k)
+    if (walls_.shear[k].squaredNorm() != 0) put(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
+}
+
+void Engine::unpack_history() {
+  const std::size_t no = p_.n_owned;
+  auto find = [&](std::uint32_t o, std::int64_t partner, Vec3& s) {
+    for (auto q = hist_.offset[o]; q < hist_.offset[o + 1]; ++q)
+      if (hist_.partner[q] == partner) {
+        s = hist_.shear[q];
+        return;
+      }
+  };
+  for (std::size_t k = 0; k < pairs_.size(); ++k) {
+    const auto i = pairs_.i[k], j = pairs_.j[k];
+    if (i < no) find(i, p_.id[j], pairs_.shear[k]);
+    else find(j, p_.id[i], pairs_.shear[k]);
+  }
+  for (std::size_t k = 0; k < walls_.size(); ++k)
+    find(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
+}
+
+void Engine::build_walls() {
+  walls_.clear();
+  const Vec3& L = c_.domain.size;
+  for (std::size_t a = 0; a < p_.n_owned; ++a) {
+    const double reach = p_.radius[a] + c_.skin;
+    for (int w = 0; w < 6; ++w) {
+      if (!active_wall_[w]) continue;
+      const int ax = w / 2;
+      const double gap = (w % 2) ? L[ax] - p_.x[a][ax] : p_.x[a][ax];
+      if (gap < reach) {
+        walls_.i.push_back(std::uint32_t(a));
+        walls_.wall.push_back(std::uint8_t(w));
+        walls_.shear.push_back(Vec3::Zero());
+      }
+    }
+  }
+}
+
+void Engine::rebuild() {
+  pack_history();
+  {
+    ScopedPhase s(timers_, Phase::Comm);
+    counters_.migrations += std::int64_t(ex_->migrate(p_, hist_));
+  }
+  {
+    ScopedPhase s(timers_, Phase::Neighbor);
+    grid_.sort_order(p_, bin_, perm_);
+    p_.permute_owned(perm_, &hist_);
+  }
+  {
+    ScopedPhase s(timers_, Phase::Comm);
+    ex_->build_ghosts(p_);
+  }
+  ScopedPhase s(timers_, Phase::Neighbor);
+  grid_.build(p_, bin_, c_.skin, pairs_);
+  build_walls();
+  unpack_history();
+  for (std::size_t a = 0; a < p_.n_owned; ++a) p_.x0[a] = p_.x[a];
+  ++counters_.rebuilds;
+}
+
+void Engine::pre_force() {
+  ScopedPhase s(timers_, Phase::Integrate);
+  const double dt = c_.run.dt, h = 0.5 * dt;
+  const std::size_t n = p_.n_owned;
+  auto& P = p_;
+  switch (c_.run.integrator) {
+  case Integrator::VelocityVerlet: // kick-drift; the second kick is in post_force()
+    for (std::size_t i = 0; i < n; ++i) {
+      P.v[i] += (h * P.inv_mass[i]) * P.f[i];
+      P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
+      P.x[i] += dt * P.v[i];
+    }
+    break;
+  case Integrator::EulerThesis: // x^{n+1} = x^n + v^n dt, v^{n+1} = v^n + a^n dt (§9.3)
+    for (std::size_t i = 0; i < n; ++i) {
+      P.x[i] += dt * P.v[i];
+      P.v[i] += (dt * P.inv_mass[i]) * P.f[i];
+      P.w[i] += (dt * P.inv_inertia[i]) * P.t[i];
+    }
+    break;
+  case Integrator::EulerSymplectic: // v first, then x with the new v
+    for (std::size_t i = 0; i < n; ++i) {
+      P.v[i] += (dt * P.inv_mass[i]) * P.f[i];
+      P.w[i] += (dt * P.inv_inertia[i]) * P.t[i];
+      P.x[i] += dt * P.v[i];
+    }
+    break;
+  case Integrator::AdamsBashforth2: // v += dt/2 (3 a^n - a^{n-1}), x += dt/2 (3 v^n - v^{n-1})
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 a = P.f[i] * P.inv_mass[i], al = P.t[i] * P.inv_inertia[i];
+      P.x[i] += h * (3.0 * P.v[i] - P.v_prev[i]);
+      P.v_prev[i] = P.v[i];
+      P.v[i] += h * (3.0 * a - P.a_prev[i]);
+      P.a_prev[i] = a;
+      P.w_prev[i] = P.w[i];
+      P.w[i] += h * (3.0 * al - P.alpha_prev[i]);
+      P.alpha_prev[i] = al;
+    }
+    break;
+  }
+}
+
+void Engine::post_force() {
+  if (c_.run.integrator != Integrator::VelocityVerlet) return;
+  ScopedPhase s(timers_, Phase::Integrate);
+  const double h = 0.5 * c_.run.dt;
+  for (std::size_t i = 0; i < p_.n_owned; ++i) {
+    p_.v[i] += (h * p_.inv_mass[i]) * p_.f[i];
+    p_.w[i] += (h * p_.inv_inertia[i]) * p_.t[i];
+  }
+}
+
+template <bool kClip> void Engine::pair_forces() {
+  ScopedPhase s(timers_, Phase::Contacts);
+  const double dt = c_.run.dt;
+  const std::size_t no = p_.n_owned, np = pairs_.size();
+  const int nt = c_.ntypes();
+  auto& P = p_;
+  double worst = 0;
+  std::size_t worst_k = 0;
+  std::int64_t cross = 0, cross_slide = 0;
+  ContactOut out;
+  for (std::size_t k = 0; k < np; ++k) {
+    const std::uint32_t i = pairs_.i[k], j = pairs_.j[k];
+    const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
+    if (!pair_contact<kClip>(L, P.x[i], P.x[j], P.v[i], P.v[j], P.w[i], P.w[j], P.radius[i],
+                             P.radius[j], P.mass[i], P.mass[j], dt, pairs_.shear[k], out))
+      continue;
+    P.f[i] += out.f;
+    P.f[j] -= out.f;
+    P.t[i] += P.radius[i] * out.nxft;
+    P.t[j] += P.radius[j] * out.nxft;
+    const double ratio = out.overlap / (2.0 * std::min(P.radius[i], P.radius[j]));
+    if (ratio > worst) worst = ratio, worst_k = k;
+    if (i >= no || j >= no) ++cross, cross_slide += out.sliding;
+  }
+  counters_.cross_contacts += cross;
+  counters_.cross_sliding += cross_slide;
+  if (worst > max_overlap_) {
+    max_overlap_ = worst;
+    overlap_id_ = P.id[pairs_.i[worst_k]], overlap_partner_ = P.id[pairs_.j[worst_k]];
+  }
+}
+
+template <bool kClip> void Engine::wall_forces() {
+  ScopedPhase s(timers_, Phase::Walls);
+  const double dt = c_.run.dt;
+  const Vec3& Lbox = c_.domain.size;
+  auto& P = p_;
+  ContactOut out;
+  for (std::size_t k = 0; k < walls_.size(); ++k) {
+    const std::uint32_t i = walls_.i[k];
+    const int w = walls_.wall[k], ax = w / 2;
+    const bool hi = w % 2;
+    const double gap = hi ? Lbox[ax] - P.x[i][ax] : P.x[i][ax];
+    Vec3 n = Vec3::Zero();
+    n[ax] = hi ? 1.0 : -1.0;
+    if (!wall_contact<kClip>(laws_.wall[P.type[i]], n, gap, P.v[i], P.w[i], P.radius[i],
+                             P.mass[i], dt, walls_.shear[k], out))
+      continue;
+    P.f[i] += out.f;
+    P.t[i] += P.radius[i] * out.nxft;
+    const double ratio = out.overlap / (2.0 * P.radius[i]);
+    if (ratio > max_overlap_) max_overlap_ = ratio, overlap_id_ = P.id[i], overlap_partner_ = -(w + 1);
+  }
+}
+
+void Engine::compute_forces() {
+  const Vec3 g = c_.run.gravity;
+  for (std::size_t i = 0; i < p_.size(); ++i) p_.f[i] = p_.mass[i] * g, p_.t[i].setZero();
+  max_overlap_ = 0;
+  if (c_.contact.clip_attractive) pair_forces<true>(), wall_forces<true>();
+  else pair_forces<false>(), wall_forces<false>();
+}
+
+void Engine::check_watchdogs(double disp2, double flags[3]) {
+  // One reduction per step: [max displacement^2 since rebuild, NaN, outside, max overlap].
+  double loc[4] = {disp2, flags[0], flags[1], max_overlap_}, glob[4];
+  {
+    ScopedPhase s(timers_, Phase::Comm);
+    MPI_Allreduce(loc, glob, 4, MPI_DOUBLE, MPI_MAX, comm_);
+  }
+  if (glob[1] > 0) fail(1);
+  if (glob[2] > 0) fail(2);
+  if (glob[3] > c_.watchdog.max_overlap) fail(3);
+  flags[2] = glob[0];
+}
+
+void Engine::step() {
+  pre_force();
+  // Watchdogs on the owned particles, fused with the displacement check of the Verlet list.
+  double disp2 = 0, flags[3] = {0, 0, 0};
+  {
+    ScopedPhase s(timers_, Phase::Diagnostics);
+    const Vec3& L = c_.domain.size;
+    const bool per[3] = {c_.domain.periodic[0], c_.domain.periodic[1], false};
+    for (std::size_t i = 0; i < p_.n_owned; ++i) {
+      const Vec3& x = p_.x[i];
+      disp2 = std::max(disp2, (x - p_.x0[i]).squaredNorm());
+      if (!std::isfinite(x.sum() + p_.v[i].sum() + p_.w[i].sum())) flags[0] = 1;
+      for (int k = 0; k < 3; ++k)
+        if (!per[k] && (x[k] < 0 || x[k] > L[k])) flags[1] = 1;
+    }
+    if (p_.n_owned == 0) ++counters_.empty_rank_steps;
+  }
+  check_watchdogs(disp2, flags);
+  const double half_skin = 0.5 * c_.skin;
+  if (flags[2] > half_skin * half_skin) rebuild();
+  else {
+    ScopedPhase s(timers_, Phase::Comm);
+    ex_->forward(p_);
+  }
+  compute_forces();
+  post_force();
+  ++step_;
+}
+
+void Engine::fail(int code) {
+  // Gather one candidate per rank (small, only on failure) and name the lowest id.
+  struct Rec {
+    double found, id, partner, x, y, z, vx, vy, vz, value;
+  } mine{};
+  auto set = [&](std::size_t i, double partner, double value) {
+    mine = {1, double(p_.id[i]), partner, p_.x[i][0], p_.x[i][1], p_.x[i][2],
+            p_.v[i][0], p_.v[i][1], p_.v[i][2], value};
+  };
+  const Vec3& L = c_.domain.size;
+  for (std::size_t i = 0; i < p_.n_owned && !mine.found; ++i) {
+    const Vec3& x = p_.x[i];
+    if (code == 1 && !std::isfinite(x.sum() + p_.v[i].sum() + p_.w[i].sum())) set(i, -1, 0);
+    if (code == 2)
+      for (int k = 0; k < 3; ++k) {
+        const bool per = k < 2 && c_.domain.periodic[k];
+        if (!per && (x[k] < 0 || x[k] > L[k])) set(i, k, 0);
+      }
+    if (code == 3 && p_.id[i] == overlap_id_ && max_overlap_ > c_.watchdog.max_overlap)
+      set(i, double(overlap_partner_), max_overlap_);
+  }
+  int size = 1;
+  MPI_Comm_size(comm_, &size);
+  std::vector<Rec> all(size);
+  MPI_Allgather(&mine, sizeof(Rec), MPI_BYTE, all.data(), sizeof(Rec), MPI_BYTE, comm_);
+  Rec r{};
+  for (const auto& a : all)
+    if (a.found && (!r.found || (code == 3 ? a.value > r.value : a.id < r.id))) r = a;
+  const double tc = derived_.t_contact, dt = c_.run.dt;
+  const std::string when = fmt::format("at step {} (t = {:.6g} s)", step_ + 1, time() + dt);
+  const std::string dtinfo = fmt::format(
+      "contact time t_c = {:.4g} s ({}), dt = {:.4g} s = t_c/{:.1f}; a safe dt is <= t_c/10 = "
+      "{:.4g} s, 20-50 steps per contact recommended",
+      tc, derived_.t_contact_setter, dt, tc / dt, tc / 10);
+  std::string msg;
+  if (code == 1)
+    msg = fmt::format("numerical blow-up {}: particle {} has a non-finite position or velocity. "
+                      "Likely cause: dt too large for the contact stiffness or an unstable "
+                      "integrator ({}); {}",
+                      when, std::int64_t(r.id), config::name(c_.run.integrator), dtinfo);
+  else if (code == 2)
+    msg = fmt::format("particle {} left the column {} at ({:.6g}, {:.6g}, {:.6g}) m with velocity "
+                      "({:.4g}, {:.4g}, {:.4g}) m/s (axis {}). Likely cause: {}; {}",
+                      std::int64_t(r.id), when, r.x, r.y, r.z, r.vx, r.vy, r.vz, "xyz"[int(r.partner)],
+                      int(r.partner) == 2 && !c_.domain.top_wall
+                          ? "the top is open (domain.top_wall = false) and it was thrown upwards"
+                          : "it passed through a wall because dt is too large for the wall "
+                            "stiffness, or it started outside",
+                      dtinfo);
+  else
+    msg = fmt::format("overlap of {:.3g} % of a diameter {} between particle {} and {} at "
+                      "({:.6g}, {:.6g}, {:.6g}) m exceeds watchdog.max_overlap = {} %. Likely "
+                      "cause: dt too large for the stiffness, or kn too soft for the impact speed "
+                      "(largest overlap ~ v_impact sqrt(m*/kn)); {}",
+                      100 * r.value, when, std::int64_t(r.id),
+                      r.partner < 0 ? fmt::format("wall {}", -int(r.partner) - 1)
+                                    : fmt::format("{}", std::int64_t(r.partner)),
+                      r.x, r.y, r.z, 100 * c_.watchdog.max_overlap, dtinfo);
+  throw RuntimeFailure(msg);
+}
+
+Stats Engine::stats() const {
+  double loc[8] = {0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, wall contacts, px, py, pz, n
+  double mx[2] = {0, -1e300};                // overlap ratio, top
+  const std::size_t no = p_.n_owned;
+  for (std::size_t i = 0; i < no; ++i) {
+    loc[0] += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
+    loc[1] += 0.5 / p_.inv_inertia[i] * p_.w[i].squaredNorm();
+    for (int k = 0; k < 3; ++k) loc[4 + k] += p_.mass[i] * p_.v[i][k];
+    mx[1] = std::max(mx[1], p_.x[i][2] + p_.radius[i]);
+  }
+  loc[7] = double(no);
+  for (std::size_t k = 0; k < pairs_.size(); ++k) {
+    const auto i = pairs_.i[k], j = pairs_.j[k];
+    const double rs = p_.radius[i] + p_.radius[j];
+    const double d2 = (p_.x[i] - p_.x[j]).squaredNorm();
+    if (d2 < rs * rs) {
+      loc[2] += (i < no && j < no) ? 1.0 : 0.5; // a cross-rank pair is counted on both ranks
+      mx[0] = std::max(mx[0], (rs - std::sqrt(d2)) / (2 * std::min(p_.radius[i], p_.radius[j])));
+    }
+  }
+  const Vec3& L = c_.domain.size;
+  for (std::size_t k = 0; k < walls_.size(); ++k) {
+    const auto i = walls_.i[k];
+    const int ax = walls_.wall[k] / 2;
+    const double gap = (walls_.wall[k] % 2) ? L[ax] - p_.x[i][ax] : p_.x[i][ax];
+    if (gap < p_.radius[i]) loc[3] += 1;
+  }
+  double glob[8], gmx[2];
+  MPI_Allreduce(loc, glob, 8, MPI_DOUBLE, MPI_SUM, comm_);
+  MPI_Allreduce(mx, gmx, 2, MPI_DOUBLE, MPI_MAX, comm_);
+  Stats s;
+  s.ke_trans = glob[0], s.ke_rot = glob[1], s.contacts = glob[2], s.wall_contacts = glob[3];
+  s.momentum[0] = glob[4], s.momentum[1] = glob[5], s.momentum[2] = glob[6];
+  s.n = std::int64_t(glob[7]);
+  s.max_overlap = gmx[0], s.top = gmx[1];
+  return s;
+}
+
+Counters Engine::counters() const {
+  std::int64_t loc[5] = {counters_.rebuilds, counters_.migrations, counters_.cross_contacts,
+                         counters_.cross_sliding, counters_.empty_rank_steps};
+  std::int64_t glob[5];
+  MPI_Allreduce(loc, glob, 5, MPI_INT64_T, MPI_SUM, comm_);
+  int size = 1;
+  MPI_Comm_size(comm_, &size);
+  Counters c;
+  c.rebuilds = glob[0] / size; // every rank rebuilds together
+  c.migrations = glob[1], c.cross_contacts = glob[2], c.cross_sliding = glob[3];
+  c.empty_rank_steps = glob[4];
+  return c;
+}
+
+void Engine::run(std::int64_t n) {
+  const std::int64_t every = c_.output.progress_every > 0 ? c_.output.progress_every
+                                                          : std::max<std::int64_t>(1, n / 20);
+  const std::int64_t diag_every = c_.output.diagnostics_every > 0
+                                      ? c_.output.diagnostics_every
+                                      : std::max<std::int64_t>(1, n / 100);
+  std::FILE* diag = nullptr;
+  if (rank_ == 0 && !c_.output.directory.empty()) {
+    diag = std::fopen((c_.output.directory + "/diagnostics.csv").c_str(), "w");
+    if (diag)
+      std::fprintf(diag, "step,time_s,particles,ke_trans_J,ke_rot_J,contacts,"
+                         "contacts_per_particle,wall_contacts,max_overlap_ratio,top_m\n");
+  }
+  auto write_diag = [&] {
+    const Stats s = stats();
+    if (diag)
+      std::fprintf(diag, "%lld,%.9g,%lld,%.9g,%.9g,%.0f,%.6f,%.0f,%.6g,%.9g\n",
+                   static_cast<long long>(step_), time(), static_cast<long long>(s.n), s.ke_trans,
+                   s.ke_rot, s.contacts, s.n ? 2 * s.contacts / double(s.n) : 0.0,
+                   s.wall_contacts, s.max_overlap, s.top);
+  };
+  write_diag();
+  const double t0 = MPI_Wtime();
+  double diag_time = 0;
+  const std::int64_t first = step_;
+  for (std::int64_t k = 1; k <= n; ++k) {
+    step();
+    if (k % diag_every == 0 || k == n) {
+      const double d0 = MPI_Wtime();
+      write_diag();
+      diag_time += MPI_Wtime() - d0;
+    }
+    if (k % every == 0 || k == n) {
+      const double el = MPI_Wtime() - t0;
+      const double sps = double(k) / el;
+      log_.infof("step {:>9}/{} ({:5.1f}%)  t = {:.6g} s  {:.0f} steps/s  {:.3g} particle-steps/s "
+                 " ETA {:.1f} s",
+                 step_, first + n, 100.0 * double(k) / double(n), time(), sps,
+                 sps * double(n_global_), double(n - k) / sps);
+    }
+  }
+  loop_seconds_ = MPI_Wtime() - t0 - diag_time;
+  if (diag) std::fclose(diag);
+}
+
+void Engine::write_state_csv(const std::string& path) const {
+  std::string buf;
+  if (rank_ == 0) buf = "id,type,x,y,z,vx,vy,vz,wx,wy,wz,radius,mass\n";
+  for (std::size_t i = 0; i < p_.n_owned; ++i)
+    buf += fmt::format("{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},"
+                       "{:.17g},{:.17g},{:.17g}\n",
+                       p_.id[i], p_.type[i], p_.x[i][0], p_.x[i][1], p_.x[i][2], p_.v[i][0],
+                       p_.v[i][1], p_.v[i][2], p_.w[i][0], p_.w[i][1], p_.w[i][2], p_.radius[i],
+                       p_.mass[i]);
+  long long len = static_cast<long long>(buf.size()), off = 0;
+  MPI_Exscan(&len, &off, 1, MPI_LONG_LONG, MPI_SUM, comm_);
+  if (rank_ == 0) off = 0;
+  MPI_File fh;
+  if (MPI_File_open(comm_, path.c_str(), MPI_MODE_CREATE | MPI_MODE_WRONLY, MPI_INFO_NULL, &fh) !=
+      MPI_SUCCESS)
+    throw std::runtime_error("cannot open " + path + " for writing");
+  MPI_File_set_size(fh, 0);
+  MPI_File_write_at_all(fh, off, buf.data(), int(buf.size()), MPI_CHAR, MPI_STATUS_IGNORE);
+  MPI_File_close(&fh);
+}
+
+} // namespace px::dem

@@ -1,0 +1,86 @@
+#include "px/dem/particles.hpp"
+
+#include <numbers>
+
+namespace px::dem {
+
+void ParticleStore::resize(std::size_t n) {
+  id.resize(n), type.resize(n), radius.resize(n), mass.resize(n), inv_mass.resize(n);
+  inv_inertia.resize(n), x.resize(n), v.resize(n), w.resize(n), f.resize(n), t.resize(n);
+  x0.resize(n);
+  if (ab2_) a_prev.resize(n), v_prev.resize(n), alpha_prev.resize(n), w_prev.resize(n);
+}
+
+void ParticleStore::reserve(std::size_t n) {
+  id.reserve(n), type.reserve(n), radius.reserve(n), mass.reserve(n), inv_mass.reserve(n);
+  inv_inertia.reserve(n), x.reserve(n), v.reserve(n), w.reserve(n), f.reserve(n), t.reserve(n);
+  x0.reserve(n);
+  if (ab2_) a_prev.reserve(n), v_prev.reserve(n), alpha_prev.reserve(n), w_prev.reserve(n);
+}
+
+void ParticleStore::set_mass(std::size_t i, double r, double density) {
+  radius[i] = r;
+  mass[i] = density * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  inv_mass[i] = 1.0 / mass[i];
+  inv_inertia[i] = 1.0 / (0.4 * mass[i] * r * r); // solid sphere I = 2/5 m r^2
+}
+
+std::size_t ParticleStore::add(std::int64_t gid, int ty, double r, double density,
+                               const Vec3& pos, const Vec3& vel, const Vec3& omega) {
+  const std::size_t i = n_owned;
+  resize(n_owned + n_ghost + 1);
+  if (n_ghost) copy(i, n_owned + n_ghost); // keep ghost block contiguous (set-up only)
+  id[i] = gid, type[i] = ty;
+  set_mass(i, r, density);
+  x[i] = pos, v[i] = vel, w[i] = omega, f[i].setZero(), t[i].setZero(), x0[i] = pos;
+  if (ab2_) a_prev[i].setZero(), v_prev[i] = vel, alpha_prev[i].setZero(), w_prev[i] = omega;
+  ++n_owned;
+  return i;
+}
+
+void ParticleStore::copy(std::size_t from, std::size_t to) {
+  id[to] = id[from], type[to] = type[from], radius[to] = radius[from], mass[to] = mass[from];
+  inv_mass[to] = inv_mass[from], inv_inertia[to] = inv_inertia[from];
+  x[to] = x[from], v[to] = v[from], w[to] = w[from], f[to] = f[from], t[to] = t[from];
+  x0[to] = x0[from];
+  if (ab2_) {
+    a_prev[to] = a_prev[from], v_prev[to] = v_prev[from];
+    alpha_prev[to] = alpha_prev[from], w_prev[to] = w_prev[from];
+  }
+}
+
+namespace {
+template <class T, class Tmp>
+void apply(std::vector<T>& a, const std::vector<std::uint32_t>& perm, Tmp& tmp) {
+  const std::size_t n = perm.size();
+  tmp.resize(n);
+  for (std::size_t k = 0; k < n; ++k) tmp[k] = a[perm[k]];
+  std::copy(tmp.begin(), tmp.begin() + n, a.begin());
+}
+} // namespace
+
+void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm, HistoryRows* hist) {
+  apply(id, perm, tmp_i64_);
+  apply(type, perm, tmp_i32_);
+  apply(radius, perm, tmp_d_), apply(mass, perm, tmp_d_), apply(inv_mass, perm, tmp_d_);
+  apply(inv_inertia, perm, tmp_d_);
+  apply(x, perm, tmp_v_), apply(v, perm, tmp_v_), apply(w, perm, tmp_v_);
+  apply(f, perm, tmp_v_), apply(t, perm, tmp_v_), apply(x0, perm, tmp_v_);
+  if (ab2_) {
+    apply(a_prev, perm, tmp_v_), apply(v_prev, perm, tmp_v_);
+    apply(alpha_prev, perm, tmp_v_), apply(w_prev, perm, tmp_v_);
+  }
+  if (hist && !hist->offset.empty()) {
+    HistoryRows h;
+    h.offset.resize(perm.size() + 1);
+    h.offset[0] = 0;
+    for (std::size_t k = 0; k < perm.size(); ++k) {
+      const auto b = hist->offset[perm[k]], e = hist->offset[perm[k] + 1];
+      for (auto q = b; q < e; ++q) h.partner.push_back(hist->partner[q]), h.shear.push_back(hist->shear[q]);
+      h.offset[k + 1] = std::int64_t(h.partner.size());
+    }
+    *hist = std::move(h);
+  }
+}
+
+} // namespace px::dem

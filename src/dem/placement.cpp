@@ -1,0 +1,250 @@
+#include "px/dem/placement.hpp"
+
+#include "px/core/error.hpp"
+
+#include <cmath>
+#include <fmt/format.h>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <unordered_map>
+
+namespace px::dem {
+
+namespace {
+std::uint64_t splitmix(std::uint64_t z) {
+  z += 0x9e3779b97f4a7c15ULL;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+double normal(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
+  // Box-Muller from two hashed uniforms.
+  const double u1 = 1.0 - hash_uniform(seed, id, draw), u2 = hash_uniform(seed, id, draw + 1);
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+}
+
+void check_inside(const config::Case& c, const Vec3& x, double r, const std::string& what) {
+  for (int k = 0; k < 3; ++k) {
+    const bool per = k < 2 && c.domain.periodic[k];
+    if (per) continue;
+    if (x[k] - r < -1e-12 * c.domain.size[k] || x[k] + r > c.domain.size[k] * (1 + 1e-12))
+      throw InputError(fmt::format("{}: particle at ({}, {}, {}) with radius {} lies outside the "
+                                   "column [0, {}] x [0, {}] x [0, {}]",
+                                   what, x[0], x[1], x[2], r, c.domain.size[0], c.domain.size[1],
+                                   c.domain.size[2]));
+  }
+}
+
+Vec3 wrap(const config::Case& c, Vec3 x) {
+  for (int k = 0; k < 2; ++k)
+    if (c.domain.periodic[k]) {
+      x[k] = std::fmod(x[k], c.domain.size[k]);
+      if (x[k] < 0) x[k] += c.domain.size[k];
+    }
+  return x;
+}
+
+std::int64_t place_lattice(const config::Case& c, const config::Placement& pl,
+                           const grid::Decomposition& dec, ParticleStore& p, std::int64_t base) {
+  const auto& ty = c.types[pl.type];
+  const double a = pl.spacing * ty.size.largest();
+  int n[3];
+  for (int k = 0; k < 3; ++k) n[k] = int(std::floor((pl.hi[k] - pl.lo[k]) / a + 1e-9));
+  const std::uint64_t seed = c.run.seed;
+  std::int64_t placed = 0;
+  for (int kz = 0; kz < n[2] && placed < pl.count; ++kz)
+    for (int ky = 0; ky < n[1] && placed < pl.count; ++ky)
+      for (int kx = 0; kx < n[0] && placed < pl.count; ++kx) {
+        const std::int64_t gid = base + placed++;
+        const std::uint64_t u = std::uint64_t(gid);
+        const double d = sample_diameter(ty.size, seed, u);
+        Vec3 x = pl.lo + a * Vec3(kx + 0.5, ky + 0.5, kz + 0.5);
+        const double half_gap = 0.5 * (a - d);
+        for (int k = 0; k < 3; ++k)
+          x[k] += pl.jitter * half_gap * (2.0 * hash_uniform(seed, u, 10 + k) - 1.0);
+        x = wrap(c, x);
+        if (dec.owner(x) != dec.rank()) continue;
+        Vec3 v = pl.velocity;
+        for (int k = 0; k < 3; ++k)
+          v[k] += pl.velocity_jitter * (2.0 * hash_uniform(seed, u, 20 + k) - 1.0);
+        p.add(gid, pl.type, 0.5 * d, ty.density, x, v, Vec3::Zero());
+      }
+  return placed;
+}
+
+struct FileParticle {
+  std::int64_t file_id;
+  double d, rho;
+  Vec3 x, v{0, 0, 0}, w{0, 0, 0};
+};
+
+std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("{}: cannot open the particle file", path));
+  std::string line;
+  std::vector<FileParticle> out;
+  std::unordered_map<std::int64_t, std::size_t> index;
+  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  int section = 0; // 0 header, 1 atoms, 2 velocities, 3 other
+  long lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    const auto hash = line.find('#');
+    std::string body = line.substr(0, hash);
+    std::istringstream ss(body);
+    std::string first;
+    if (!(ss >> first)) continue;
+    if (first == "Atoms") { section = 1; continue; }
+    if (first == "Velocities") { section = 2; continue; }
+    if (std::isalpha(static_cast<unsigned char>(first[0]))) { section = 3; continue; }
+    if (section == 0) {
+      std::istringstream s2(body);
+      double a, b;
+      std::string k1, k2;
+      if (s2 >> a >> b >> k1 >> k2) {
+        const int ax = k1 == "xlo" ? 0 : k1 == "ylo" ? 1 : k1 == "zlo" ? 2 : -1;
+        if (ax >= 0) lo[ax] = a, hi[ax] = b;
+      }
+      continue;
+    }
+    std::istringstream s2(body);
+    if (section == 1) {
+      FileParticle fp;
+      int type;
+      if (!(s2 >> fp.file_id >> type >> fp.d >> fp.rho >> fp.x[0] >> fp.x[1] >> fp.x[2]))
+        throw InputError(fmt::format("{}:{}: expected 'id type diameter density x y z' in the "
+                                     "Atoms section (atom_style sphere)",
+                                     path, lineno));
+      if (!(fp.d > 0) || !(fp.rho > 0))
+        throw InputError(fmt::format("{}:{}: diameter {} and density {} must be > 0", path,
+                                     lineno, fp.d, fp.rho));
+      index[fp.file_id] = out.size();
+      out.push_back(fp);
+    } else if (section == 2) {
+      std::int64_t id;
+      Vec3 v, w;
+      if (!(s2 >> id >> v[0] >> v[1] >> v[2] >> w[0] >> w[1] >> w[2]))
+        throw InputError(fmt::format("{}:{}: expected 'id vx vy vz wx wy wz' in Velocities", path,
+                                     lineno));
+      auto it = index.find(id);
+      if (it == index.end())
+        throw InputError(fmt::format("{}:{}: velocity for unknown atom id {}", path, lineno, id));
+      out[it->second].v = v, out[it->second].w = w;
+    }
+  }
+  if (out.empty()) throw InputError(fmt::format("{}: no Atoms section with particles", path));
+  box = Vec3(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]);
+  return out;
+}
+
+std::vector<FileParticle> read_csv(const std::string& path, double default_rho) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("{}: cannot open the particle file", path));
+  std::string line;
+  std::vector<FileParticle> out;
+  long lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    for (char& ch : line)
+      if (ch == ',') ch = ' ';
+    const auto hash = line.find('#');
+    std::istringstream ss(line.substr(0, hash));
+    std::vector<double> vals;
+    for (double v; ss >> v;) vals.push_back(v);
+    if (vals.empty()) continue;
+    if (vals.size() != 4 && vals.size() != 7)
+      throw InputError(fmt::format("{}:{}: expected 'x y z diameter [vx vy vz]', found {} "
+                                   "numbers",
+                                   path, lineno, vals.size()));
+    FileParticle fp;
+    fp.file_id = std::int64_t(out.size());
+    fp.x = Vec3(vals[0], vals[1], vals[2]);
+    fp.d = vals[3];
+    fp.rho = default_rho;
+    if (!(fp.d > 0)) throw InputError(fmt::format("{}:{}: diameter {} must be > 0", path, lineno, fp.d));
+    if (vals.size() == 7) fp.v = Vec3(vals[4], vals[5], vals[6]);
+    out.push_back(fp);
+  }
+  if (out.empty()) throw InputError(fmt::format("{}: no particles in the file", path));
+  return out;
+}
+
+std::int64_t place_file(const config::Case& c, const config::Placement& pl,
+                        const grid::Decomposition& dec, ParticleStore& p, std::int64_t base) {
+  Vec3 box(0, 0, 0);
+  const auto parts = pl.format == config::FileFormat::LammpsData
+                         ? read_lammps(pl.path, box)
+                         : read_csv(pl.path, c.types[pl.type].density);
+  Vec3 period = pl.tile_period;
+  for (int k = 0; k < 3; ++k)
+    if (period[k] <= 0) period[k] = box[k];
+  std::int64_t gid = base;
+  const double dmax = c.types[pl.type].size.largest();
+  for (int ty = 0; ty < pl.tile[1]; ++ty)
+    for (int tx = 0; tx < pl.tile[0]; ++tx)
+      for (const auto& fp : parts) {
+        const std::int64_t id = gid++;
+        const Vec3 x = fp.x + pl.offset + Vec3(tx * period[0], ty * period[1], 0);
+        check_inside(c, wrap(c, x), 0.0,
+                     fmt::format("{} (particle {} of the file)", pl.path, fp.file_id));
+        if (fp.d > dmax * (1 + 1e-9))
+          throw InputError(fmt::format("{}: particle {} has diameter {} m, larger than the "
+                                       "largest diameter {} m of type '{}' (the neighbour search "
+                                       "and contact time are sized from the type)",
+                                       pl.path, fp.file_id, fp.d, dmax, c.types[pl.type].name));
+        const Vec3 xw = wrap(c, x);
+        if (dec.owner(xw) != dec.rank()) continue;
+        p.add(id, pl.type, 0.5 * fp.d, fp.rho, xw, fp.v + pl.velocity, fp.w);
+      }
+  return gid - base;
+}
+} // namespace
+
+double hash_uniform(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
+  const std::uint64_t h = splitmix(splitmix(seed ^ 0x5851f42d4c957f2dULL) ^ splitmix(splitmix(id) + draw));
+  return double(h >> 11) * (1.0 / 9007199254740992.0);
+}
+
+double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id) {
+  using K = config::SizeKind;
+  switch (s.kind) {
+  case K::Monodisperse: return s.d;
+  case K::Uniform: return s.d_min + hash_uniform(seed, id, 0) * (s.d_max - s.d_min);
+  case K::Discrete: {
+    const double u = hash_uniform(seed, id, 0);
+    double acc = 0;
+    for (std::size_t k = 0; k < s.diameters.size(); ++k) {
+      acc += s.fractions[k];
+      if (u < acc) return s.diameters[k];
+    }
+    return s.diameters.back();
+  }
+  case K::Normal:
+  case K::Lognormal: {
+    const double s2 = std::log(1 + s.d_std * s.d_std / (s.d_mean * s.d_mean));
+    const double mu = std::log(s.d_mean) - 0.5 * s2;
+    for (std::uint64_t k = 0; k < 1000; ++k) { // rejection to the cut-offs [d_min, d_max]
+      const double g = normal(seed, id, 2 + 2 * k);
+      const double d = s.kind == K::Normal ? s.d_mean + s.d_std * g : std::exp(mu + std::sqrt(s2) * g);
+      if (d >= s.d_min && d <= s.d_max) return d;
+    }
+    return std::clamp(s.d_mean, s.d_min, s.d_max);
+  }
+  }
+  return s.d;
+}
+
+std::int64_t place_particles(const config::Case& c, const grid::Decomposition& dec,
+                             ParticleStore& p) {
+  std::int64_t base = 0;
+  for (std::size_t k = 0; k < c.placement.size(); ++k) {
+    const auto& pl = c.placement[k];
+    base += pl.method == config::PlacementMethod::Lattice ? place_lattice(c, pl, dec, p, base)
+                                                          : place_file(c, pl, dec, p, base);
+  }
+  return base;
+}
+
+} // namespace px::dem
