@@ -1,1 +1,61 @@
-# placeholder, replaced below
+find_package(GTest REQUIRED)
+
+# Environment for MPI tests run as root in containers and CI (harmless otherwise).
+set(PX_TEST_ENV "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
+
+# ---- serial unit tests ---------------------------------------------------------------------
+add_executable(px_unit_tests unit/test_config.cpp unit/test_kernels.cpp unit/mpi_main.cpp)
+target_link_libraries(px_unit_tests PRIVATE px GTest::gtest)
+target_compile_options(px_unit_tests PRIVATE ${PX_WARNINGS})
+target_compile_definitions(px_unit_tests PRIVATE PX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_test(NAME unit COMMAND px_unit_tests)
+set_tests_properties(unit PROPERTIES LABELS unit TIMEOUT 120 ENVIRONMENT "${PX_TEST_ENV}")
+
+# ---- MPI tests: any rank count; registered at 1, 2 and 3 ranks -------------------------------
+function(px_mpi_test name)
+  cmake_parse_arguments(A "" "TIMEOUT;LABEL" "SOURCES;RANKS" ${ARGN})
+  add_executable(${name} ${A_SOURCES} unit/mpi_main.cpp)
+  target_link_libraries(${name} PRIVATE px GTest::gtest)
+  target_compile_options(${name} PRIVATE ${PX_WARNINGS})
+  target_compile_definitions(${name} PRIVATE PX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  foreach(np ${A_RANKS})
+    set(extra "")
+    if(np GREATER 2)
+      set(extra "--oversubscribe")
+    endif()
+    add_test(NAME ${name}_np${np}
+             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} ${extra}
+                     ${MPIEXEC_PREFLAGS} $<TARGET_FILE:${name}> ${MPIEXEC_POSTFLAGS})
+    set_tests_properties(${name}_np${np} PROPERTIES PROCESSORS ${np} TIMEOUT ${A_TIMEOUT}
+                         LABELS "${A_LABEL};np${np}" ENVIRONMENT "${PX_TEST_ENV}")
+  endforeach()
+endfunction()
+
+px_mpi_test(px_parallel_tests SOURCES mpi/test_parallel.cpp RANKS 1 2 3 TIMEOUT 600 LABEL mpi)
+px_mpi_test(px_verification_tests SOURCES verification/test_dem_physics.cpp RANKS 1 2
+            TIMEOUT 600 LABEL verification)
+
+# ---- command line: error paths of the executable ---------------------------------------------
+set(bad ${PROJECT_SOURCE_DIR}/cases/tests)
+function(px_cli_test name regex)
+  add_test(NAME cli_${name} COMMAND $<TARGET_FILE:px-hpc> ${ARGN})
+  set_tests_properties(cli_${name} PROPERTIES LABELS cli TIMEOUT 60 ENVIRONMENT "${PX_TEST_ENV}"
+                       PASS_REGULAR_EXPRESSION "${regex}"
+                       FAIL_REGULAR_EXPRESSION "MPI_ABORT|Segmentation|internal error")
+endfunction()
+px_cli_test(help "--check" --help)
+px_cli_test(version "PETSc 3\\.18" --version)
+px_cli_test(check "largest safe dt.*OK" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check)
+px_cli_test(misspelt_key "densty.*did you mean 'density'" ${bad}/bad-misspelt-key.toml --check)
+px_cli_test(bad_set "run.dt.*out of range" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml
+            --check --set run.dt=-1)
+px_cli_test(set_needs_quotes "not valid TOML.*quotes" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml
+            --check --set run.integrator=euler)
+px_cli_test(missing_file "cannot open the case file" ${bad}/does-not-exist.toml)
+px_cli_test(unknown_option "unknown option '--chek'" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --chek)
+px_cli_test(unsafe_dt "exceeds t_c/10.*allow_unsafe_dt" ${bad}/bad-unsafe-dt.toml)
+px_cli_test(blow_up "run stopped:.*overlap.*contact time" ${bad}/blow-up-overlap.toml)
+# PETSc options pass through to PETSc: -options_left reports them as seen by the options database
+px_cli_test(petsc_options "Option left: name:-my_petsc_flag value: 3"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set run.steps=10 --output
+            ${CMAKE_BINARY_DIR}/cli-out -my_petsc_flag 3 -options_left)

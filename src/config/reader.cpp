@@ -66,6 +66,18 @@ void Table::fail(const std::string& key, const std::string& what) const {
   throw InputError(fmt::format("{} {}", where(key), what));
 }
 
+void Table::missing(const std::string& key, const std::string& what) const {
+  // A required key is absent: if an unknown key of this table is a near miss, name it.
+  std::string hint;
+  if (t_)
+    for (const auto& [k, v] : *t_) {
+      const std::string other(k.str());
+      if (!seen_.count(other) && nearest(other, {key}) == key)
+        hint = fmt::format("; found '{}' (did you mean '{}'?)", other, key);
+    }
+  fail(key, fmt::format("is required ({}){}", what, hint));
+}
+
 const toml::node* Table::node(const std::string& key) {
   seen_.insert(key);
   return t_ ? t_->get(key) : nullptr;
@@ -92,7 +104,7 @@ static std::optional<double> as_real(const toml::node& n) {
 double Table::real(const std::string& key, std::optional<double> def, Range r) {
   const toml::node* n = node(key);
   if (!n) {
-    if (!def) fail(key, fmt::format("is required (a number, {})", r.text()));
+    if (!def) missing(key, fmt::format("a number, {}", r.text()));
     return *def;
   }
   auto v = as_real(*n);
@@ -104,7 +116,7 @@ double Table::real(const std::string& key, std::optional<double> def, Range r) {
 std::int64_t Table::integer(const std::string& key, std::optional<std::int64_t> def, Range r) {
   const toml::node* n = node(key);
   if (!n) {
-    if (!def) fail(key, fmt::format("is required (an integer, {})", r.text()));
+    if (!def) missing(key, fmt::format("an integer, {}", r.text()));
     return *def;
   }
   auto v = n->as_integer();
@@ -117,7 +129,7 @@ std::int64_t Table::integer(const std::string& key, std::optional<std::int64_t> 
 bool Table::boolean(const std::string& key, std::optional<bool> def) {
   const toml::node* n = node(key);
   if (!n) {
-    if (!def) fail(key, "is required (true or false)");
+    if (!def) missing(key, "true or false");
     return *def;
   }
   auto v = n->as_boolean();
@@ -128,7 +140,7 @@ bool Table::boolean(const std::string& key, std::optional<bool> def) {
 std::string Table::string(const std::string& key, std::optional<std::string> def) {
   const toml::node* n = node(key);
   if (!n) {
-    if (!def) fail(key, "is required (a string)");
+    if (!def) missing(key, "a string");
     return *def;
   }
   auto v = n->as_string();
@@ -153,7 +165,7 @@ std::vector<double> Table::reals(const std::string& key, std::optional<std::vect
                                  Range r) {
   const toml::node* n = node(key);
   if (!n) {
-    if (!def) fail(key, "is required (an array of numbers)");
+    if (!def) missing(key, "an array of numbers");
     return *def;
   }
   const toml::array* a = n->as_array();
@@ -173,7 +185,7 @@ std::vector<double> Table::reals(const std::string& key, std::optional<std::vect
 Vec3 Table::vec3(const std::string& key, std::optional<Vec3> def, Range r) {
   if (!has(key)) {
     seen_.insert(key);
-    if (!def) fail(key, "is required (an array of three numbers)");
+    if (!def) missing(key, "an array of three numbers");
     return *def;
   }
   auto v = reals(key, std::nullopt, r);

@@ -71,6 +71,8 @@ public:
   /// An error about `key` of this table, with file and line.
   [[noreturn]] void fail(const std::string& key, const std::string& what) const;
   std::string where(const std::string& key) const;
+  /// A required key is absent (names a misspelt near miss if the table has one).
+  [[noreturn]] void missing(const std::string& key, const std::string& what) const;
 
 private:
   const toml::node* node(const std::string& key);

@@ -12,6 +12,11 @@ namespace px::dem {
 
 using config::Integrator;
 
+namespace {
+const char* const kWallNames[6] = {"the wall x = 0", "the wall x = Lx", "the wall y = 0",
+                                   "the wall y = Ly", "the bottom wall z = 0", "the top wall z = H"};
+} // namespace
+
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
       p_(c.run.integrator == Integrator::AdamsBashforth2), laws_(c.contact, c.ntypes()) {
@@ -125,7 +130,7 @@ void Engine::rebuild() {
   }
   {
     ScopedPhase s(timers_, Phase::Neighbor);
-    grid_.sort_order(p_, bin_, perm_);
+    grid_.id_order(p_, perm_);
     p_.permute_owned(perm_, &hist_);
   }
   {
@@ -352,14 +357,15 @@ void Engine::fail(int code) {
                       "cause: dt too large for the stiffness, or kn too soft for the impact speed "
                       "(largest overlap ~ v_impact sqrt(m*/kn)); {}",
                       100 * r.value, when, std::int64_t(r.id),
-                      r.partner < 0 ? fmt::format("wall {}", -int(r.partner) - 1)
+                      r.partner < 0 ? std::string(kWallNames[-int(r.partner) - 1])
                                     : fmt::format("{}", std::int64_t(r.partner)),
                       r.x, r.y, r.z, 100 * c_.watchdog.max_overlap, dtinfo);
   throw RuntimeFailure(msg);
 }
 
 Stats Engine::stats() const {
-  double loc[8] = {0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, wall contacts, px, py, pz, n
+  double loc[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, walls, p[3], n, potential
+  const int nt = c_.ntypes();
   double mx[2] = {0, -1e300};                // overlap ratio, top
   const std::size_t no = p_.n_owned;
   for (std::size_t i = 0; i < no; ++i) {
@@ -374,7 +380,11 @@ Stats Engine::stats() const {
     const double rs = p_.radius[i] + p_.radius[j];
     const double d2 = (p_.x[i] - p_.x[j]).squaredNorm();
     if (d2 < rs * rs) {
-      loc[2] += (i < no && j < no) ? 1.0 : 0.5; // a cross-rank pair is counted on both ranks
+      const double share = (i < no && j < no) ? 1.0 : 0.5; // a cross-rank pair is on both ranks
+      loc[2] += share;
+      const auto& L = laws_.of(nt == 1 ? 0 : p_.type[i], nt == 1 ? 0 : p_.type[j]);
+      const double delta = rs - std::sqrt(d2);
+      loc[8] += share * 0.5 * (L.kn * delta * delta + L.kt * pairs_.shear[k].squaredNorm());
       mx[0] = std::max(mx[0], (rs - std::sqrt(d2)) / (2 * std::min(p_.radius[i], p_.radius[j])));
     }
   }
@@ -383,15 +393,21 @@ Stats Engine::stats() const {
     const auto i = walls_.i[k];
     const int ax = walls_.wall[k] / 2;
     const double gap = (walls_.wall[k] % 2) ? L[ax] - p_.x[i][ax] : p_.x[i][ax];
-    if (gap < p_.radius[i]) loc[3] += 1;
+    if (gap < p_.radius[i]) {
+      loc[3] += 1;
+      const auto& W = laws_.wall[p_.type[i]];
+      const double delta = p_.radius[i] - gap;
+      loc[8] += 0.5 * (W.kn * delta * delta + W.kt * walls_.shear[k].squaredNorm());
+    }
   }
-  double glob[8], gmx[2];
-  MPI_Allreduce(loc, glob, 8, MPI_DOUBLE, MPI_SUM, comm_);
+  double glob[9], gmx[2];
+  MPI_Allreduce(loc, glob, 9, MPI_DOUBLE, MPI_SUM, comm_);
   MPI_Allreduce(mx, gmx, 2, MPI_DOUBLE, MPI_MAX, comm_);
   Stats s;
   s.ke_trans = glob[0], s.ke_rot = glob[1], s.contacts = glob[2], s.wall_contacts = glob[3];
   s.momentum[0] = glob[4], s.momentum[1] = glob[5], s.momentum[2] = glob[6];
   s.n = std::int64_t(glob[7]);
+  s.potential = glob[8];
   s.max_overlap = gmx[0], s.top = gmx[1];
   return s;
 }

@@ -73,7 +73,23 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
           }
         }
       }
+  // Canonical order: by (smaller id, larger id). Each particle then accumulates its pair forces
+  // in the order of its partners' ids on every rank count, so 1- and N-rank runs add the same
+  // numbers in the same order (physics identical to the last bit, not just to round-off).
+  keys_.resize(out.i.size());
+  for (std::size_t k = 0; k < out.i.size(); ++k)
+    keys_[k] = {p.id[out.i[k]], p.id[out.j[k]], out.i[k], out.j[k]};
+  std::sort(keys_.begin(), keys_.end(), [](const Key& a, const Key& b) {
+    return a.a != b.a ? a.a < b.a : a.b < b.b;
+  });
+  for (std::size_t k = 0; k < keys_.size(); ++k) out.i[k] = keys_[k].i, out.j[k] = keys_[k].j;
   out.shear.assign(out.i.size(), Vec3::Zero());
+}
+
+void NeighborGrid::id_order(const ParticleStore& p, std::vector<std::uint32_t>& perm) {
+  perm.resize(p.n_owned);
+  for (std::size_t k = 0; k < p.n_owned; ++k) perm[k] = std::uint32_t(k);
+  std::sort(perm.begin(), perm.end(), [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
 }
 
 } // namespace px::dem

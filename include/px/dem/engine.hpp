@@ -21,6 +21,7 @@ namespace px::dem {
 struct Stats {
   std::int64_t n = 0;             ///< particles
   double ke_trans = 0, ke_rot = 0; ///< [J]
+  double potential = 0;           ///< elastic energy in normal and tangential springs [J]
   double contacts = 0;            ///< particle-particle contacts (delta > 0)
   double wall_contacts = 0;
   double max_overlap = 0;         ///< largest delta / smaller diameter [-]

@@ -35,6 +35,10 @@ public:
   void build(const ParticleStore& p, double bin, double extra, PairList& out);
   /// Permutation of owned particles that orders them by bin (for memory locality).
   void sort_order(const ParticleStore& p, double bin, std::vector<std::uint32_t>& perm);
+  /// Permutation of owned particles that orders them by global id. With the canonical pair
+  /// order this makes results independent of the rank count; for beds whose ids are spatially
+  /// coherent (lattice fills, bed files) it also keeps neighbours close in memory.
+  void id_order(const ParticleStore& p, std::vector<std::uint32_t>& perm);
 
 private:
   void bin_particles(const ParticleStore& p, std::size_t count, double bin);
@@ -42,6 +46,11 @@ private:
   double inv_bin_ = 1;
   int nb_[3] = {1, 1, 1};
   std::vector<std::uint32_t> start_, items_, cell_of_, fill_;
+  struct Key {
+    std::int64_t a, b;
+    std::uint32_t i, j;
+  };
+  std::vector<Key> keys_;
 };
 
 } // namespace px::dem

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# One-command set-up on Debian 12: install what is missing, build, then
+#   jobs/bootstrap.sh run    run the default case (cases/examples/column.toml) on 2 ranks
+#   jobs/bootstrap.sh test   run the whole test suite (CTest; MPI tests at 1, 2 and 3 ranks)
+# Works as root (containers, CI) or as a user with sudo.
+set -euo pipefail
+mode=${1:-run}
+case "$mode" in run|test) ;; *) echo "usage: $0 {run|test}" >&2; exit 2 ;; esac
+cd "$(dirname "$0")/.."
+
+pkgs=(build-essential cmake pkg-config openmpi-bin libopenmpi-dev openssh-client petsc-dev
+      libhdf5-openmpi-dev libeigen3-dev libtomlplusplus-dev libgtest-dev libcli11-dev libfmt-dev
+      python3)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  sudo=""; [ "$(id -u)" -ne 0 ] && sudo="sudo"
+  echo "== installing: ${missing[*]}"
+  $sudo apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+if [ "$(id -u)" -eq 0 ]; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+fi
+jobs=$(nproc)
+echo "== configure and build (build/)"
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake --build build -j"$jobs"
+
+if [ "$mode" = run ]; then
+  echo "== default case on 2 ranks"
+  mpirun --oversubscribe -np 2 build/px-hpc cases/examples/column.toml --output output/column
+else
+  echo "== test suite"
+  ctest --test-dir build --output-on-failure -j"$jobs"
+fi

@@ -1,0 +1,109 @@
+// Contact kernels and size sampling against formulas.
+#include "px/dem/contact.hpp"
+#include "px/dem/placement.hpp"
+
+#include <cmath>
+#include <gtest/gtest.h>
+#include <numbers>
+
+using namespace px;
+
+namespace {
+dem::LawCoeffs law(double kn, double e, double mu) {
+  config::ContactLaw l;
+  l.kn = kn, l.kt = 2.0 / 7.0 * kn, l.restitution = e, l.friction = mu;
+  const double ln = std::log(e);
+  l.zeta_n = l.zeta_t = -ln / std::sqrt(std::numbers::pi * std::numbers::pi + ln * ln);
+  return dem::coeffs(l);
+}
+} // namespace
+
+TEST(Kernels, NormalForceSpringAndDashpot) {
+  const auto L = law(1000.0, 0.9, 0.3);
+  Vec3 shear = Vec3::Zero();
+  dem::ContactOut out;
+  const double r = 5e-4, m = 1e-6, delta = 1e-5;
+  // i at origin, j on +x, approaching: v_i = +0.1, v_j = 0
+  ASSERT_TRUE(dem::pair_contact<false>(L, Vec3(0, 0, 0), Vec3(2 * r - delta, 0, 0),
+                                       Vec3(0.1, 0, 0), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
+                                       r, r, m, m, 1e-6, shear, out));
+  // F_i = (-kn delta - eta_n vn) n, eta_n = 2 zeta sqrt(m* kn), m* = m/2 (physics.md §4.2, §4.4)
+  const double eta = L.cn * std::sqrt(0.5 * m);
+  EXPECT_NEAR(out.f[0], -1000.0 * delta - eta * 0.1, 1e-15);
+  EXPECT_NEAR(out.overlap, delta, 1e-18);
+  EXPECT_EQ(out.f[1], 0.0);
+  EXPECT_FALSE(out.sliding);
+}
+
+TEST(Kernels, ApartClearsHistory) {
+  const auto L = law(1000.0, 0.9, 0.3);
+  Vec3 shear(1e-6, 0, 0);
+  dem::ContactOut out;
+  EXPECT_FALSE(dem::pair_contact<false>(L, Vec3::Zero(), Vec3(1.1e-3, 0, 0), Vec3::Zero(),
+                                        Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 5e-4, 5e-4, 1e-6,
+                                        1e-6, 1e-6, shear, out));
+  EXPECT_EQ(shear.norm(), 0.0);
+}
+
+TEST(Kernels, TangentialForceCappedAtCoulomb) {
+  const auto L = law(1000.0, 0.9, 0.3);
+  Vec3 shear = Vec3::Zero();
+  dem::ContactOut out;
+  // Fast sliding along y: trial spring force exceeds mu |F_n|, so |F_t| = mu |F_n| exactly.
+  const double delta = 1e-5;
+  dem::wall_contact<false>(L, Vec3(0, 0, -1), 5e-4 - delta, Vec3(0, 1.0, 0), Vec3::Zero(), 5e-4,
+                           1e-6, 1e-3, shear, out);
+  const double fn = std::abs(out.f[2]);
+  const double ft = std::hypot(out.f[0], out.f[1]);
+  EXPECT_TRUE(out.sliding);
+  EXPECT_NEAR(ft, 0.3 * fn, 1e-14);
+  EXPECT_LT(out.f[1], 0.0); // opposes the sliding velocity
+  // spring reset: kt |s| = |F_t| - (damping part): the stored spring stays at the limit
+  EXPECT_NEAR(shear.norm() * L.kt, (out.f.head<2>() + L.ct * 1e-3 * Vec3(0, 1.0, 0).head<2>()).norm(),
+              1e-12);
+}
+
+TEST(Kernels, HashUniformIsDeterministicAndUniform) {
+  double sum = 0;
+  const int n = 100000;
+  for (int i = 0; i < n; ++i) {
+    const double u = dem::hash_uniform(7, std::uint64_t(i), 0);
+    ASSERT_GE(u, 0.0);
+    ASSERT_LT(u, 1.0);
+    sum += u;
+  }
+  // mean of n uniforms: standard error 1/sqrt(12 n) = 9.1e-4; 5 sigma
+  EXPECT_NEAR(sum / n, 0.5, 5 * 9.2e-4);
+  EXPECT_EQ(dem::hash_uniform(7, 3, 1), dem::hash_uniform(7, 3, 1));
+  EXPECT_NE(dem::hash_uniform(7, 3, 1), dem::hash_uniform(8, 3, 1));
+}
+
+TEST(Kernels, SizeDistributionsRespectCutoffsAndMoments) {
+  config::SizeDistribution s;
+  s.kind = config::SizeKind::Normal;
+  s.d_min = 0.8e-3, s.d_max = 1.2e-3, s.d_mean = 1.0e-3, s.d_std = 0.1e-3;
+  double sum = 0;
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) {
+    const double d = dem::sample_diameter(s, 1, std::uint64_t(i));
+    ASSERT_GE(d, s.d_min);
+    ASSERT_LE(d, s.d_max);
+    sum += d;
+  }
+  // symmetric truncation keeps the mean; standard error 0.1e-3/sqrt(n) = 7e-7 -> 5 sigma
+  EXPECT_NEAR(sum / n, 1.0e-3, 3.5e-6);
+
+  s.kind = config::SizeKind::Lognormal;
+  s.d_min = 0.2e-3, s.d_max = 5e-3, s.d_mean = 1.0e-3, s.d_std = 0.3e-3;
+  sum = 0;
+  for (int i = 0; i < n; ++i) sum += dem::sample_diameter(s, 1, std::uint64_t(i));
+  // lognormal with mean 1 mm, sd 0.3 mm; the cut-offs remove < 1e-6 of the mass; se 2.1e-6 m
+  EXPECT_NEAR(sum / n, 1.0e-3, 1.1e-5);
+
+  s.kind = config::SizeKind::Discrete;
+  s.diameters = {1e-3, 2e-3}, s.fractions = {0.25, 0.75};
+  int big = 0;
+  for (int i = 0; i < n; ++i) big += dem::sample_diameter(s, 1, std::uint64_t(i)) > 1.5e-3;
+  // binomial: sd = sqrt(n p q) = 61 -> 5 sigma = 306
+  EXPECT_NEAR(big, 0.75 * n, 306);
+}
