@@ -8,7 +8,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(PX_NATIVE "Optimise for the build machine (-march=native)" OFF)
+option(PX_NATIVE "Optimise for the build machine (-march=native); OFF for portable binaries or valgrind" ON)
 option(PX_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(PX_BUILD_TESTS "Build the test suite" ON)
 

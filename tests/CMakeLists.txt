@@ -4,7 +4,8 @@ find_package(GTest REQUIRED)
 set(PX_TEST_ENV "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
 
 # ---- serial unit tests ---------------------------------------------------------------------
-add_executable(px_unit_tests unit/test_config.cpp unit/test_kernels.cpp unit/mpi_main.cpp)
+add_executable(px_unit_tests unit/test_config.cpp unit/test_kernels.cpp unit/test_placement.cpp
+               unit/mpi_main.cpp)
 target_link_libraries(px_unit_tests PRIVATE px GTest::gtest)
 target_compile_options(px_unit_tests PRIVATE ${PX_WARNINGS})
 target_compile_definitions(px_unit_tests PRIVATE PX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -57,5 +58,6 @@ px_cli_test(unsafe_dt "exceeds t_c/10.*allow_unsafe_dt" ${bad}/bad-unsafe-dt.tom
 px_cli_test(blow_up "run stopped:.*overlap.*contact time" ${bad}/blow-up-overlap.toml)
 # PETSc options pass through to PETSc: -options_left reports them as seen by the options database
 px_cli_test(petsc_options "Option left: name:-my_petsc_flag value: 3"
-            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set run.steps=10 --output
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set run.end_time=4e-5 --output
             ${CMAKE_BINARY_DIR}/cli-out -my_petsc_flag 3 -options_left)
+set_tests_properties(cli_petsc_options PROPERTIES FAIL_REGULAR_EXPRESSION "input error|MPI_ABORT|Segmentation")

@@ -4,6 +4,7 @@
 #include "px/core/error.hpp"
 #include "px/core/log.hpp"
 #include "px/dem/engine.hpp"
+#include "px/dem/placement.hpp"
 
 #include <CLI/CLI.hpp>
 #include <filesystem>
@@ -23,6 +24,14 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     if (!outdir.empty()) c.output.directory = outdir;
     if (check_only) {
       log.info(px::config::describe(c));
+      // Also build the decomposition for this run's rank count and place the particles, so
+      // particle files and the rank grid are checked too (each rank keeps only its own).
+      const auto d = px::config::derive(c);
+      px::grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
+      px::dem::ParticleStore store;
+      const auto n = px::dem::place_particles(c, dec, store);
+      log.infof("placement  {} particles in all; decomposition {} x {} x {} blocks on {} ranks", n,
+                dec.procs()[0], dec.procs()[1], dec.procs()[2], dec.size());
       log.info(fmt::format("{}: OK", file));
       return px::kExitOk;
     }
@@ -47,11 +56,12 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     log.infof("done: {} steps of {} particles in {:.3f} s loop time: {:.4g} particle-steps/s",
               c.run.steps, engine.global_count(), loop,
               loop > 0 ? double(c.run.steps) * double(engine.global_count()) / loop : 0.0);
-    log.infof("final: KE {:.6g} J ({:.6g} J/particle), contacts/particle {:.4f}, top {:.6g} m, "
-              "largest overlap {:.4g} d, rebuilds {}, migrations {}",
-              s.ke_trans + s.ke_rot, (s.ke_trans + s.ke_rot) / double(std::max<std::int64_t>(1, s.n)),
-              s.n ? 2 * s.contacts / double(s.n) : 0.0, s.top, s.max_overlap, k.rebuilds,
-              k.migrations);
+    const double n = double(std::max<std::int64_t>(1, s.n));
+    log.infof("final: KE {:.6g} J (translational {:.6g} J/particle, rotational {:.6g} J/particle), "
+              "contacts/particle {:.4f}, top centre {:.6g} m, top (z + r) {:.6g} m, largest "
+              "overlap {:.4g} d, neighbour rebuilds {}, migrations {}",
+              s.ke_trans + s.ke_rot, s.ke_trans / n, s.ke_rot / n, 2 * s.contacts / n,
+              s.top_centre, s.top, s.max_overlap, k.rebuilds, k.migrations);
     const std::string timers = engine.timers().report(comm, loop);
     log.info("time per phase (max/mean over ranks shows load imbalance):\n" + timers);
     if (c.output.final_state) engine.write_state_csv(c.output.directory + "/final_particles.csv");

@@ -229,9 +229,9 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     const ContactLaw dpp = read_law(tp, nullptr);
     tp.finish();
     Table tw = t.sub("wall");
-    const ContactLaw dpw = tw.has("kn") || tw.has("restitution") || tw.has("friction")
-                               ? read_law(tw, &dpp)
-                               : dpp;
+    const bool own_wall_law = tw.has("kn") || tw.has("kt") || tw.has("restitution") ||
+                              tw.has("friction") || tw.has("tangential_damping_ratio");
+    const ContactLaw dpw = own_wall_law ? read_law(tw, &dpp) : dpp;
     tw.finish();
     c.contact.pair.assign(nt * nt, dpp);
     c.contact.wall.assign(nt, dpw);
@@ -261,8 +261,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     p.method = m == "lattice" ? PlacementMethod::Lattice : PlacementMethod::File;
     p.type = nt == 1 && !t.has("type") ? 0 : type_index(c, t, "type", t.string("type", std::nullopt));
     p.velocity = t.vec3("velocity", Vec3(0, 0, 0));
-    p.velocity_jitter = t.real("velocity_jitter", 0.0, Range::nonnegative());
     if (p.method == PlacementMethod::Lattice) {
+      p.velocity_jitter = t.real("velocity_jitter", 0.0, Range::nonnegative());
       p.lo = t.vec3("region_lo", Vec3(0, 0, 0));
       p.hi = t.vec3("region_hi", c.domain.size);
       for (int k = 0; k < 3; ++k) {
@@ -279,6 +279,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       p.capacity = lattice_capacity(p.lo, p.hi, p.spacing * dmax);
       if (t.has("count") && t.has("bulk_volume"))
         t.fail("bulk_volume", "and count are both given: give one of them");
+      if (t.has("packing_fraction") && !t.has("bulk_volume"))
+        t.fail("packing_fraction", "applies only with bulk_volume (the count is given directly)");
       if (t.has("bulk_volume")) {
         p.bulk_volume = t.real("bulk_volume", std::nullopt, Range::positive());
         p.packing_fraction = t.real("packing_fraction", 0.6, Range{0.0, 0.74048, true, false});
@@ -305,9 +307,11 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       p.tile = {int(tile[0]), int(tile[1])};
       p.offset = t.vec3("offset", Vec3(0, 0, 0));
       p.tile_period = t.vec3("tile_period", Vec3(0, 0, 0), Range::nonnegative());
-      if ((p.tile[0] > 1 || p.tile[1] > 1) && p.format == FileFormat::Csv &&
-          p.tile_period.head<2>().minCoeff() <= 0)
-        t.fail("tile_period", "is required to tile a CSV file (its box is not in the file)");
+      for (int k = 0; k < 2; ++k)
+        if (p.tile[k] > 1 && p.format == FileFormat::Csv && p.tile_period[k] <= 0)
+          t.fail("tile_period", fmt::format("[{}] must be > 0 to tile a CSV file along {} (its box "
+                                            "is not in the file)",
+                                            k, "xy"[k]));
     }
     t.finish();
     c.placement.push_back(p);

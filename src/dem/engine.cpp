@@ -40,6 +40,7 @@ void Engine::setup() {
     throw std::logic_error("placement: owned particles do not add up to the global count");
   hist_.offset.assign(p_.n_owned + 1, 0);
   rebuild();
+  counters_.rebuilds = 0; // count the rebuilds of the time loop only
   compute_forces();
   if (p_.ab2()) // first Adams-Bashforth step reduces to forward Euler: history = current values
     for (std::size_t i = 0; i < p_.n_owned; ++i) {
@@ -117,6 +118,7 @@ void Engine::build_walls() {
         walls_.i.push_back(std::uint32_t(a));
         walls_.wall.push_back(std::uint8_t(w));
         walls_.shear.push_back(Vec3::Zero());
+        walls_.sqrt_m.push_back(std::sqrt(p_.mass[a]));
       }
     }
   }
@@ -145,17 +147,30 @@ void Engine::rebuild() {
   ++counters_.rebuilds;
 }
 
-void Engine::pre_force() {
+void Engine::pre_force(double& disp2, double flags[2]) {
   ScopedPhase s(timers_, Phase::Integrate);
   const double dt = c_.run.dt, h = 0.5 * dt;
   const std::size_t n = p_.n_owned;
   auto& P = p_;
+  // Watchdogs on the new positions, fused with the update: displacement since the last
+  // rebuild (Verlet-list rule), non-finite state, centre outside a non-periodic side.
+  const Vec3 L = c_.domain.size;
+  const bool px = c_.domain.periodic[0], py = c_.domain.periodic[1];
+  double d2max = 0, bad = 0, out = 0;
+  auto watch = [&](std::size_t i) {
+    const Vec3& x = P.x[i];
+    d2max = std::max(d2max, (x - P.x0[i]).squaredNorm());
+    bad += x.sum() + P.v[i].sum() + P.w[i].sum(); // NaN/Inf propagate into the sum
+    out += (!px && (x[0] < 0 || x[0] > L[0])) + (!py && (x[1] < 0 || x[1] > L[1])) +
+           (x[2] < 0 || x[2] > L[2]);
+  };
   switch (c_.run.integrator) {
   case Integrator::VelocityVerlet: // kick-drift; the second kick is in post_force()
     for (std::size_t i = 0; i < n; ++i) {
       P.v[i] += (h * P.inv_mass[i]) * P.f[i];
       P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
       P.x[i] += dt * P.v[i];
+      watch(i);
     }
     break;
   case Integrator::EulerThesis: // x^{n+1} = x^n + v^n dt, v^{n+1} = v^n + a^n dt (§9.3)
@@ -163,6 +178,7 @@ void Engine::pre_force() {
       P.x[i] += dt * P.v[i];
       P.v[i] += (dt * P.inv_mass[i]) * P.f[i];
       P.w[i] += (dt * P.inv_inertia[i]) * P.t[i];
+      watch(i);
     }
     break;
   case Integrator::EulerSymplectic: // v first, then x with the new v
@@ -170,6 +186,7 @@ void Engine::pre_force() {
       P.v[i] += (dt * P.inv_mass[i]) * P.f[i];
       P.w[i] += (dt * P.inv_inertia[i]) * P.t[i];
       P.x[i] += dt * P.v[i];
+      watch(i);
     }
     break;
   case Integrator::AdamsBashforth2: // v += dt/2 (3 a^n - a^{n-1}), x += dt/2 (3 v^n - v^{n-1})
@@ -182,9 +199,14 @@ void Engine::pre_force() {
       P.w_prev[i] = P.w[i];
       P.w[i] += h * (3.0 * al - P.alpha_prev[i]);
       P.alpha_prev[i] = al;
+      watch(i);
     }
     break;
   }
+  disp2 = d2max;
+  flags[0] = std::isfinite(bad) ? 0.0 : 1.0;
+  flags[1] = out > 0 ? 1.0 : 0.0;
+  if (n == 0) ++counters_.empty_rank_steps;
 }
 
 void Engine::post_force() {
@@ -203,23 +225,37 @@ template <bool kClip> void Engine::pair_forces() {
   const std::size_t no = p_.n_owned, np = pairs_.size();
   const int nt = c_.ntypes();
   auto& P = p_;
+  const std::uint32_t* I = pairs_.i.data();
+  const std::uint32_t* J = pairs_.j.data();
   double worst = 0;
   std::size_t worst_k = 0;
   std::int64_t cross = 0, cross_slide = 0;
   ContactOut out;
-  for (std::size_t k = 0; k < np; ++k) {
-    const std::uint32_t i = pairs_.i[k], j = pairs_.j[k];
-    const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
-    if (!pair_contact<kClip>(L, P.x[i], P.x[j], P.v[i], P.v[j], P.w[i], P.w[j], P.radius[i],
-                             P.radius[j], P.mass[i], P.mass[j], dt, pairs_.shear[k], out))
-      continue;
-    P.f[i] += out.f;
-    P.f[j] -= out.f;
-    P.t[i] += P.radius[i] * out.nxft;
-    P.t[j] += P.radius[j] * out.nxft;
-    const double ratio = out.overlap / (2.0 * std::min(P.radius[i], P.radius[j]));
-    if (ratio > worst) worst = ratio, worst_k = k;
-    if (i >= no || j >= no) ++cross, cross_slide += out.sliding;
+  // Pairs are sorted by their first particle: accumulate its force and torque in registers
+  // over the run of pairs that share it (same sums in the same order on every rank count).
+  for (std::size_t k = 0; k < np;) {
+    const std::uint32_t i = I[k];
+    const Vec3 xi = P.x[i], vi = P.v[i], wi = P.w[i];
+    const double ri = P.radius[i];
+    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+    for (; k < np && I[k] == i; ++k) {
+      const std::uint32_t j = J[k];
+      const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
+      const double rj = P.radius[j];
+      if (!pair_contact<kClip>(L, xi, P.x[j], vi, P.v[j], wi, P.w[j], ri, rj,
+                               pairs_.sqrt_meff[k], dt, pairs_.shear[k], out))
+        continue;
+      fi += out.f;
+      ti += ri * out.nxft;
+      P.f[j] -= out.f;
+      P.t[j] += rj * out.nxft;
+      // overlap / smaller diameter, tested without a division in the common case
+      if (out.overlap > worst * 2.0 * std::min(ri, rj))
+        worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
+      if (i >= no || j >= no) ++cross, cross_slide += out.sliding;
+    }
+    P.f[i] += fi;
+    P.t[i] += ti;
   }
   counters_.cross_contacts += cross;
   counters_.cross_sliding += cross_slide;
@@ -243,7 +279,7 @@ template <bool kClip> void Engine::wall_forces() {
     Vec3 n = Vec3::Zero();
     n[ax] = hi ? 1.0 : -1.0;
     if (!wall_contact<kClip>(laws_.wall[P.type[i]], n, gap, P.v[i], P.w[i], P.radius[i],
-                             P.mass[i], dt, walls_.shear[k], out))
+                             walls_.sqrt_m[k], dt, walls_.shear[k], out))
       continue;
     P.f[i] += out.f;
     P.t[i] += P.radius[i] * out.nxft;
@@ -274,22 +310,8 @@ void Engine::check_watchdogs(double disp2, double flags[3]) {
 }
 
 void Engine::step() {
-  pre_force();
-  // Watchdogs on the owned particles, fused with the displacement check of the Verlet list.
   double disp2 = 0, flags[3] = {0, 0, 0};
-  {
-    ScopedPhase s(timers_, Phase::Diagnostics);
-    const Vec3& L = c_.domain.size;
-    const bool per[3] = {c_.domain.periodic[0], c_.domain.periodic[1], false};
-    for (std::size_t i = 0; i < p_.n_owned; ++i) {
-      const Vec3& x = p_.x[i];
-      disp2 = std::max(disp2, (x - p_.x0[i]).squaredNorm());
-      if (!std::isfinite(x.sum() + p_.v[i].sum() + p_.w[i].sum())) flags[0] = 1;
-      for (int k = 0; k < 3; ++k)
-        if (!per[k] && (x[k] < 0 || x[k] > L[k])) flags[1] = 1;
-    }
-    if (p_.n_owned == 0) ++counters_.empty_rank_steps;
-  }
+  pre_force(disp2, flags);
   check_watchdogs(disp2, flags);
   const double half_skin = 0.5 * c_.skin;
   if (flags[2] > half_skin * half_skin) rebuild();
@@ -366,13 +388,14 @@ void Engine::fail(int code) {
 Stats Engine::stats() const {
   double loc[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, walls, p[3], n, potential
   const int nt = c_.ntypes();
-  double mx[2] = {0, -1e300};                // overlap ratio, top
+  double mx[3] = {0, -1e300, -1e300};        // overlap ratio, top, top centre
   const std::size_t no = p_.n_owned;
   for (std::size_t i = 0; i < no; ++i) {
     loc[0] += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
     loc[1] += 0.5 / p_.inv_inertia[i] * p_.w[i].squaredNorm();
     for (int k = 0; k < 3; ++k) loc[4 + k] += p_.mass[i] * p_.v[i][k];
     mx[1] = std::max(mx[1], p_.x[i][2] + p_.radius[i]);
+    mx[2] = std::max(mx[2], p_.x[i][2]);
   }
   loc[7] = double(no);
   for (std::size_t k = 0; k < pairs_.size(); ++k) {
@@ -400,15 +423,15 @@ Stats Engine::stats() const {
       loc[8] += 0.5 * (W.kn * delta * delta + W.kt * walls_.shear[k].squaredNorm());
     }
   }
-  double glob[9], gmx[2];
+  double glob[9], gmx[3];
   MPI_Allreduce(loc, glob, 9, MPI_DOUBLE, MPI_SUM, comm_);
-  MPI_Allreduce(mx, gmx, 2, MPI_DOUBLE, MPI_MAX, comm_);
+  MPI_Allreduce(mx, gmx, 3, MPI_DOUBLE, MPI_MAX, comm_);
   Stats s;
   s.ke_trans = glob[0], s.ke_rot = glob[1], s.contacts = glob[2], s.wall_contacts = glob[3];
   s.momentum[0] = glob[4], s.momentum[1] = glob[5], s.momentum[2] = glob[6];
   s.n = std::int64_t(glob[7]);
   s.potential = glob[8];
-  s.max_overlap = gmx[0], s.top = gmx[1];
+  s.max_overlap = gmx[0], s.top = gmx[1], s.top_centre = gmx[2];
   return s;
 }
 

@@ -82,7 +82,12 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
   std::sort(keys_.begin(), keys_.end(), [](const Key& a, const Key& b) {
     return a.a != b.a ? a.a < b.a : a.b < b.b;
   });
-  for (std::size_t k = 0; k < keys_.size(); ++k) out.i[k] = keys_[k].i, out.j[k] = keys_[k].j;
+  out.sqrt_meff.resize(keys_.size());
+  for (std::size_t k = 0; k < keys_.size(); ++k) {
+    const std::uint32_t a = keys_[k].i, b = keys_[k].j;
+    out.i[k] = a, out.j[k] = b;
+    out.sqrt_meff[k] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
+  }
   out.shear.assign(out.i.size(), Vec3::Zero());
 }
 

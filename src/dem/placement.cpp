@@ -91,6 +91,7 @@ std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
   long lineno = 0;
   while (std::getline(in, line)) {
     ++lineno;
+    if (lineno == 1) continue; // the first line of a LAMMPS data file is its title
     const auto hash = line.find('#');
     std::string body = line.substr(0, hash);
     std::istringstream ss(body);

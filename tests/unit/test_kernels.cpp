@@ -26,7 +26,7 @@ TEST(Kernels, NormalForceSpringAndDashpot) {
   // i at origin, j on +x, approaching: v_i = +0.1, v_j = 0
   ASSERT_TRUE(dem::pair_contact<false>(L, Vec3(0, 0, 0), Vec3(2 * r - delta, 0, 0),
                                        Vec3(0.1, 0, 0), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
-                                       r, r, m, m, 1e-6, shear, out));
+                                       r, r, std::sqrt(0.5 * m), 1e-6, shear, out));
   // F_i = (-kn delta - eta_n vn) n, eta_n = 2 zeta sqrt(m* kn), m* = m/2 (physics.md §4.2, §4.4)
   const double eta = L.cn * std::sqrt(0.5 * m);
   EXPECT_NEAR(out.f[0], -1000.0 * delta - eta * 0.1, 1e-15);
@@ -40,8 +40,8 @@ TEST(Kernels, ApartClearsHistory) {
   Vec3 shear(1e-6, 0, 0);
   dem::ContactOut out;
   EXPECT_FALSE(dem::pair_contact<false>(L, Vec3::Zero(), Vec3(1.1e-3, 0, 0), Vec3::Zero(),
-                                        Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 5e-4, 5e-4, 1e-6,
-                                        1e-6, 1e-6, shear, out));
+                                        Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 5e-4, 5e-4,
+                                        std::sqrt(0.5e-6), 1e-6, shear, out));
   EXPECT_EQ(shear.norm(), 0.0);
 }
 
@@ -52,7 +52,7 @@ TEST(Kernels, TangentialForceCappedAtCoulomb) {
   // Fast sliding along y: trial spring force exceeds mu |F_n|, so |F_t| = mu |F_n| exactly.
   const double delta = 1e-5;
   dem::wall_contact<false>(L, Vec3(0, 0, -1), 5e-4 - delta, Vec3(0, 1.0, 0), Vec3::Zero(), 5e-4,
-                           1e-6, 1e-3, shear, out);
+                           1e-3, 1e-3, shear, out);
   const double fn = std::abs(out.f[2]);
   const double ft = std::hypot(out.f[0], out.f[1]);
   EXPECT_TRUE(out.sliding);

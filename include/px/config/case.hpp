@@ -97,7 +97,7 @@ struct Output {
   std::string directory;          ///< output folder
   std::int64_t progress_every = 0;    ///< steps between progress lines (0: about 20 per run)
   std::int64_t diagnostics_every = 0; ///< steps between diagnostics rows (0: about 100 per run)
-  bool final_state = true;        ///< write the final particle state (CSV, one file per rank)
+  bool final_state = true; ///< write the final particle state (one CSV, all ranks collectively)
 };
 
 struct Watchdog {

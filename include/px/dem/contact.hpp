@@ -42,9 +42,18 @@ inline Vec3 tangential(const LawCoeffs& L, const Vec3& n, const Vec3& vt, double
                        double fn_abs, double dt, Vec3& shear, bool& sliding) {
   const double s2 = shear.squaredNorm();
   if (s2 > 0) {
-    shear -= shear.dot(n) * n;
-    const double p2 = shear.squaredNorm();
-    if (p2 > 0) shear *= std::sqrt(s2 / p2);
+    // Project onto the tangent plane and restore the length: |s|/|s_p| = 1/sqrt(1 - q),
+    // q = (s.n)^2/|s|^2. The contact frame turns by ~|v| dt / d per step, so q ~ 1e-10 and
+    // 1 + q/2 + 3q^2/8 is exact to round-off; the square root is kept for q > 1e-4.
+    const double sn = shear.dot(n);
+    const double q = sn * sn / s2;
+    shear -= sn * n;
+    if (q < 1e-4) {
+      shear *= 1.0 + q * (0.5 + 0.375 * q);
+    } else { // large turn (or a spring of round-off size along n): exact rescale
+      const double p2 = shear.squaredNorm();
+      if (p2 > 0) shear *= std::sqrt(s2 / p2);
+    }
   }
   shear += vt * dt;
   Vec3 ft = -L.kt * shear - eta_t * vt;
@@ -60,17 +69,17 @@ inline Vec3 tangential(const LawCoeffs& L, const Vec3& n, const Vec3& vt, double
 }
 
 /// Pair contact, n from i to j. `clip`: clip an attractive normal force to zero.
-/// Reads positions, velocities, angular velocities, radii and the effective mass; updates the
-/// tangential displacement `shear` (zeroed when the spheres are apart).
+/// Reads positions, velocities, angular velocities, radii and sqrt(m*) (`sm`, precomputed per
+/// pair); updates the tangential displacement `shear` (zeroed when the spheres are apart).
 template <bool kClip>
 inline bool pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi,
                          const Vec3& vj, const Vec3& wi, const Vec3& wj, double ri, double rj,
-                         double mi, double mj, double dt, Vec3& shear, ContactOut& out) {
+                         double sm, double dt, Vec3& shear, ContactOut& out) {
   const Vec3 d = xj - xi;
   const double r2 = d.squaredNorm();
   const double rs = ri + rj;
   if (r2 >= rs * rs) {
-    shear.setZero();
+    if (shear[0] != 0 || shear[1] != 0 || shear[2] != 0) shear.setZero(); // no store if clean
     return false;
   }
   const double r = std::sqrt(r2);
@@ -79,7 +88,6 @@ inline bool pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, con
   const Vec3 vr = vi - vj;
   const double vn = vr.dot(n);
   const Vec3 vt = vr - vn * n + (ri * wi + rj * wj).cross(n);
-  const double sm = std::sqrt(mi * mj / (mi + mj));
   double fn = L.kn * delta + L.cn * sm * vn; // magnitude along -n on i (physics.md §4.2)
   if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
   const Vec3 ft = tangential(L, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
@@ -90,10 +98,10 @@ inline bool pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, con
 }
 
 /// Wall contact for a plane normal to `axis`; `n` is the unit normal from the centre towards the
-/// wall and `gap` the centre-wall distance. The wall has infinite mass (m* = m).
+/// wall and `gap` the centre-wall distance. The wall has infinite mass (m* = m, `sm` = sqrt m).
 template <bool kClip>
 inline bool wall_contact(const LawCoeffs& L, const Vec3& n, double gap, const Vec3& v,
-                         const Vec3& w, double r, double m, double dt, Vec3& shear,
+                         const Vec3& w, double r, double sm, double dt, Vec3& shear,
                          ContactOut& out) {
   const double delta = r - gap;
   if (delta <= 0) {
@@ -102,7 +110,6 @@ inline bool wall_contact(const LawCoeffs& L, const Vec3& n, double gap, const Ve
   }
   const double vn = v.dot(n);
   const Vec3 vt = v - vn * n + r * w.cross(n);
-  const double sm = std::sqrt(m);
   double fn = L.kn * delta + L.cn * sm * vn;
   if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
   const Vec3 ft = tangential(L, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);

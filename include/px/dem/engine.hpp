@@ -26,12 +26,13 @@ struct Stats {
   double wall_contacts = 0;
   double max_overlap = 0;         ///< largest delta / smaller diameter [-]
   double top = 0;                 ///< highest z + r [m]
+  double top_centre = 0;          ///< highest particle centre z [m]
   double momentum[3] = {0, 0, 0}; ///< [kg m/s]
 };
 
 /// Counters that show the parallel paths were exercised (summed over ranks by counters()).
 struct Counters {
-  std::int64_t rebuilds = 0;
+  std::int64_t rebuilds = 0;            ///< neighbour-list rebuilds after set-up
   std::int64_t migrations = 0;          ///< particles sent to another rank
   std::int64_t cross_contacts = 0;      ///< contact-steps between an owned particle and a ghost
   std::int64_t cross_sliding = 0;       ///< of those, at the Coulomb limit
@@ -66,7 +67,7 @@ public:
   void rebuild();
 
 private:
-  void pre_force();
+  void pre_force(double& disp2, double flags[2]);
   void compute_forces();
   void post_force();
   void check_watchdogs(double disp2, double flags[3]);

@@ -15,8 +15,9 @@ namespace px::dem {
 struct PairList {
   std::vector<std::uint32_t> i, j; ///< particle slots, id[i] < id[j]
   std::vector<Vec3> shear;         ///< tangential spring per pair [m]
+  std::vector<double> sqrt_meff;   ///< sqrt(m_i m_j / (m_i + m_j)), for the dashpots [kg^0.5]
   std::size_t size() const { return i.size(); }
-  void clear() { i.clear(), j.clear(), shear.clear(); }
+  void clear() { i.clear(), j.clear(), shear.clear(), sqrt_meff.clear(); }
 };
 
 /// Particle-wall candidates (particles within r + skin of an active wall).
@@ -24,8 +25,9 @@ struct WallList {
   std::vector<std::uint32_t> i;
   std::vector<std::uint8_t> wall; ///< 0..5 = x-, x+, y-, y+, z-, z+
   std::vector<Vec3> shear;
+  std::vector<double> sqrt_m; ///< sqrt(m_i): the wall's m* is m_i [kg^0.5]
   std::size_t size() const { return i.size(); }
-  void clear() { i.clear(), wall.clear(), shear.clear(); }
+  void clear() { i.clear(), wall.clear(), shear.clear(), sqrt_m.clear(); }
 };
 
 class NeighborGrid {
