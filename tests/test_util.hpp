@@ -19,13 +19,15 @@ inline State state_of(const px::dem::Engine& e, std::int64_t id, MPI_Comm comm) 
   double loc[12] = {0};
   for (std::size_t i = 0; i < p.n_owned; ++i)
     if (p.id[i] == id) {
-      for (int k = 0; k < 3; ++k) loc[k] = p.x[i][k], loc[3 + k] = p.v[i][k], loc[6 + k] = p.w[i][k];
+      for (int k = 0; k < 3; ++k)
+        loc[k] = p.x[i][k], loc[3 + k] = p.v[i][k], loc[6 + k] = p.w[i][k];
       loc[9] = p.radius[i], loc[10] = p.mass[i], loc[11] = 1;
     }
   double g[12];
   MPI_Allreduce(loc, g, 12, MPI_DOUBLE, MPI_SUM, comm);
   State s;
-  s.x = px::Vec3(g[0], g[1], g[2]), s.v = px::Vec3(g[3], g[4], g[5]), s.w = px::Vec3(g[6], g[7], g[8]);
+  s.x = px::Vec3(g[0], g[1], g[2]), s.v = px::Vec3(g[3], g[4], g[5]),
+  s.w = px::Vec3(g[6], g[7], g[8]);
   s.r = g[9], s.m = g[10], s.found = g[11] == 1;
   return s;
 }

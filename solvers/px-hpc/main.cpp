@@ -60,8 +60,8 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     log.infof("final: KE {:.6g} J (translational {:.6g} J/particle, rotational {:.6g} J/particle), "
               "contacts/particle {:.4f}, top centre {:.6g} m, top (z + r) {:.6g} m, largest "
               "overlap {:.4g} d, neighbour rebuilds {}, migrations {}",
-              s.ke_trans + s.ke_rot, s.ke_trans / n, s.ke_rot / n, 2 * s.contacts / n,
-              s.top_centre, s.top, s.max_overlap, k.rebuilds, k.migrations);
+              s.ke_trans + s.ke_rot, s.ke_trans / n, s.ke_rot / n, 2 * s.contacts / n, s.top_centre,
+              s.top, s.max_overlap, k.rebuilds, k.migrations);
     const std::string timers = engine.timers().report(comm, loop);
     log.info("time per phase (max/mean over ranks shows load imbalance):\n" + timers);
     if (c.output.final_state) engine.write_state_csv(c.output.directory + "/final_particles.csv");
@@ -104,8 +104,9 @@ int main(int argc, char** argv) {
   }
   for (const auto& x : app.remaining())
     if (x.size() > 1 && x[0] == '-' && x[1] == '-') {
-      fmt::print(stderr, "px-hpc: unknown option '{}' (see px-hpc --help; PETSc options take a "
-                         "single dash)\n",
+      fmt::print(stderr,
+                 "px-hpc: unknown option '{}' (see px-hpc --help; PETSc options take a "
+                 "single dash)\n",
                  x);
       return px::kExitInput;
     }

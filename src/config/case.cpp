@@ -15,7 +15,9 @@ namespace px::config {
 namespace {
 constexpr double kPi = std::numbers::pi;
 
-double sphere_volume(double d) { return kPi * d * d * d / 6.0; }
+double sphere_volume(double d) {
+  return kPi * d * d * d / 6.0;
+}
 double zeta_from_restitution(double e) {
   // Damped oscillator: e = exp(-pi zeta / sqrt(1 - zeta^2))  =>  zeta = -ln e / sqrt(pi^2 + ln^2 e)
   const double l = std::log(e);
@@ -32,7 +34,9 @@ SizeDistribution read_size(Table& t) {
   const std::string k = t.choice("size_distribution", "monodisperse", kSizeKinds);
   s.kind = SizeKind(std::find(kSizeKinds.begin(), kSizeKinds.end(), k) - kSizeKinds.begin());
   switch (s.kind) {
-  case SizeKind::Monodisperse: s.d = t.real("diameter", std::nullopt, Range::positive()); break;
+  case SizeKind::Monodisperse:
+    s.d = t.real("diameter", std::nullopt, Range::positive());
+    break;
   case SizeKind::Uniform:
   case SizeKind::Normal:
   case SizeKind::Lognormal:
@@ -75,13 +79,13 @@ ContactLaw read_law(Table& t, const ContactLaw* def) {
   c.kt = t.real("kt", kt_def, Range::nonnegative());
   c.restitution = t.real("restitution", def ? std::optional(def->restitution) : std::nullopt,
                          Range{0.0, 1.0, true, false});
-  c.friction = t.real("friction", def ? std::optional(def->friction) : std::nullopt,
-                      Range::nonnegative());
+  c.friction =
+      t.real("friction", def ? std::optional(def->friction) : std::nullopt, Range::nonnegative());
   c.zeta_n = zeta_from_restitution(c.restitution);
-  c.zeta_t = t.real("tangential_damping_ratio",
-                    def && !t.has("restitution") ? std::optional(def->zeta_t)
-                                                 : std::optional(c.zeta_n),
-                    Range{0.0, 1.0, false, true});
+  c.zeta_t =
+      t.real("tangential_damping_ratio",
+             def && !t.has("restitution") ? std::optional(def->zeta_t) : std::optional(c.zeta_n),
+             Range{0.0, 1.0, false, true});
   return c;
 }
 
@@ -100,7 +104,8 @@ int type_index(const Case& c, Table& t, const std::string& key, const std::strin
 /// Lattice capacity of a box for spacing a: sites at lo + (i + 1/2) a.
 std::int64_t lattice_capacity(const Vec3& lo, const Vec3& hi, double a) {
   std::int64_t n = 1;
-  for (int k = 0; k < 3; ++k) n *= std::max<std::int64_t>(0, std::int64_t(std::floor((hi[k] - lo[k]) / a + 1e-9)));
+  for (int k = 0; k < 3; ++k)
+    n *= std::max<std::int64_t>(0, std::int64_t(std::floor((hi[k] - lo[k]) / a + 1e-9)));
   return n;
 }
 
@@ -132,15 +137,16 @@ void apply_override(toml::table& root, const std::string& ov, const std::string&
       char* end = nullptr;
       const long idx = std::strtol(p.c_str(), &end, 10);
       if (*end || idx < 0 || std::size_t(idx) >= arr->size())
-        throw InputError(fmt::format("--set '{}': '{}' must index the array (0..{})", ov, p,
-                                     arr->size() - 1));
+        throw InputError(
+            fmt::format("--set '{}': '{}' must index the array (0..{})", ov, p, arr->size() - 1));
       cur = arr->get(std::size_t(idx));
     } else {
       throw InputError(fmt::format("--set '{}': '{}' is not a table in {}", ov, p, file));
     }
   }
   auto* tbl = cur->as_table();
-  if (!tbl) throw InputError(fmt::format("--set '{}': parent of '{}' is not a table", ov, parts.back()));
+  if (!tbl)
+    throw InputError(fmt::format("--set '{}': parent of '{}' is not a table", ov, parts.back()));
   tbl->insert_or_assign(parts.back(), *parsed.get("v"));
 }
 
@@ -172,8 +178,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     Table t = top.sub("run");
     c.run.dt = t.real("dt", std::nullopt, Range::positive());
     const bool has_steps = t.has("steps"), has_end = t.has("end_time");
-    if (has_steps && has_end)
-      t.fail("end_time", "and run.steps are both given: give one of them");
+    if (has_steps && has_end) t.fail("end_time", "and run.steps are both given: give one of them");
     if (has_end) {
       const double end = t.real("end_time", std::nullopt, Range::positive());
       c.run.steps = std::int64_t(std::llround(end / c.run.dt));
@@ -181,8 +186,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       c.run.steps = t.integer("steps", std::nullopt, Range::nonnegative());
     }
     const std::string in = t.choice("integrator", "velocity-verlet", kIntegrators);
-    c.run.integrator = Integrator(std::find(kIntegrators.begin(), kIntegrators.end(), in) -
-                                  kIntegrators.begin());
+    c.run.integrator =
+        Integrator(std::find(kIntegrators.begin(), kIntegrators.end(), in) - kIntegrators.begin());
     c.run.allow_unsafe_dt = t.boolean("allow_unsafe_dt", false);
     c.run.seed = std::uint64_t(t.integer("seed", 12345, Range::nonnegative()));
     c.run.gravity = t.vec3("gravity", Vec3(0, 0, -9.81));
@@ -259,7 +264,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     Placement p;
     const std::string m = t.choice("method", std::nullopt, {"lattice", "file"});
     p.method = m == "lattice" ? PlacementMethod::Lattice : PlacementMethod::File;
-    p.type = nt == 1 && !t.has("type") ? 0 : type_index(c, t, "type", t.string("type", std::nullopt));
+    p.type =
+        nt == 1 && !t.has("type") ? 0 : type_index(c, t, "type", t.string("type", std::nullopt));
     p.velocity = t.vec3("velocity", Vec3(0, 0, 0));
     if (p.method == PlacementMethod::Lattice) {
       p.velocity_jitter = t.real("velocity_jitter", 0.0, Range::nonnegative());
@@ -270,8 +276,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
           t.fail(p.lo[k] < 0 ? "region_lo" : "region_hi",
                  fmt::format("= [{}, {}, {}] .. [{}, {}, {}] is not a box inside the column "
                              "[0, {}] x [0, {}] x [0, {}]",
-                             p.lo[0], p.lo[1], p.lo[2], p.hi[0], p.hi[1], p.hi[2],
-                             c.domain.size[0], c.domain.size[1], c.domain.size[2]));
+                             p.lo[0], p.lo[1], p.lo[2], p.hi[0], p.hi[1], p.hi[2], c.domain.size[0],
+                             c.domain.size[1], c.domain.size[2]));
       }
       p.spacing = t.real("spacing", 1.1, Range{1.0, 100.0});
       p.jitter = t.real("jitter", 0.0, Range{0.0, 1.0});
@@ -284,8 +290,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       if (t.has("bulk_volume")) {
         p.bulk_volume = t.real("bulk_volume", std::nullopt, Range::positive());
         p.packing_fraction = t.real("packing_fraction", 0.6, Range{0.0, 0.74048, true, false});
-        p.count = std::int64_t(std::llround(p.packing_fraction * p.bulk_volume /
-                                            c.types[p.type].size.mean_volume()));
+        p.count = std::int64_t(
+            std::llround(p.packing_fraction * p.bulk_volume / c.types[p.type].size.mean_volume()));
       } else {
         p.count = t.integer("count", std::nullopt, Range{1, 1e12});
       }
@@ -347,29 +353,41 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
 
 } // namespace
 
-const char* name(Integrator i) { return kIntegrators[int(i)].c_str(); }
-const char* name(SizeKind k) { return kSizeKinds[int(k)].c_str(); }
+const char* name(Integrator i) {
+  return kIntegrators[int(i)].c_str();
+}
+const char* name(SizeKind k) {
+  return kSizeKinds[int(k)].c_str();
+}
 
 double SizeDistribution::smallest() const {
   switch (kind) {
-  case SizeKind::Monodisperse: return d;
-  case SizeKind::Discrete: return *std::min_element(diameters.begin(), diameters.end());
-  default: return d_min;
+  case SizeKind::Monodisperse:
+    return d;
+  case SizeKind::Discrete:
+    return *std::min_element(diameters.begin(), diameters.end());
+  default:
+    return d_min;
   }
 }
 double SizeDistribution::largest() const {
   switch (kind) {
-  case SizeKind::Monodisperse: return d;
-  case SizeKind::Discrete: return *std::max_element(diameters.begin(), diameters.end());
-  default: return d_max;
+  case SizeKind::Monodisperse:
+    return d;
+  case SizeKind::Discrete:
+    return *std::max_element(diameters.begin(), diameters.end());
+  default:
+    return d_max;
   }
 }
 double SizeDistribution::mean_volume() const {
   switch (kind) {
-  case SizeKind::Monodisperse: return sphere_volume(d);
+  case SizeKind::Monodisperse:
+    return sphere_volume(d);
   case SizeKind::Discrete: {
     double v = 0;
-    for (std::size_t i = 0; i < diameters.size(); ++i) v += fractions[i] * sphere_volume(diameters[i]);
+    for (std::size_t i = 0; i < diameters.size(); ++i)
+      v += fractions[i] * sphere_volume(diameters[i]);
     return v;
   }
   default: {
@@ -414,8 +432,8 @@ Derived derive(const Case& c) {
       const double ma = mmin(a), mb = mmin(b), ms = ma * mb / (ma + mb);
       const double tc = kPi * std::sqrt(ms / c.contact.of(a, b, nt).kn);
       if (tc < d.t_contact)
-        d.t_contact = tc, d.t_contact_setter = fmt::format("particle pair {}-{}", c.types[a].name,
-                                                           c.types[b].name);
+        d.t_contact = tc,
+        d.t_contact_setter = fmt::format("particle pair {}-{}", c.types[a].name, c.types[b].name);
     }
     const double tc = kPi * std::sqrt(mmin(a) / c.contact.wall[a].kn); // wall: m* = m
     if (tc < d.t_contact)
@@ -460,10 +478,11 @@ std::string describe(const Case& c) {
        c.run.steps, c.run.dt * double(c.run.steps), name(c.run.integrator), c.run.seed);
   line("           gravity = [{}, {}, {}] m/s^2, allow_unsafe_dt = {}", c.run.gravity[0],
        c.run.gravity[1], c.run.gravity[2], c.run.allow_unsafe_dt);
-  line("[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}, cells = [{}, {}, {}]",
-       c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
-       c.domain.periodic[1], c.domain.top_wall, c.domain.cells[0], c.domain.cells[1],
-       c.domain.cells[2]);
+  line(
+      "[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}, cells = [{}, {}, {}]",
+      c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
+      c.domain.periodic[1], c.domain.top_wall, c.domain.cells[0], c.domain.cells[1],
+      c.domain.cells[2]);
   line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
   line("[neighbor] skin = {} m; ghost cutoff d_max + skin = {} m", c.skin, d.ghost_cutoff);
   for (const auto& t : c.types) {
@@ -489,11 +508,12 @@ std::string describe(const Case& c) {
   for (std::size_t i = 0; i < c.placement.size(); ++i) {
     const auto& p = c.placement[i];
     if (p.method == PlacementMethod::Lattice)
-      line("placement  [{}] lattice of '{}': {} particles (lattice capacity {}, spacing {} d_max){}",
-           i, c.types[p.type].name, p.count, p.capacity, p.spacing,
-           p.bulk_volume > 0 ? fmt::format(", from bulk volume {} m^3 at packing fraction {}",
-                                           p.bulk_volume, p.packing_fraction)
-                             : "");
+      line(
+          "placement  [{}] lattice of '{}': {} particles (lattice capacity {}, spacing {} d_max){}",
+          i, c.types[p.type].name, p.count, p.capacity, p.spacing,
+          p.bulk_volume > 0 ? fmt::format(", from bulk volume {} m^3 at packing fraction {}",
+                                          p.bulk_volume, p.packing_fraction)
+                            : "");
     else
       line("placement  [{}] file {} ({}), tile {} x {}", i, p.path,
            p.format == FileFormat::Csv ? "csv" : "lammps-data", p.tile[0], p.tile[1]);

@@ -49,7 +49,9 @@ std::string nearest(const std::string& word, const std::vector<std::string>& can
 Table::Table(const toml::table* t, std::string path, std::string file)
     : t_(t), path_(std::move(path)), file_(std::move(file)) {}
 
-bool Table::has(const std::string& key) const { return t_ && t_->contains(key); }
+bool Table::has(const std::string& key) const {
+  return t_ && t_->contains(key);
+}
 
 std::string Table::where(const std::string& key) const {
   std::string full = path_.empty() ? key : path_ + "." + key;
@@ -169,8 +171,8 @@ std::vector<double> Table::reals(const std::string& key, std::optional<std::vect
     return *def;
   }
   const toml::array* a = n->as_array();
-  if (!a) fail(key, fmt::format("= {} has the wrong type: expected an array of numbers",
-                                node_text(*n)));
+  if (!a)
+    fail(key, fmt::format("= {} has the wrong type: expected an array of numbers", node_text(*n)));
   std::vector<double> out;
   for (std::size_t i = 0; i < a->size(); ++i) {
     auto v = as_real(*a->get(i));
@@ -202,8 +204,7 @@ std::vector<bool> Table::booleans(const std::string& key, std::size_t n,
     return *def;
   }
   const toml::array* a = nd->as_array();
-  if (!a || a->size() != n)
-    fail(key, fmt::format("must be an array of {} booleans", n));
+  if (!a || a->size() != n) fail(key, fmt::format("must be an array of {} booleans", n));
   std::vector<bool> out;
   for (std::size_t i = 0; i < n; ++i) {
     auto b = a->get(i)->as_boolean();
@@ -214,8 +215,7 @@ std::vector<bool> Table::booleans(const std::string& key, std::size_t n,
 }
 
 std::vector<std::int64_t> Table::integers(const std::string& key, std::size_t n,
-                                          std::optional<std::vector<std::int64_t>> def,
-                                          Range r) {
+                                          std::optional<std::vector<std::int64_t>> def, Range r) {
   const toml::node* nd = node(key);
   if (!nd) {
     if (!def) fail(key, "is required (an array of integers)");

@@ -22,7 +22,9 @@ struct Range {
   double hi = std::numeric_limits<double>::infinity();
   bool lo_open = false, hi_open = false;
   static Range positive() { return {0.0, std::numeric_limits<double>::infinity(), true, false}; }
-  static Range nonnegative() { return {0.0, std::numeric_limits<double>::infinity(), false, false}; }
+  static Range nonnegative() {
+    return {0.0, std::numeric_limits<double>::infinity(), false, false};
+  }
   static Range any() { return {}; }
   bool contains(double v) const;
   std::string text() const;

@@ -2,8 +2,8 @@
 
 #include "px/core/version.hpp"
 
-#include <H5public.h>
 #include <Eigen/Core>
+#include <H5public.h>
 #include <fmt/format.h>
 #include <mpi.h>
 #include <petscversion.h>

@@ -4,7 +4,9 @@
 
 namespace px {
 
-Log::Log(MPI_Comm comm, bool quiet) : quiet_(quiet) { MPI_Comm_rank(comm, &rank_); }
+Log::Log(MPI_Comm comm, bool quiet) : quiet_(quiet) {
+  MPI_Comm_rank(comm, &rank_);
+}
 
 void Log::info(std::string_view line) const {
   if (rank_ != 0 || quiet_) return;

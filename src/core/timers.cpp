@@ -6,13 +6,20 @@ namespace px {
 
 const char* PhaseTimers::name(Phase p) {
   switch (p) {
-  case Phase::Neighbor: return "neighbour search";
-  case Phase::Contacts: return "contacts";
-  case Phase::Walls: return "walls";
-  case Phase::Integrate: return "integration";
-  case Phase::Comm: return "communication";
-  case Phase::Diagnostics: return "diagnostics";
-  default: return "?";
+  case Phase::Neighbor:
+    return "neighbour search";
+  case Phase::Contacts:
+    return "contacts";
+  case Phase::Walls:
+    return "walls";
+  case Phase::Integrate:
+    return "integration";
+  case Phase::Comm:
+    return "communication";
+  case Phase::Diagnostics:
+    return "diagnostics";
+  default:
+    return "?";
   }
 }
 

@@ -13,8 +13,9 @@ namespace px::dem {
 using config::Integrator;
 
 namespace {
-const char* const kWallNames[6] = {"the wall x = 0", "the wall x = Lx", "the wall y = 0",
-                                   "the wall y = Ly", "the bottom wall z = 0", "the top wall z = H"};
+const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
+                                   "the wall y = 0",        "the wall y = Ly",
+                                   "the bottom wall z = 0", "the top wall z = H"};
 } // namespace
 
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
@@ -49,15 +50,16 @@ void Engine::setup() {
     }
   double flags[3] = {0, 0, 0};
   check_watchdogs(0.0, flags);
-  log_.infof("set-up: {} particles on {} ranks (rank grid {} x {} x {}), {} pairs in the list, "
-             "contact time {:.4g} s ({:.1f} steps per contact)",
-             n_global_, dec_->size(), dec_->procs()[0], dec_->procs()[1], dec_->procs()[2],
-             [&] {
-               std::int64_t np = std::int64_t(pairs_.size()), s = 0;
-               MPI_Allreduce(&np, &s, 1, MPI_INT64_T, MPI_SUM, comm_);
-               return s;
-             }(),
-             derived_.t_contact, derived_.t_contact / c_.run.dt);
+  log_.infof(
+      "set-up: {} particles on {} ranks (rank grid {} x {} x {}), {} pairs in the list, "
+      "contact time {:.4g} s ({:.1f} steps per contact)",
+      n_global_, dec_->size(), dec_->procs()[0], dec_->procs()[1], dec_->procs()[2],
+      [&] {
+        std::int64_t np = std::int64_t(pairs_.size()), s = 0;
+        MPI_Allreduce(&np, &s, 1, MPI_INT64_T, MPI_SUM, comm_);
+        return s;
+      }(),
+      derived_.t_contact, derived_.t_contact / c_.run.dt);
 }
 
 void Engine::pack_history() {
@@ -84,7 +86,8 @@ void Engine::pack_history() {
     if (j < no) put(j, p_.id[i], pairs_.shear[k]);
   }
   for (std::size_t k = 0; k < walls_.size(); ++k)
-    if (walls_.shear[k].squaredNorm() != 0) put(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
+    if (walls_.shear[k].squaredNorm() != 0)
+      put(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
 }
 
 void Engine::unpack_history() {
@@ -98,8 +101,10 @@ void Engine::unpack_history() {
   };
   for (std::size_t k = 0; k < pairs_.size(); ++k) {
     const auto i = pairs_.i[k], j = pairs_.j[k];
-    if (i < no) find(i, p_.id[j], pairs_.shear[k]);
-    else find(j, p_.id[i], pairs_.shear[k]);
+    if (i < no)
+      find(i, p_.id[j], pairs_.shear[k]);
+    else
+      find(j, p_.id[i], pairs_.shear[k]);
   }
   for (std::size_t k = 0; k < walls_.size(); ++k)
     find(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
@@ -242,8 +247,8 @@ template <bool kClip> void Engine::pair_forces() {
       const std::uint32_t j = J[k];
       const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
       const double rj = P.radius[j];
-      if (!pair_contact<kClip>(L, xi, P.x[j], vi, P.v[j], wi, P.w[j], ri, rj,
-                               pairs_.sqrt_meff[k], dt, pairs_.shear[k], out))
+      if (!pair_contact<kClip>(L, xi, P.x[j], vi, P.v[j], wi, P.w[j], ri, rj, pairs_.sqrt_meff[k],
+                               dt, pairs_.shear[k], out))
         continue;
       fi += out.f;
       ti += ri * out.nxft;
@@ -284,7 +289,8 @@ template <bool kClip> void Engine::wall_forces() {
     P.f[i] += out.f;
     P.t[i] += P.radius[i] * out.nxft;
     const double ratio = out.overlap / (2.0 * P.radius[i]);
-    if (ratio > max_overlap_) max_overlap_ = ratio, overlap_id_ = P.id[i], overlap_partner_ = -(w + 1);
+    if (ratio > max_overlap_)
+      max_overlap_ = ratio, overlap_id_ = P.id[i], overlap_partner_ = -(w + 1);
   }
 }
 
@@ -292,8 +298,10 @@ void Engine::compute_forces() {
   const Vec3 g = c_.run.gravity;
   for (std::size_t i = 0; i < p_.size(); ++i) p_.f[i] = p_.mass[i] * g, p_.t[i].setZero();
   max_overlap_ = 0;
-  if (c_.contact.clip_attractive) pair_forces<true>(), wall_forces<true>();
-  else pair_forces<false>(), wall_forces<false>();
+  if (c_.contact.clip_attractive)
+    pair_forces<true>(), wall_forces<true>();
+  else
+    pair_forces<false>(), wall_forces<false>();
 }
 
 void Engine::check_watchdogs(double disp2, double flags[3]) {
@@ -314,7 +322,8 @@ void Engine::step() {
   pre_force(disp2, flags);
   check_watchdogs(disp2, flags);
   const double half_skin = 0.5 * c_.skin;
-  if (flags[2] > half_skin * half_skin) rebuild();
+  if (flags[2] > half_skin * half_skin)
+    rebuild();
   else {
     ScopedPhase s(timers_, Phase::Comm);
     ex_->forward(p_);
@@ -330,8 +339,8 @@ void Engine::fail(int code) {
     double found, id, partner, x, y, z, vx, vy, vz, value;
   } mine{};
   auto set = [&](std::size_t i, double partner, double value) {
-    mine = {1, double(p_.id[i]), partner, p_.x[i][0], p_.x[i][1], p_.x[i][2],
-            p_.v[i][0], p_.v[i][1], p_.v[i][2], value};
+    mine = {1,          double(p_.id[i]), partner,    p_.x[i][0], p_.x[i][1],
+            p_.x[i][2], p_.v[i][0],       p_.v[i][1], p_.v[i][2], value};
   };
   const Vec3& L = c_.domain.size;
   for (std::size_t i = 0; i < p_.n_owned && !mine.found; ++i) {
@@ -367,7 +376,8 @@ void Engine::fail(int code) {
   else if (code == 2)
     msg = fmt::format("particle {} left the column {} at ({:.6g}, {:.6g}, {:.6g}) m with velocity "
                       "({:.4g}, {:.4g}, {:.4g}) m/s (axis {}). Likely cause: {}; {}",
-                      std::int64_t(r.id), when, r.x, r.y, r.z, r.vx, r.vy, r.vz, "xyz"[int(r.partner)],
+                      std::int64_t(r.id), when, r.x, r.y, r.z, r.vx, r.vy, r.vz,
+                      "xyz"[int(r.partner)],
                       int(r.partner) == 2 && !c_.domain.top_wall
                           ? "the top is open (domain.top_wall = false) and it was thrown upwards"
                           : "it passed through a wall because dt is too large for the wall "
@@ -388,7 +398,7 @@ void Engine::fail(int code) {
 Stats Engine::stats() const {
   double loc[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, walls, p[3], n, potential
   const int nt = c_.ntypes();
-  double mx[3] = {0, -1e300, -1e300};        // overlap ratio, top, top centre
+  double mx[3] = {0, -1e300, -1e300}; // overlap ratio, top, top centre
   const std::size_t no = p_.n_owned;
   for (std::size_t i = 0; i < no; ++i) {
     loc[0] += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
@@ -450,8 +460,8 @@ Counters Engine::counters() const {
 }
 
 void Engine::run(std::int64_t n) {
-  const std::int64_t every = c_.output.progress_every > 0 ? c_.output.progress_every
-                                                          : std::max<std::int64_t>(1, n / 20);
+  const std::int64_t every =
+      c_.output.progress_every > 0 ? c_.output.progress_every : std::max<std::int64_t>(1, n / 20);
   const std::int64_t diag_every = c_.output.diagnostics_every > 0
                                       ? c_.output.diagnostics_every
                                       : std::max<std::int64_t>(1, n / 100);
@@ -467,8 +477,8 @@ void Engine::run(std::int64_t n) {
     if (diag)
       std::fprintf(diag, "%lld,%.9g,%lld,%.9g,%.9g,%.0f,%.6f,%.0f,%.6g,%.9g\n",
                    static_cast<long long>(step_), time(), static_cast<long long>(s.n), s.ke_trans,
-                   s.ke_rot, s.contacts, s.n ? 2 * s.contacts / double(s.n) : 0.0,
-                   s.wall_contacts, s.max_overlap, s.top);
+                   s.ke_rot, s.contacts, s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts,
+                   s.max_overlap, s.top);
   };
   write_diag();
   const double t0 = MPI_Wtime();

@@ -25,8 +25,7 @@ void NeighborGrid::bin_particles(const ParticleStore& p, std::size_t count, doub
   cell_of_.resize(count);
   for (std::size_t a = 0; a < count; ++a) {
     int c[3];
-    for (int k = 0; k < 3; ++k)
-      c[k] = std::min(nb_[k] - 1, int((p.x[a][k] - lo_[k]) * inv_bin_));
+    for (int k = 0; k < 3; ++k) c[k] = std::min(nb_[k] - 1, int((p.x[a][k] - lo_[k]) * inv_bin_));
     cell_of_[a] = std::uint32_t(c[0] + nb_[0] * (c[1] + std::size_t(nb_[1]) * c[2]));
     ++start_[cell_of_[a] + 1];
   }
@@ -36,7 +35,8 @@ void NeighborGrid::bin_particles(const ParticleStore& p, std::size_t count, doub
   for (std::size_t a = 0; a < count; ++a) items_[fill_[cell_of_[a]]++] = std::uint32_t(a);
 }
 
-void NeighborGrid::sort_order(const ParticleStore& p, double bin, std::vector<std::uint32_t>& perm) {
+void NeighborGrid::sort_order(const ParticleStore& p, double bin,
+                              std::vector<std::uint32_t>& perm) {
   bin_particles(p, p.n_owned, bin);
   perm.assign(items_.begin(), items_.end()); // counting sort: stable within a bin
 }
@@ -47,9 +47,9 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
   bin_particles(p, n, bin);
   // Half stencil, z up (physics.md §8.2): (+1,0,0), (-1,+1,0), (0,+1,0), (+1,+1,0) and the nine
   // (dx, dy, +1). Together with the pairs inside a bin every pair of bins is visited once.
-  static const int st[13][3] = {{1, 0, 0},   {-1, 1, 0}, {0, 1, 0},  {1, 1, 0},  {-1, -1, 1},
-                                {0, -1, 1},  {1, -1, 1}, {-1, 0, 1}, {0, 0, 1},  {1, 0, 1},
-                                {-1, 1, 1},  {0, 1, 1},  {1, 1, 1}};
+  static const int st[13][3] = {{1, 0, 0},  {-1, 1, 0}, {0, 1, 0},  {1, 1, 0}, {-1, -1, 1},
+                                {0, -1, 1}, {1, -1, 1}, {-1, 0, 1}, {0, 0, 1}, {1, 0, 1},
+                                {-1, 1, 1}, {0, 1, 1},  {1, 1, 1}};
   auto consider = [&](std::uint32_t a, std::uint32_t b) {
     if (a >= no && b >= no) return; // ghost-ghost: another rank's business
     const double rc = p.radius[a] + p.radius[b] + extra;
@@ -79,9 +79,8 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
   keys_.resize(out.i.size());
   for (std::size_t k = 0; k < out.i.size(); ++k)
     keys_[k] = {p.id[out.i[k]], p.id[out.j[k]], out.i[k], out.j[k]};
-  std::sort(keys_.begin(), keys_.end(), [](const Key& a, const Key& b) {
-    return a.a != b.a ? a.a < b.a : a.b < b.b;
-  });
+  std::sort(keys_.begin(), keys_.end(),
+            [](const Key& a, const Key& b) { return a.a != b.a ? a.a < b.a : a.b < b.b; });
   out.sqrt_meff.resize(keys_.size());
   for (std::size_t k = 0; k < keys_.size(); ++k) {
     const std::uint32_t a = keys_[k].i, b = keys_[k].j;
@@ -94,7 +93,8 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
 void NeighborGrid::id_order(const ParticleStore& p, std::vector<std::uint32_t>& perm) {
   perm.resize(p.n_owned);
   for (std::size_t k = 0; k < p.n_owned; ++k) perm[k] = std::uint32_t(k);
-  std::sort(perm.begin(), perm.end(), [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
+  std::sort(perm.begin(), perm.end(),
+            [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
 }
 
 } // namespace px::dem

@@ -25,8 +25,8 @@ void ParticleStore::set_mass(std::size_t i, double r, double density) {
   inv_inertia[i] = 1.0 / (0.4 * mass[i] * r * r); // solid sphere I = 2/5 m r^2
 }
 
-std::size_t ParticleStore::add(std::int64_t gid, int ty, double r, double density,
-                               const Vec3& pos, const Vec3& vel, const Vec3& omega) {
+std::size_t ParticleStore::add(std::int64_t gid, int ty, double r, double density, const Vec3& pos,
+                               const Vec3& vel, const Vec3& omega) {
   const std::size_t i = n_owned;
   resize(n_owned + n_ghost + 1);
   if (n_ghost) copy(i, n_owned + n_ghost); // keep ghost block contiguous (set-up only)
@@ -76,7 +76,8 @@ void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm, Histor
     h.offset[0] = 0;
     for (std::size_t k = 0; k < perm.size(); ++k) {
       const auto b = hist->offset[perm[k]], e = hist->offset[perm[k] + 1];
-      for (auto q = b; q < e; ++q) h.partner.push_back(hist->partner[q]), h.shear.push_back(hist->shear[q]);
+      for (auto q = b; q < e; ++q)
+        h.partner.push_back(hist->partner[q]), h.shear.push_back(hist->shear[q]);
       h.offset[k + 1] = std::int64_t(h.partner.size());
     }
     *hist = std::move(h);

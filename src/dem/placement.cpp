@@ -97,9 +97,18 @@ std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
     std::istringstream ss(body);
     std::string first;
     if (!(ss >> first)) continue;
-    if (first == "Atoms") { section = 1; continue; }
-    if (first == "Velocities") { section = 2; continue; }
-    if (std::isalpha(static_cast<unsigned char>(first[0]))) { section = 3; continue; }
+    if (first == "Atoms") {
+      section = 1;
+      continue;
+    }
+    if (first == "Velocities") {
+      section = 2;
+      continue;
+    }
+    if (std::isalpha(static_cast<unsigned char>(first[0]))) {
+      section = 3;
+      continue;
+    }
     if (section == 0) {
       std::istringstream s2(body);
       double a, b;
@@ -119,16 +128,16 @@ std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
                                      "Atoms section (atom_style sphere)",
                                      path, lineno));
       if (!(fp.d > 0) || !(fp.rho > 0))
-        throw InputError(fmt::format("{}:{}: diameter {} and density {} must be > 0", path,
-                                     lineno, fp.d, fp.rho));
+        throw InputError(fmt::format("{}:{}: diameter {} and density {} must be > 0", path, lineno,
+                                     fp.d, fp.rho));
       index[fp.file_id] = out.size();
       out.push_back(fp);
     } else if (section == 2) {
       std::int64_t id;
       Vec3 v, w;
       if (!(s2 >> id >> v[0] >> v[1] >> v[2] >> w[0] >> w[1] >> w[2]))
-        throw InputError(fmt::format("{}:{}: expected 'id vx vy vz wx wy wz' in Velocities", path,
-                                     lineno));
+        throw InputError(
+            fmt::format("{}:{}: expected 'id vx vy vz wx wy wz' in Velocities", path, lineno));
       auto it = index.find(id);
       if (it == index.end())
         throw InputError(fmt::format("{}:{}: velocity for unknown atom id {}", path, lineno, id));
@@ -164,7 +173,8 @@ std::vector<FileParticle> read_csv(const std::string& path, double default_rho) 
     fp.x = Vec3(vals[0], vals[1], vals[2]);
     fp.d = vals[3];
     fp.rho = default_rho;
-    if (!(fp.d > 0)) throw InputError(fmt::format("{}:{}: diameter {} must be > 0", path, lineno, fp.d));
+    if (!(fp.d > 0))
+      throw InputError(fmt::format("{}:{}: diameter {} must be > 0", path, lineno, fp.d));
     if (vals.size() == 7) fp.v = Vec3(vals[4], vals[5], vals[6]);
     out.push_back(fp);
   }
@@ -204,15 +214,18 @@ std::int64_t place_file(const config::Case& c, const config::Placement& pl,
 } // namespace
 
 double hash_uniform(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
-  const std::uint64_t h = splitmix(splitmix(seed ^ 0x5851f42d4c957f2dULL) ^ splitmix(splitmix(id) + draw));
+  const std::uint64_t h =
+      splitmix(splitmix(seed ^ 0x5851f42d4c957f2dULL) ^ splitmix(splitmix(id) + draw));
   return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
 double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id) {
   using K = config::SizeKind;
   switch (s.kind) {
-  case K::Monodisperse: return s.d;
-  case K::Uniform: return s.d_min + hash_uniform(seed, id, 0) * (s.d_max - s.d_min);
+  case K::Monodisperse:
+    return s.d;
+  case K::Uniform:
+    return s.d_min + hash_uniform(seed, id, 0) * (s.d_max - s.d_min);
   case K::Discrete: {
     const double u = hash_uniform(seed, id, 0);
     double acc = 0;
@@ -228,7 +241,8 @@ double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, st
     const double mu = std::log(s.d_mean) - 0.5 * s2;
     for (std::uint64_t k = 0; k < 1000; ++k) { // rejection to the cut-offs [d_min, d_max]
       const double g = normal(seed, id, 2 + 2 * k);
-      const double d = s.kind == K::Normal ? s.d_mean + s.d_std * g : std::exp(mu + std::sqrt(s2) * g);
+      const double d =
+          s.kind == K::Normal ? s.d_mean + s.d_std * g : std::exp(mu + std::sqrt(s2) * g);
       if (d >= s.d_min && d <= s.d_max) return d;
     }
     return std::clamp(s.d_mean, s.d_min, s.d_max);

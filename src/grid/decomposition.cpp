@@ -8,8 +8,8 @@
 
 namespace px::grid {
 
-Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain,
-                             std::array<int, 3> ranks, double ghost_cutoff,
+Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain, std::array<int, 3> ranks,
+                             double ghost_cutoff,
                              const std::array<std::vector<PetscInt>, 3>* ranges)
     : comm_(comm), periodic_(domain.periodic) {
   MPI_Comm_rank(comm, &rank_);
@@ -18,7 +18,8 @@ Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain,
   len_ = domain.size;
   for (int k = 0; k < 3; ++k) h_[k] = len_[k] / cells_[k];
 
-  const int prod = (ranks[0] ? ranks[0] : 1) * (ranks[1] ? ranks[1] : 1) * (ranks[2] ? ranks[2] : 1);
+  const int prod =
+      (ranks[0] ? ranks[0] : 1) * (ranks[1] ? ranks[1] : 1) * (ranks[2] ? ranks[2] : 1);
   const bool all_fixed = ranks[0] && ranks[1] && ranks[2];
   if ((all_fixed && prod != size_) || size_ % prod != 0)
     throw InputError(fmt::format("parallel.ranks = [{}, {}, {}] does not fit a run on {} ranks: "
@@ -51,8 +52,8 @@ Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain,
                                  ranks[2]));
   }
   PetscInt m, n, p;
-  PX_CHECK_PETSC(DMDAGetInfo(dm_, nullptr, nullptr, nullptr, nullptr, &m, &n, &p, nullptr,
-                             nullptr, nullptr, nullptr, nullptr, nullptr));
+  PX_CHECK_PETSC(DMDAGetInfo(dm_, nullptr, nullptr, nullptr, nullptr, &m, &n, &p, nullptr, nullptr,
+                             nullptr, nullptr, nullptr, nullptr));
   procs_ = {int(m), int(n), int(p)};
   const PetscInt *lx, *ly, *lz;
   PX_CHECK_PETSC(DMDAGetOwnershipRanges(dm_, &lx, &ly, &lz));

@@ -53,15 +53,18 @@ ParticleExchange::ParticleExchange(const grid::Decomposition& dec, double cutoff
           to[k] = c[k] + d[k], from[k] = c[k] - d[k];
           if (d[k] && P[k] == 1 && !dec.periodic(k)) send_ok = recv_ok = false;
           if (to[k] < 0 || to[k] >= P[k]) {
-            if (!dec.periodic(k)) send_ok = false;
+            if (!dec.periodic(k))
+              send_ok = false;
             else {
               ch.shift[k] = -d[k] * dec.length()[k];
               to[k] = (to[k] + P[k]) % P[k];
             }
           }
           if (from[k] < 0 || from[k] >= P[k]) {
-            if (!dec.periodic(k)) recv_ok = false;
-            else from[k] = (from[k] + P[k]) % P[k];
+            if (!dec.periodic(k))
+              recv_ok = false;
+            else
+              from[k] = (from[k] + P[k]) % P[k];
           }
         }
         if (send_ok) ch.send_rank = dec.rank_at(to[0], to[1], to[2]);
@@ -89,8 +92,10 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
   for (std::size_t i = 0; i < n; ++i) {
     for (int k = 0; k < 2; ++k)
       if (dec_.periodic(k)) {
-        if (p.x[i][k] < 0) p.x[i][k] += L[k];
-        else if (p.x[i][k] >= L[k]) p.x[i][k] -= L[k];
+        if (p.x[i][k] < 0)
+          p.x[i][k] += L[k];
+        else if (p.x[i][k] >= L[k])
+          p.x[i][k] -= L[k];
       }
     const int o = dec_.owner(p.x[i]);
     if (o == dec_.rank()) {
@@ -107,7 +112,8 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
     pk.put(p.id[i]), pk.put(p.type[i]), pk.put(p.radius[i]), pk.put(p.mass[i]);
     pk.put(p.inv_mass[i]), pk.put(p.inv_inertia[i]);
     pk.put(p.x[i]), pk.put(p.v[i]), pk.put(p.w[i]), pk.put(p.f[i]), pk.put(p.t[i]);
-    if (p.ab2()) pk.put(p.a_prev[i]), pk.put(p.v_prev[i]), pk.put(p.alpha_prev[i]), pk.put(p.w_prev[i]);
+    if (p.ab2())
+      pk.put(p.a_prev[i]), pk.put(p.v_prev[i]), pk.put(p.alpha_prev[i]), pk.put(p.w_prev[i]);
     const std::int64_t hb = hist.offset[i], he = hist.offset[i + 1];
     pk.put(std::int64_t(he - hb));
     for (auto q = hb; q < he; ++q) pk.put(hist.partner[q]), pk.put(hist.shear[q]);
@@ -125,7 +131,8 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
     const std::int64_t hb = hist.offset[i], he = hist.offset[i + 1];
     if (q != i) p.copy(i, q);
     hist.offset[q] = std::int64_t(hq);
-    for (auto r = hb; r < he; ++r, ++hq) hist.partner[hq] = hist.partner[r], hist.shear[hq] = hist.shear[r];
+    for (auto r = hb; r < he; ++r, ++hq)
+      hist.partner[hq] = hist.partner[r], hist.shear[hq] = hist.shear[r];
     ++q;
   }
   hist.offset.resize(q + 1);
@@ -172,7 +179,9 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
       p.radius[i] = u.get<double>(), p.mass[i] = u.get<double>();
       p.inv_mass[i] = u.get<double>(), p.inv_inertia[i] = u.get<double>();
       p.x[i] = u.vec(), p.v[i] = u.vec(), p.w[i] = u.vec(), p.f[i] = u.vec(), p.t[i] = u.vec();
-      if (p.ab2()) p.a_prev[i] = u.vec(), p.v_prev[i] = u.vec(), p.alpha_prev[i] = u.vec(), p.w_prev[i] = u.vec();
+      if (p.ab2())
+        p.a_prev[i] = u.vec(), p.v_prev[i] = u.vec(), p.alpha_prev[i] = u.vec(),
+        p.w_prev[i] = u.vec();
       const auto nh = u.get<std::int64_t>();
       for (std::int64_t h = 0; h < nh; ++h) {
         hist.partner.push_back(u.get<std::int64_t>());
@@ -198,8 +207,10 @@ void ParticleExchange::build_ghosts(dem::ParticleStore& p) {
     for (std::size_t i = 0; i < n; ++i) {
       bool in = true;
       for (int k = 0; k < 3 && in; ++k) {
-        if (ch.offset[k] > 0) in = p.x[i][k] >= hi[k] - cutoff_;
-        else if (ch.offset[k] < 0) in = p.x[i][k] < lo[k] + cutoff_;
+        if (ch.offset[k] > 0)
+          in = p.x[i][k] >= hi[k] - cutoff_;
+        else if (ch.offset[k] < 0)
+          in = p.x[i][k] < lo[k] + cutoff_;
       }
       if (in) ch.send_idx.push_back(std::uint32_t(i));
     }

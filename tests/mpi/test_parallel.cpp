@@ -103,10 +103,10 @@ TEST(Parallel, MatchesSerialOver200StepsAndLongRun) {
   const auto k = par.counters();
   const auto sp = par.stats(), ss = ser.stats();
   PRINT0("after 4000 steps: max |dx| / d = %.3e; migrations %lld, contact-steps across ranks "
-              "%lld (sliding %lld), rebuilds %lld; contacts %g vs %g, KE %.6e vs %.6e J\n",
-              dev, static_cast<long long>(k.migrations), static_cast<long long>(k.cross_contacts),
-              static_cast<long long>(k.cross_sliding), static_cast<long long>(k.rebuilds),
-              sp.contacts, ss.contacts, sp.ke_trans, ss.ke_trans);
+         "%lld (sliding %lld), rebuilds %lld; contacts %g vs %g, KE %.6e vs %.6e J\n",
+         dev, static_cast<long long>(k.migrations), static_cast<long long>(k.cross_contacts),
+         static_cast<long long>(k.cross_sliding), static_cast<long long>(k.rebuilds), sp.contacts,
+         ss.contacts, sp.ke_trans, ss.ke_trans);
   EXPECT_LE(dev, 1e-10);
   EXPECT_EQ(sp.contacts, ss.contacts);
   EXPECT_NEAR(sp.ke_trans, ss.ke_trans, 1e-12 * ss.ke_trans);
@@ -161,9 +161,8 @@ TEST(Parallel, MigrationStress) {
   const double dev = max_deviation(par, ser, 1e-3, Vec3(0.02, 0, 0));
   const auto k = par.counters();
   PRINT0("migration stress: %lld migrations, %lld rank-steps with no particle, max |dx|/d "
-              "%.3e\n",
-              static_cast<long long>(k.migrations), static_cast<long long>(k.empty_rank_steps),
-              dev);
+         "%.3e\n",
+         static_cast<long long>(k.migrations), static_cast<long long>(k.empty_rank_steps), dev);
   EXPECT_LE(dev, 1e-10);
   if (size > 1) {
     EXPECT_GE(k.migrations, 1000);
@@ -216,7 +215,8 @@ velocity = [0.3, 0, 0]
   a.setup(), b.setup();
   for (int n = 0; n < 8000; ++n) a.step(), b.step(); // 16 ms at ~0.2 m/s: 3 mm, crosses x = L
   for (std::int64_t id : {0, 1}) {
-    const auto sa = pxtest::state_of(a, id, MPI_COMM_WORLD), sb = pxtest::state_of(b, id, MPI_COMM_WORLD);
+    const auto sa = pxtest::state_of(a, id, MPI_COMM_WORLD),
+               sb = pxtest::state_of(b, id, MPI_COMM_WORLD);
     Vec3 dx = sa.x - sb.x;
     dx[0] -= 0.01; // the two runs start 10 mm apart
     dx[0] -= 0.02 * std::round(dx[0] / 0.02);

@@ -137,10 +137,11 @@ kn = 2000.0
 }
 
 TEST(Config, SizeDistributions) {
-  EXPECT_NE(error_of({"particles.0.size_distribution=\"discrete\"", "particles.0.diameters=[1e-3, 2e-3]",
-                      "particles.0.fractions=[0.5, 0.6]", "particles.0.diameter=1e-3"})
-                .find("sum to 1.1"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of({"particles.0.size_distribution=\"discrete\"", "particles.0.diameters=[1e-3, 2e-3]",
+                "particles.0.fractions=[0.5, 0.6]", "particles.0.diameter=1e-3"})
+          .find("sum to 1.1"),
+      std::string::npos);
   EXPECT_NE(error_of({"particles.0.size_distribution=\"uniform\"", "particles.0.d_min=2e-3",
                       "particles.0.d_max=1e-3"})
                 .find("smaller than d_min"),

@@ -24,9 +24,9 @@ TEST(Kernels, NormalForceSpringAndDashpot) {
   dem::ContactOut out;
   const double r = 5e-4, m = 1e-6, delta = 1e-5;
   // i at origin, j on +x, approaching: v_i = +0.1, v_j = 0
-  ASSERT_TRUE(dem::pair_contact<false>(L, Vec3(0, 0, 0), Vec3(2 * r - delta, 0, 0),
-                                       Vec3(0.1, 0, 0), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
-                                       r, r, std::sqrt(0.5 * m), 1e-6, shear, out));
+  ASSERT_TRUE(dem::pair_contact<false>(L, Vec3(0, 0, 0), Vec3(2 * r - delta, 0, 0), Vec3(0.1, 0, 0),
+                                       Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), r, r,
+                                       std::sqrt(0.5 * m), 1e-6, shear, out));
   // F_i = (-kn delta - eta_n vn) n, eta_n = 2 zeta sqrt(m* kn), m* = m/2 (physics.md §4.2, §4.4)
   const double eta = L.cn * std::sqrt(0.5 * m);
   EXPECT_NEAR(out.f[0], -1000.0 * delta - eta * 0.1, 1e-15);
@@ -59,8 +59,8 @@ TEST(Kernels, TangentialForceCappedAtCoulomb) {
   EXPECT_NEAR(ft, 0.3 * fn, 1e-14);
   EXPECT_LT(out.f[1], 0.0); // opposes the sliding velocity
   // spring reset: kt |s| = |F_t| - (damping part): the stored spring stays at the limit
-  EXPECT_NEAR(shear.norm() * L.kt, (out.f.head<2>() + L.ct * 1e-3 * Vec3(0, 1.0, 0).head<2>()).norm(),
-              1e-12);
+  EXPECT_NEAR(shear.norm() * L.kt,
+              (out.f.head<2>() + L.ct * 1e-3 * Vec3(0, 1.0, 0).head<2>()).norm(), 1e-12);
 }
 
 TEST(Kernels, HashUniformIsDeterministicAndUniform) {

@@ -3,8 +3,8 @@
 #include "px/core/error.hpp"
 #include "px/dem/placement.hpp"
 
-#include <gtest/gtest.h>
 #include <cmath>
+#include <gtest/gtest.h>
 #include <map>
 
 namespace {

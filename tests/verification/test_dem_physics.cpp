@@ -92,8 +92,12 @@ CollisionResult collide(const std::string& integrator, double e, bool clip, int 
   return r;
 }
 
-double omega0() { return std::sqrt(kKn / (0.5 * kMass)); }
-double zeta(double e) { return -std::log(e) / std::sqrt(kPi * kPi + std::log(e) * std::log(e)); }
+double omega0() {
+  return std::sqrt(kKn / (0.5 * kMass));
+}
+double zeta(double e) {
+  return -std::log(e) / std::sqrt(kPi * kPi + std::log(e) * std::log(e));
+}
 
 /// Clipped damping (force >= 0): the spheres separate when kn delta + eta delta' = 0, at
 /// omega_d t* = pi - atan(2 zeta sqrt(1 - zeta^2) / (1 - 2 zeta^2)); rebound speed delta'(t*).
@@ -125,8 +129,10 @@ TEST(Collision, ConvergenceOrders) {
     bool monotone_e09; // e = 0.9 errors fall monotonically (symplectic Euler's two first-order
                        // terms cancel near 20 steps per contact, thesis Euler's duration too)
   };
-  const Spec specs[] = {{"velocity-verlet", 2, true}, {"adams-bashforth-2", 2, true},
-                        {"symplectic-euler", 2, false}, {"euler", 1, false}};
+  const Spec specs[] = {{"velocity-verlet", 2, true},
+                        {"adams-bashforth-2", 2, true},
+                        {"symplectic-euler", 2, false},
+                        {"euler", 1, false}};
   int rank = 0;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   if (rank == 0)
@@ -147,8 +153,10 @@ TEST(Collision, ConvergenceOrders) {
         err_t[k] = std::abs(r.duration - tc) / tc;
         if (rank == 0)
           std::printf("| %s | %s | %d | %.3e | %.3e | %.3f |\n", s.integrator,
-                      variant == 0 ? "e=1" : clip ? "e=0.9 clipped" : "e=0.9", n, err_t[k],
-                      err_e[k], 1e3 * r.seconds);
+                      variant == 0 ? "e=1"
+                      : clip       ? "e=0.9 clipped"
+                                   : "e=0.9",
+                      n, err_t[k], err_e[k], 1e3 * r.seconds);
       }
       auto order = [](const double* err) {
         return std::min(std::log2(err[0] / err[1]), std::log2(err[1] / err[2]));
@@ -162,8 +170,10 @@ TEST(Collision, ConvergenceOrders) {
           EXPECT_GT(order(err_e), 1 - 0.3) << tag << " restitution";
         else
           EXPECT_LT(*std::max_element(err_e, err_e + 3), 5e-4) << tag << " restitution";
-        if (s.monotone_e09) EXPECT_GT(order(err_t), 1 - 0.3) << tag << " duration";
-        else EXPECT_LT(err_t[2], 1e-3) << tag << " duration at 80 steps per contact";
+        if (s.monotone_e09)
+          EXPECT_GT(order(err_t), 1 - 0.3) << tag << " duration";
+        else
+          EXPECT_LT(err_t[2], 1e-3) << tag << " duration at 80 steps per contact";
       } else if (s.order_e1 > 1) {
         EXPECT_LT(err_e[2], 2e-3) << tag << " clipped restitution at 80 steps per contact";
       }
@@ -191,8 +201,8 @@ TEST(Collision, ThesisEulerGainsEnergyAsPredicted) {
 }
 
 namespace {
-std::string wall_case(double dt, const Vec3& pos, const Vec3& vel, double e, double mu,
-                      bool clip, double gz, double zeta_t, int steps) {
+std::string wall_case(double dt, const Vec3& pos, const Vec3& vel, double e, double mu, bool clip,
+                      double gz, double zeta_t, int steps) {
   return fmt::format(R"(
 [run]
 dt = {}
@@ -233,8 +243,8 @@ TEST(Bounce, ReboundHeightSeries) {
   const double e = 0.9, h0 = 0.01;
   const double tc = kPi * std::sqrt(kMass / kKn);
   const double dt = tc / 100;
-  const auto c = load(wall_case(dt, Vec3(0.005, 0.005, kD / 2 + h0), Vec3::Zero(), e, 0.0, false,
-                                -9.81, 0.0, 1));
+  const auto c = load(
+      wall_case(dt, Vec3(0.005, 0.005, kD / 2 + h0), Vec3::Zero(), e, 0.0, false, -9.81, 0.0, 1));
   px::dem::Engine eng(MPI_COMM_WORLD, c, true);
   eng.setup();
   double last_vz = 0, h = h0;
@@ -260,8 +270,8 @@ TEST(Bounce, ReboundHeightSeries) {
 TEST(ObliqueImpact, SlidingRegimeMatchesCoulombImpulse) {
   const double tc = kPi * std::sqrt(kMass / kKn), dt = tc / 50;
   const double u0 = 1.0, v0 = 0.1, mu = 0.3;
-  const auto c = load(wall_case(dt, Vec3(0.002, 0.005, kD / 2), Vec3(u0, 0, -v0), 0.9, mu, true,
-                                0.0, 0.0, 1));
+  const auto c =
+      load(wall_case(dt, Vec3(0.002, 0.005, kD / 2), Vec3(u0, 0, -v0), 0.9, mu, true, 0.0, 0.0, 1));
   px::dem::Engine eng(MPI_COMM_WORLD, c, true);
   eng.setup();
   for (int n = 0; n < 200; ++n) eng.step();
@@ -282,15 +292,16 @@ TEST(ObliqueImpact, SlidingRegimeMatchesCoulombImpulse) {
 TEST(ObliqueImpact, StickingRegimeMatchesTangentialSpring) {
   const double tc = kPi * std::sqrt(kMass / kKn), dt = tc / 50;
   const double u0 = 0.05, v0 = 0.1, r = kD / 2;
-  const auto c = load(wall_case(dt, Vec3(0.002, 0.005, kD / 2), Vec3(u0, 0, -v0), 1.0, 0.3, false,
-                                0.0, 0.0, 1));
+  const auto c = load(
+      wall_case(dt, Vec3(0.002, 0.005, kD / 2), Vec3(u0, 0, -v0), 1.0, 0.3, false, 0.0, 0.0, 1));
   px::dem::Engine eng(MPI_COMM_WORLD, c, true);
   eng.setup();
   for (int n = 0; n < 200; ++n) eng.step();
   const auto s = state_of(eng, 0, MPI_COMM_WORLD);
   const double jt = (2.0 / 7.0) * kMass * (-2 * u0); // tangential impulse
   EXPECT_NEAR(s.v[0], u0 + jt / kMass, 0.01 * u0);
-  EXPECT_NEAR(s.w[1], -r * jt / (0.4 * kMass * r * r), 0.01 * std::abs(r * jt / (0.4 * kMass * r * r)));
+  EXPECT_NEAR(s.w[1], -r * jt / (0.4 * kMass * r * r),
+              0.01 * std::abs(r * jt / (0.4 * kMass * r * r)));
   EXPECT_NEAR(s.v[0] - r * s.w[1], -u0, 0.01 * u0);
   EXPECT_NEAR(s.v[2], v0, 0.01 * v0); // e = 1
 }
@@ -411,16 +422,16 @@ TEST(Watchdog, NonFiniteState) {
 
 TEST(Watchdog, OverlapTooLarge) {
   // kn = 1000 N/m and 10 m/s impacts: the expected overlap v sqrt(m*/kn) is 0.8 d.
-  const std::string m = failure_of(two_sphere_case(2e-6, "velocity-verlet", 0.9, false, 5.0),
-                                   nullptr, 100);
+  const std::string m =
+      failure_of(two_sphere_case(2e-6, "velocity-verlet", 0.9, false, 5.0), nullptr, 100);
   EXPECT_NE(m.find("exceeds watchdog.max_overlap"), std::string::npos) << m;
   EXPECT_NE(m.find("between particle 0 and 1"), std::string::npos) << m;
   EXPECT_NE(m.find("safe dt"), std::string::npos) << m;
 }
 
 TEST(Watchdog, ParticleLeavesColumn) {
-  std::string text = wall_case(2e-6, Vec3(0.005, 0.005, 0.048), Vec3(0, 0, 3.0), 0.9, 0.3, false,
-                               -9.81, 0.0, 1);
+  std::string text =
+      wall_case(2e-6, Vec3(0.005, 0.005, 0.048), Vec3(0, 0, 3.0), 0.9, 0.3, false, -9.81, 0.0, 1);
   text.replace(text.find("[domain]"), 8, "[domain]\ntop_wall = false");
   const std::string m = failure_of(text, nullptr, 2000);
   EXPECT_NE(m.find("particle 0 left the column"), std::string::npos) << m;

@@ -21,9 +21,9 @@ const char* name(SizeKind k);
 /// and standard deviation of the diameter itself and are truncated to [d_min, d_max].
 struct SizeDistribution {
   SizeKind kind = SizeKind::Monodisperse;
-  double d = 0;                 ///< monodisperse diameter [m]
-  double d_min = 0, d_max = 0;  ///< bounds (uniform, normal, lognormal) [m]
-  double d_mean = 0, d_std = 0; ///< normal, lognormal [m]
+  double d = 0;                             ///< monodisperse diameter [m]
+  double d_min = 0, d_max = 0;              ///< bounds (uniform, normal, lognormal) [m]
+  double d_mean = 0, d_std = 0;             ///< normal, lognormal [m]
   std::vector<double> diameters, fractions; ///< discrete: sizes [m] and number fractions [-]
   double smallest() const;
   double largest() const;
@@ -47,9 +47,9 @@ struct ContactLaw {
 };
 
 struct ContactSection {
-  bool clip_attractive = false;          ///< clip the normal force at zero (no pull)
-  std::vector<ContactLaw> pair;          ///< ntypes x ntypes, symmetric
-  std::vector<ContactLaw> wall;          ///< per type
+  bool clip_attractive = false; ///< clip the normal force at zero (no pull)
+  std::vector<ContactLaw> pair; ///< ntypes x ntypes, symmetric
+  std::vector<ContactLaw> wall; ///< per type
   const ContactLaw& of(int a, int b, int ntypes) const { return pair[a * ntypes + b]; }
 };
 
@@ -58,7 +58,7 @@ enum class FileFormat { LammpsData, Csv };
 
 struct Placement {
   PlacementMethod method = PlacementMethod::Lattice;
-  int type = 0;                  ///< index into Case::types
+  int type = 0; ///< index into Case::types
   // lattice
   Vec3 lo{0, 0, 0}, hi{0, 0, 0}; ///< fill region [m]
   std::int64_t count = 0;        ///< resolved particle count (given, or from a bulk volume)
@@ -78,23 +78,23 @@ struct Placement {
 };
 
 struct Domain {
-  Vec3 size{0, 0, 0};                 ///< column [0,Lx] x [0,Ly] x [0,Lz] [m]
+  Vec3 size{0, 0, 0};                         ///< column [0,Lx] x [0,Ly] x [0,Lz] [m]
   std::array<bool, 2> periodic{false, false}; ///< x, y
   bool top_wall = true;
   std::array<int, 3> cells{0, 0, 0}; ///< fluid grid (defines the decomposition)
 };
 
 struct Run {
-  double dt = 0;              ///< particle time step [s]
-  std::int64_t steps = 0;     ///< number of steps
+  double dt = 0;          ///< particle time step [s]
+  std::int64_t steps = 0; ///< number of steps
   Integrator integrator = Integrator::VelocityVerlet;
   bool allow_unsafe_dt = false;
   std::uint64_t seed = 12345;
-  Vec3 gravity{0, 0, -9.81};  ///< [m/s^2]
+  Vec3 gravity{0, 0, -9.81}; ///< [m/s^2]
 };
 
 struct Output {
-  std::string directory;          ///< output folder
+  std::string directory;              ///< output folder
   std::int64_t progress_every = 0;    ///< steps between progress lines (0: about 20 per run)
   std::int64_t diagnostics_every = 0; ///< steps between diagnostics rows (0: about 100 per run)
   bool final_state = true; ///< write the final particle state (one CSV, all ranks collectively)
@@ -105,8 +105,8 @@ struct Watchdog {
 };
 
 struct Case {
-  std::string file;   ///< case file path as given
-  std::string name;   ///< file stem
+  std::string file; ///< case file path as given
+  std::string name; ///< file stem
   Run run;
   Domain domain;
   std::array<int, 3> ranks{0, 0, 1}; ///< rank grid, 0 = let PETSc decide
@@ -124,11 +124,11 @@ struct Case {
 
 /// Derived values printed by --check and used by the time-step rule (physics.md §9.2).
 struct Derived {
-  double t_contact = 0;          ///< pi sqrt(m*_min / kn) minimised over pairs and walls [s]
-  std::string t_contact_setter;  ///< which pair or wall sets it
-  double dt_max = 0;             ///< refuse dt above t_c / 10 [s]
-  double dt_warn = 0;            ///< warn above t_c / 20 [s]
-  double ghost_cutoff = 0;       ///< d_max + skin [m]
+  double t_contact = 0;         ///< pi sqrt(m*_min / kn) minimised over pairs and walls [s]
+  std::string t_contact_setter; ///< which pair or wall sets it
+  double dt_max = 0;            ///< refuse dt above t_c / 10 [s]
+  double dt_warn = 0;           ///< warn above t_c / 20 [s]
+  double ghost_cutoff = 0;      ///< d_max + skin [m]
 };
 Derived derive(const Case& c);
 

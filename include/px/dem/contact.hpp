@@ -28,8 +28,8 @@ struct LawTable {
 
 /// Result of one contact evaluation.
 struct ContactOut {
-  Vec3 f;     ///< force on the first body [N]
-  Vec3 nxft;  ///< n x F_t: torque on body i is r_i n x F_t, on j r_j n x F_t [N]
+  Vec3 f;         ///< force on the first body [N]
+  Vec3 nxft;      ///< n x F_t: torque on body i is r_i n x F_t, on j r_j n x F_t [N]
   double overlap; ///< delta_n [m], > 0 in contact
   bool sliding;   ///< Coulomb limit reached
 };

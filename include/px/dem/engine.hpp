@@ -19,10 +19,10 @@ namespace px::dem {
 
 /// Global scalars of the particle state (collective to compute).
 struct Stats {
-  std::int64_t n = 0;             ///< particles
+  std::int64_t n = 0;              ///< particles
   double ke_trans = 0, ke_rot = 0; ///< [J]
-  double potential = 0;           ///< elastic energy in normal and tangential springs [J]
-  double contacts = 0;            ///< particle-particle contacts (delta > 0)
+  double potential = 0;            ///< elastic energy in normal and tangential springs [J]
+  double contacts = 0;             ///< particle-particle contacts (delta > 0)
   double wall_contacts = 0;
   double max_overlap = 0;         ///< largest delta / smaller diameter [-]
   double top = 0;                 ///< highest z + r [m]
@@ -32,11 +32,11 @@ struct Stats {
 
 /// Counters that show the parallel paths were exercised (summed over ranks by counters()).
 struct Counters {
-  std::int64_t rebuilds = 0;            ///< neighbour-list rebuilds after set-up
-  std::int64_t migrations = 0;          ///< particles sent to another rank
-  std::int64_t cross_contacts = 0;      ///< contact-steps between an owned particle and a ghost
-  std::int64_t cross_sliding = 0;       ///< of those, at the Coulomb limit
-  std::int64_t empty_rank_steps = 0;    ///< steps a rank owned no particle
+  std::int64_t rebuilds = 0;         ///< neighbour-list rebuilds after set-up
+  std::int64_t migrations = 0;       ///< particles sent to another rank
+  std::int64_t cross_contacts = 0;   ///< contact-steps between an owned particle and a ghost
+  std::int64_t cross_sliding = 0;    ///< of those, at the Coulomb limit
+  std::int64_t empty_rank_steps = 0; ///< steps a rank owned no particle
 };
 
 class Engine {

@@ -33,7 +33,7 @@ public:
   std::vector<std::int32_t> type;
   std::vector<double> radius, mass, inv_mass, inv_inertia;
   std::vector<Vec3> x, v, w, f, t;
-  std::vector<Vec3> x0;                 ///< position at the last neighbour rebuild (owned)
+  std::vector<Vec3> x0; ///< position at the last neighbour rebuild (owned)
   std::vector<Vec3> a_prev, v_prev, alpha_prev, w_prev; ///< Adams-Bashforth 2 history (owned)
   bool ab2() const { return ab2_; }
 
