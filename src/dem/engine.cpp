@@ -39,7 +39,7 @@ void Engine::setup() {
   MPI_Allreduce(&local, &sum, 1, MPI_INT64_T, MPI_SUM, comm_);
   if (sum != n_global_)
     throw std::logic_error("placement: owned particles do not add up to the global count");
-  hist_.offset.assign(p_.n_owned + 1, 0);
+  p_.compact(); // placement grew the arrays one particle at a time
   rebuild();
   counters_.rebuilds = 0; // count the rebuilds of the time loop only
   compute_forces();
@@ -62,52 +62,106 @@ void Engine::setup() {
       derived_.t_contact, derived_.t_contact / c_.run.dt);
 }
 
-void Engine::pack_history() {
+void Engine::collect_history() {
+  // Touching contacts of the current lists, keyed by global ids (pairs: smaller id first). The
+  // pair list is sorted by (id_i, id_j) and the wall list by (owned slot = id order, wall), so
+  // both compact lists come out sorted. Migrating particles also get their contacts as rows.
   const std::size_t no = p_.n_owned;
+  const int me = dec_->rank();
+  old_pairs_.clear(), old_walls_.clear();
   hist_.offset.assign(no + 1, 0);
-  for (std::size_t k = 0; k < pairs_.size(); ++k) {
-    if (pairs_.shear[k].squaredNorm() == 0) continue;
-    if (pairs_.i[k] < no) ++hist_.offset[pairs_.i[k] + 1];
-    if (pairs_.j[k] < no) ++hist_.offset[pairs_.j[k] + 1];
+  auto migrant = [&](std::uint32_t a) { return a < no && dest_[a] != me; };
+  for (int pass = 0; pass < 2; ++pass) { // 0: count rows, 1: fill them
+    if (pass == 1) {
+      for (std::size_t a = 0; a < no; ++a) hist_.offset[a + 1] += hist_.offset[a];
+      hist_.partner.resize(std::size_t(hist_.offset[no]));
+      hist_.shear.resize(std::size_t(hist_.offset[no]));
+      perm_.assign(hist_.offset.begin(), hist_.offset.end() - 1); // fill cursors
+    }
+    auto row = [&](std::uint32_t a, std::int64_t partner, const Vec3& sh) {
+      if (pass == 0)
+        ++hist_.offset[a + 1];
+      else
+        hist_.partner[perm_[a]] = partner, hist_.shear[perm_[a]] = sh, ++perm_[a];
+    };
+    for (std::size_t k = 0; k < pairs_.size(); ++k) {
+      const Vec3& sh = pairs_.shear[k];
+      if (sh.squaredNorm() == 0) continue;
+      const auto i = pairs_.i[k], j = pairs_.j[k];
+      if (pass == 0)
+        old_pairs_.push_back({p_.id[i], p_.id[j], sh, std::uint8_t(j < no ? (i < no ? 0 : 2) : 1)});
+      if (migrant(i)) row(i, p_.id[j], sh);
+      if (migrant(j)) row(j, p_.id[i], sh);
+    }
+    for (std::size_t k = 0; k < walls_.size(); ++k) {
+      const Vec3& sh = walls_.shear[k];
+      if (sh.squaredNorm() == 0) continue;
+      const auto i = walls_.i[k];
+      if (pass == 0) old_walls_.push_back({p_.id[i], int(walls_.wall[k]), sh});
+      if (migrant(i)) row(i, -(walls_.wall[k] + 1), sh);
+    }
   }
-  for (std::size_t k = 0; k < walls_.size(); ++k)
-    if (walls_.shear[k].squaredNorm() != 0) ++hist_.offset[walls_.i[k] + 1];
-  for (std::size_t a = 0; a < no; ++a) hist_.offset[a + 1] += hist_.offset[a];
-  hist_.partner.resize(std::size_t(hist_.offset[no]));
-  hist_.shear.resize(std::size_t(hist_.offset[no]));
-  perm_.assign(hist_.offset.begin(), hist_.offset.end() - 1); // fill cursors
-  auto put = [&](std::uint32_t o, std::int64_t partner, const Vec3& s) {
-    hist_.partner[perm_[o]] = partner, hist_.shear[perm_[o]] = s, ++perm_[o];
-  };
-  for (std::size_t k = 0; k < pairs_.size(); ++k) {
-    if (pairs_.shear[k].squaredNorm() == 0) continue;
-    const auto i = pairs_.i[k], j = pairs_.j[k];
-    if (i < no) put(i, p_.id[j], pairs_.shear[k]);
-    if (j < no) put(j, p_.id[i], pairs_.shear[k]);
-  }
-  for (std::size_t k = 0; k < walls_.size(); ++k)
-    if (walls_.shear[k].squaredNorm() != 0)
-      put(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
 }
 
-void Engine::unpack_history() {
-  const std::size_t no = p_.n_owned;
-  auto find = [&](std::uint32_t o, std::int64_t partner, Vec3& s) {
-    for (auto q = hist_.offset[o]; q < hist_.offset[o + 1]; ++q)
-      if (hist_.partner[q] == partner) {
-        s = hist_.shear[q];
-        return;
-      }
+void Engine::absorb_arrivals(std::size_t first) {
+  // Rows that arrived with migrated particles join the compact lists (a pair this rank already
+  // had, e.g. with the arriving particle as a ghost, appears twice with the same value).
+  bool added = false;
+  for (std::size_t a = first; a < p_.n_owned; ++a)
+    for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q) {
+      const std::int64_t other = hist_.partner[q];
+      if (other < 0)
+        old_walls_.push_back({p_.id[a], int(-other - 1), hist_.shear[q]});
+      else if (p_.id[a] < other) // the arriving particle was the local member of this entry
+        old_pairs_.push_back({p_.id[a], other, hist_.shear[q], 1});
+      else
+        old_pairs_.push_back({other, p_.id[a], hist_.shear[q], 2});
+      added = true;
+    }
+  auto pl = [](const OldPair& x, const OldPair& y) {
+    return x.a != y.a ? x.a < y.a : x.b != y.b ? x.b < y.b : x.side < y.side;
   };
-  for (std::size_t k = 0; k < pairs_.size(); ++k) {
-    const auto i = pairs_.i[k], j = pairs_.j[k];
-    if (i < no)
-      find(i, p_.id[j], pairs_.shear[k]);
-    else
-      find(j, p_.id[i], pairs_.shear[k]);
+  std::sort(old_pairs_.begin(), old_pairs_.end(), pl);
+  if (!added) return; // the wall list is in (id, wall) order already
+  auto wl = [](const OldWall& x, const OldWall& y) {
+    return x.id != y.id ? x.id < y.id : x.w < y.w;
+  };
+  std::sort(old_walls_.begin(), old_walls_.end(), wl);
+}
+
+void Engine::restore_history() {
+  // Look the new pairs up in the compact old contacts (sorted by ids, then side). A pair takes
+  // the spring its local member had: with periodic images on one rank the same id pair is
+  // listed twice (a with b's image, b with a's image), each computed from its local member's
+  // side, exactly as the two ranks of a split run compute it. (With images the pair list is
+  // not monotone in ids - a particle and its image rank next to each other - so this is a
+  // binary search, not a merge.)
+  const std::size_t no = p_.n_owned;
+  if (!old_pairs_.empty())
+    for (std::size_t k = 0; k < pairs_.size(); ++k) {
+      const std::int64_t a = p_.id[pairs_.i[k]], b = p_.id[pairs_.j[k]];
+      auto r =
+          std::lower_bound(old_pairs_.begin(), old_pairs_.end(), std::make_pair(a, b),
+                           [](const OldPair& x, const std::pair<std::int64_t, std::int64_t>& y) {
+                             return x.a != y.first ? x.a < y.first : x.b < y.second;
+                           });
+      const std::uint8_t side = pairs_.i[k] < no ? 1 : 2;
+      for (; r != old_pairs_.end() && r->a == a && r->b == b; ++r)
+        if (r->side == 0 || r->side == side) {
+          pairs_.shear[k] = r->s;
+          break;
+        }
+    }
+  std::size_t q = 0;
+  for (std::size_t k = 0; k < walls_.size() && q < old_walls_.size(); ++k) {
+    const std::int64_t id = p_.id[walls_.i[k]];
+    const int w = walls_.wall[k];
+    while (q < old_walls_.size() &&
+           (old_walls_[q].id < id || (old_walls_[q].id == id && old_walls_[q].w < w)))
+      ++q;
+    if (q < old_walls_.size() && old_walls_[q].id == id && old_walls_[q].w == w)
+      walls_.shear[k] = old_walls_[q].s;
   }
-  for (std::size_t k = 0; k < walls_.size(); ++k)
-    find(walls_.i[k], -(walls_.wall[k] + 1), walls_.shear[k]);
 }
 
 void Engine::build_walls() {
@@ -130,15 +184,19 @@ void Engine::build_walls() {
 }
 
 void Engine::rebuild() {
-  pack_history();
   {
     ScopedPhase s(timers_, Phase::Comm);
-    counters_.migrations += std::int64_t(ex_->migrate(p_, hist_));
+    ex_->assign_owners(p_, dest_);
+    collect_history();
+    const std::size_t before = p_.n_owned;
+    const std::size_t sent = ex_->migrate(p_, hist_, dest_);
+    counters_.migrations += std::int64_t(sent);
+    absorb_arrivals(before - sent); // kept particles first, arrivals after them
   }
   {
     ScopedPhase s(timers_, Phase::Neighbor);
     grid_.id_order(p_, perm_);
-    p_.permute_owned(perm_, &hist_);
+    p_.permute_owned(perm_, nullptr);
   }
   {
     ScopedPhase s(timers_, Phase::Comm);
@@ -147,7 +205,7 @@ void Engine::rebuild() {
   ScopedPhase s(timers_, Phase::Neighbor);
   grid_.build(p_, bin_, c_.skin, pairs_);
   build_walls();
-  unpack_history();
+  restore_history();
   for (std::size_t a = 0; a < p_.n_owned; ++a) p_.x0[a] = p_.x[a];
   ++counters_.rebuilds;
 }

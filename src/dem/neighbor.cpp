@@ -42,9 +42,27 @@ void NeighborGrid::sort_order(const ParticleStore& p, double bin,
 }
 
 void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairList& out) {
-  out.clear();
   const std::size_t n = p.size(), no = p.n_owned;
   bin_particles(p, n, bin);
+  // Rank of every slot in global-id order. Owned particles are kept in id order by the engine;
+  // ghosts are sorted here and merged in. A pair is then one 64-bit key (rank of the smaller
+  // id, rank of the larger id): sorting the keys gives the canonical pair order.
+  order_.resize(n);
+  rank_.resize(n);
+  ghost_.resize(n - no);
+  for (std::size_t g = 0; g < n - no; ++g) ghost_[g] = std::uint32_t(no + g);
+  std::sort(ghost_.begin(), ghost_.end(),
+            [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
+  {
+    std::size_t a = 0, g = 0, k = 0;
+    while (a < no || g < ghost_.size()) {
+      const bool take_owned = g == ghost_.size() || (a < no && p.id[a] < p.id[ghost_[g]]);
+      order_[k] = take_owned ? std::uint32_t(a++) : ghost_[g++];
+      rank_[order_[k]] = std::uint32_t(k);
+      ++k;
+    }
+  }
+  keys_.clear();
   // Half stencil, z up (physics.md §8.2): (+1,0,0), (-1,+1,0), (0,+1,0), (+1,+1,0) and the nine
   // (dx, dy, +1). Together with the pairs inside a bin every pair of bins is visited once.
   static const int st[13][3] = {{1, 0, 0},  {-1, 1, 0}, {0, 1, 0},  {1, 1, 0}, {-1, -1, 1},
@@ -54,8 +72,9 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
     if (a >= no && b >= no) return; // ghost-ghost: another rank's business
     const double rc = p.radius[a] + p.radius[b] + extra;
     if ((p.x[a] - p.x[b]).squaredNorm() >= rc * rc) return;
-    if (p.id[a] > p.id[b]) std::swap(a, b);
-    out.i.push_back(a), out.j.push_back(b);
+    std::uint64_t ra = rank_[a], rb = rank_[b];
+    if (ra > rb) std::swap(ra, rb);
+    keys_.push_back(ra << 32 | rb);
   };
   for (int cz = 0; cz < nb_[2]; ++cz)
     for (int cy = 0; cy < nb_[1]; ++cy)
@@ -75,19 +94,29 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
       }
   // Canonical order: by (smaller id, larger id). Each particle then accumulates its pair forces
   // in the order of its partners' ids on every rank count, so 1- and N-rank runs add the same
-  // numbers in the same order (physics identical to the last bit, not just to round-off).
-  keys_.resize(out.i.size());
-  for (std::size_t k = 0; k < out.i.size(); ++k)
-    keys_[k] = {p.id[out.i[k]], p.id[out.j[k]], out.i[k], out.j[k]};
-  std::sort(keys_.begin(), keys_.end(),
-            [](const Key& a, const Key& b) { return a.a != b.a ? a.a < b.a : a.b < b.b; });
-  out.sqrt_meff.resize(keys_.size());
-  for (std::size_t k = 0; k < keys_.size(); ++k) {
-    const std::uint32_t a = keys_[k].i, b = keys_[k].j;
+  // numbers in the same order (identical to the last bit, not just to round-off).
+  std::sort(keys_.begin(), keys_.end());
+  const std::size_t np = keys_.size();
+  auto fit = [np](auto& v) { // capacity near the size: no doubling slack in large beds
+    if (v.capacity() < np || v.capacity() > np + np / 4 + 64) {
+      std::remove_reference_t<decltype(v)> w;
+      w.reserve(np + np / 20 + 64);
+      v.swap(w);
+    }
+    v.resize(np);
+  };
+  fit(out.i), fit(out.j), fit(out.shear), fit(out.sqrt_meff);
+  for (std::size_t k = 0; k < np; ++k) {
+    const std::uint32_t a = order_[keys_[k] >> 32], b = order_[keys_[k] & 0xffffffffu];
     out.i[k] = a, out.j[k] = b;
     out.sqrt_meff[k] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
+    out.shear[k].setZero();
   }
-  out.shear.assign(out.i.size(), Vec3::Zero());
+  if (keys_.capacity() > np + np / 4 + 64) { // keep the scratch near its use as well
+    std::vector<std::uint64_t> w;
+    w.reserve(np + np / 20 + 64);
+    keys_.swap(w);
+  }
 }
 
 void NeighborGrid::id_order(const ParticleStore& p, std::vector<std::uint32_t>& perm) {

@@ -18,6 +18,32 @@ void ParticleStore::reserve(std::size_t n) {
   if (ab2_) a_prev.reserve(n), v_prev.reserve(n), alpha_prev.reserve(n), w_prev.reserve(n);
 }
 
+namespace {
+template <class F> void each_field(ParticleStore& p, bool ab2, F&& f) {
+  f(p.id), f(p.type), f(p.radius), f(p.mass), f(p.inv_mass), f(p.inv_inertia);
+  f(p.x), f(p.v), f(p.w), f(p.f), f(p.t), f(p.x0);
+  if (ab2) f(p.a_prev), f(p.v_prev), f(p.alpha_prev), f(p.w_prev);
+}
+} // namespace
+
+void ParticleStore::ensure_capacity(std::size_t n) {
+  if (n <= x.capacity()) return;
+  const std::size_t cap = n + n / 20 + 16;
+  each_field(*this, ab2_, [&](auto& arr) { arr.reserve(cap); });
+}
+
+void ParticleStore::compact() {
+  const std::size_t n = size(), cap = n + n / 20 + 16;
+  each_field(*this, ab2_, [&](auto& arr) {
+    if (arr.capacity() > cap) {
+      std::remove_reference_t<decltype(arr)> fresh;
+      fresh.reserve(cap);
+      fresh.assign(arr.begin(), arr.end());
+      arr.swap(fresh);
+    }
+  });
+}
+
 void ParticleStore::set_mass(std::size_t i, double r, double density) {
   radius[i] = r;
   mass[i] = density * 4.0 / 3.0 * std::numbers::pi * r * r * r;

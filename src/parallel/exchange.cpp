@@ -80,16 +80,11 @@ ParticleExchange::ParticleExchange(const grid::Decomposition& dec, double cutoff
   mbuf_s_.resize(neighbours_.size()), mbuf_r_.resize(neighbours_.size());
 }
 
-std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& hist) {
-  MPI_Comm comm = dec_.comm();
-  const std::size_t n = p.n_owned;
-  p.n_ghost = 0; // ghosts are rebuilt after migration
+void ParticleExchange::assign_owners(dem::ParticleStore& p, std::vector<int>& dest) {
   const Vec3& L = dec_.length();
-  for (auto& b : mbuf_s_) b.clear();
-  keep_.clear();
+  dest.resize(p.n_owned);
   int bad = 0;
-  std::size_t sent = 0;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < p.n_owned; ++i) {
     for (int k = 0; k < 2; ++k)
       if (dec_.periodic(k)) {
         if (p.x[i][k] < 0)
@@ -98,16 +93,31 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
           p.x[i][k] -= L[k];
       }
     const int o = dec_.owner(p.x[i]);
+    dest[i] = o;
+    if (o != dec_.rank() && !std::binary_search(neighbours_.begin(), neighbours_.end(), o)) bad = 1;
+  }
+  int any_bad = 0;
+  MPI_Allreduce(&bad, &any_bad, 1, MPI_INT, MPI_MAX, dec_.comm());
+  if (any_bad)
+    throw RuntimeFailure("a particle moved further than one block between two neighbour-list "
+                         "rebuilds (blow-up): reduce dt or check the contact stiffness");
+}
+
+std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& hist,
+                                      const std::vector<int>& dest) {
+  MPI_Comm comm = dec_.comm();
+  const std::size_t n = p.n_owned;
+  p.n_ghost = 0; // ghosts are rebuilt after migration
+  for (auto& b : mbuf_s_) b.clear();
+  keep_.clear();
+  std::size_t sent = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int o = dest[i];
     if (o == dec_.rank()) {
       keep_.push_back(std::uint32_t(i));
       continue;
     }
     auto it = std::lower_bound(neighbours_.begin(), neighbours_.end(), o);
-    if (it == neighbours_.end() || *it != o) {
-      bad = 1; // moved further than one block between rebuilds: a blow-up
-      keep_.push_back(std::uint32_t(i));
-      continue;
-    }
     Packer pk{mbuf_s_[it - neighbours_.begin()]};
     pk.put(p.id[i]), pk.put(p.type[i]), pk.put(p.radius[i]), pk.put(p.mass[i]);
     pk.put(p.inv_mass[i]), pk.put(p.inv_inertia[i]);
@@ -119,11 +129,6 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
     for (auto q = hb; q < he; ++q) pk.put(hist.partner[q]), pk.put(hist.shear[q]);
     ++sent;
   }
-  int any_bad = 0;
-  MPI_Allreduce(&bad, &any_bad, 1, MPI_INT, MPI_MAX, comm);
-  if (any_bad)
-    throw RuntimeFailure("a particle moved further than one block between two neighbour-list "
-                         "rebuilds (blow-up): reduce dt or check the contact stiffness");
 
   // Compact the kept particles and their history rows (stable: order is preserved).
   std::size_t q = 0, hq = 0;
@@ -169,6 +174,9 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
   }
   MPI_Waitall(int(req.size()), req.data(), MPI_STATUSES_IGNORE);
 
+  std::size_t incoming = 0; // bytes -> upper bound on particles: reserve once, no doubling
+  for (std::size_t k = 0; k < nn; ++k) incoming += mbuf_r_[k].size();
+  p.ensure_capacity(p.n_owned + incoming / (sizeof(std::int64_t) + 4 + 4 * 8 + 15 * 8));
   for (std::size_t k = 0; k < nn; ++k) {
     Unpacker u{mbuf_r_[k].data()};
     const char* end = mbuf_r_[k].data() + mbuf_r_[k].size();
@@ -237,6 +245,7 @@ void ParticleExchange::build_ghosts(dem::ParticleStore& p) {
     ch_[c].recv_count = std::size_t(rcount[c]);
     total += ch_[c].recv_count;
   }
+  p.ensure_capacity(n + total);
   p.resize(n + total);
   p.n_ghost = total;
   // static data: id, type, radius, mass as doubles (ids < 2^53 are exact in a double)

@@ -74,8 +74,9 @@ private:
   [[noreturn]] void fail(int code);
   template <bool kClip> void pair_forces();
   template <bool kClip> void wall_forces();
-  void pack_history();
-  void unpack_history();
+  void collect_history();
+  void absorb_arrivals(std::size_t first);
+  void restore_history();
   void build_walls();
 
   MPI_Comm comm_;
@@ -88,7 +89,21 @@ private:
   NeighborGrid grid_;
   PairList pairs_;
   WallList walls_;
-  HistoryRows hist_;
+  HistoryRows hist_; ///< contact rows of migrating particles (during a rebuild only)
+  /// Touching contacts of the last lists, keyed by ids, carried over a rebuild.
+  struct OldPair {
+    std::int64_t a, b; ///< ids, a < b
+    Vec3 s;
+    std::uint8_t side; ///< local member(s) when it was computed: 0 both, 1 a, 2 b
+  };
+  struct OldWall {
+    std::int64_t id;
+    int w;
+    Vec3 s;
+  };
+  std::vector<OldPair> old_pairs_;
+  std::vector<OldWall> old_walls_;
+  std::vector<int> dest_;
   LawTable laws_;
   PhaseTimers timers_;
   Counters counters_;

@@ -34,6 +34,7 @@ class NeighborGrid {
 public:
   /// Build the pair list over owned + ghost particles of `p`: pairs with at least one owned
   /// particle and distance < r_i + r_j + extra. `bin` is the bin edge (>= d_max + extra).
+  /// Precondition: owned particles are in increasing id order (Engine::rebuild keeps them so).
   void build(const ParticleStore& p, double bin, double extra, PairList& out);
   /// Permutation of owned particles that orders them by bin (for memory locality).
   void sort_order(const ParticleStore& p, double bin, std::vector<std::uint32_t>& perm);
@@ -48,11 +49,8 @@ private:
   double inv_bin_ = 1;
   int nb_[3] = {1, 1, 1};
   std::vector<std::uint32_t> start_, items_, cell_of_, fill_;
-  struct Key {
-    std::int64_t a, b;
-    std::uint32_t i, j;
-  };
-  std::vector<Key> keys_;
+  std::vector<std::uint32_t> order_, rank_, ghost_; ///< slots in id order, and its inverse
+  std::vector<std::uint64_t> keys_;                 ///< (rank of first, rank of second)
 };
 
 } // namespace px::dem

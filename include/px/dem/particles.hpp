@@ -40,6 +40,11 @@ public:
   /// Resize every array to hold `n` particles (owned + ghost); keeps existing content.
   void resize(std::size_t n);
   void reserve(std::size_t n);
+  /// Grow the capacity to at least n (with 5 % slack) without doubling: keeps the memory per
+  /// particle near the payload for large beds.
+  void ensure_capacity(std::size_t n);
+  /// Release spare capacity beyond 5 % of the current size (after set-up).
+  void compact();
   /// Append an owned particle (only between set-up steps; moves ghosts if present).
   std::size_t add(std::int64_t gid, int ty, double r, double density, const Vec3& pos,
                   const Vec3& vel, const Vec3& omega);

@@ -17,10 +17,14 @@ class ParticleExchange {
 public:
   ParticleExchange(const grid::Decomposition& dec, double cutoff);
 
-  /// Wrap periodic coordinates and send every owned particle whose cell lies in another block
-  /// to that block's rank, with its history rows. Returns the number of particles sent by this
-  /// rank. Throws RuntimeFailure (collectively) if a particle jumped further than a neighbour.
-  std::size_t migrate(dem::ParticleStore& p, dem::HistoryRows& hist);
+  /// Wrap periodic coordinates of the owned particles and set dest[i] to the owner rank of each
+  /// (from its cell). Throws RuntimeFailure (collectively) if a particle jumped further than a
+  /// neighbour block since the last rebuild.
+  void assign_owners(dem::ParticleStore& p, std::vector<int>& dest);
+  /// Send every owned particle with dest[i] != this rank to its owner, with its history rows
+  /// (rows of kept particles are kept in order). Received particles and their rows are appended.
+  /// Returns the number of particles sent by this rank.
+  std::size_t migrate(dem::ParticleStore& p, dem::HistoryRows& hist, const std::vector<int>& dest);
   /// Rebuild the ghost lists and append ghosts (clears old ghosts).
   void build_ghosts(dem::ParticleStore& p);
   /// Refresh positions, velocities and angular velocities of all ghosts.
