@@ -63,9 +63,10 @@ void Engine::setup() {
 }
 
 void Engine::collect_history() {
-  // Touching contacts of the current lists, keyed by global ids (pairs: smaller id first). The
-  // pair list is sorted by (id_i, id_j) and the wall list by (owned slot = id order, wall), so
-  // both compact lists come out sorted. Migrating particles also get their contacts as rows.
+  // Touching contacts of the current lists, keyed by global ids (pairs: smaller id first, and
+  // which member was local when it was computed). The wall list is in (owned slot = id order,
+  // wall) order, so the wall entries come out sorted; the pair entries are sorted in
+  // absorb_arrivals(). Migrating particles also get their contacts as rows that travel.
   const std::size_t no = p_.n_owned;
   const int me = dec_->rank();
   old_pairs_.clear(), old_walls_.clear();

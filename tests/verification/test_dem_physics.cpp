@@ -256,6 +256,11 @@ TEST(Bounce, ReboundHeightSeries) {
       ++bounces;
       const double apex = s.x[2] - kD / 2;
       EXPECT_NEAR(apex / h, e * e, 0.01 * e * e) << "bounce " << bounces;
+      int rank = 0;
+      MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+      if (rank == 0)
+        std::printf("bounce %d: h/h_prev = %.6f (e^2 = %.6f, error %.2e)\n", bounces, apex / h,
+                    e * e, std::abs(apex / h - e * e) / (e * e));
       h = apex;
     }
     last_vz = s.v[2];
@@ -280,6 +285,12 @@ TEST(ObliqueImpact, SlidingRegimeMatchesCoulombImpulse) {
   const double dvz = s.v[2] + v0;
   const double r = kD / 2;
   EXPECT_NEAR(s.v[0], u0 - mu * dvz, 1e-6 * u0);
+  int rank = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  if (rank == 0)
+    std::printf("sliding impact: v_x error %.2e, omega_y error %.2e (relative)\n",
+                std::abs(s.v[0] - (u0 - mu * dvz)) / u0,
+                std::abs(s.w[1] - 2.5 * mu * dvz / r) / (2.5 * mu * dvz / r));
   EXPECT_NEAR(s.w[1], 2.5 * mu * dvz / r, 1e-6 * 2.5 * mu * dvz / r);
   // and it really slid: the contact point still moves forward at separation
   EXPECT_GT(s.v[0] - r * s.w[1], 0.0);
@@ -303,6 +314,12 @@ TEST(ObliqueImpact, StickingRegimeMatchesTangentialSpring) {
   EXPECT_NEAR(s.w[1], -r * jt / (0.4 * kMass * r * r),
               0.01 * std::abs(r * jt / (0.4 * kMass * r * r)));
   EXPECT_NEAR(s.v[0] - r * s.w[1], -u0, 0.01 * u0);
+  int rank = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  if (rank == 0)
+    std::printf("sticking impact: v_x error %.2e, contact-point velocity error %.2e (relative to "
+                "u0)\n",
+                std::abs(s.v[0] - (u0 + jt / kMass)) / u0, std::abs(s.v[0] - r * s.w[1] + u0) / u0);
   EXPECT_NEAR(s.v[2], v0, 0.01 * v0); // e = 1
 }
 
