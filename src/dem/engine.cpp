@@ -197,7 +197,7 @@ void Engine::rebuild() {
   {
     ScopedPhase s(timers_, Phase::Neighbor);
     grid_.id_order(p_, perm_);
-    p_.permute_owned(perm_, nullptr);
+    p_.permute_owned(perm_);
   }
   {
     ScopedPhase s(timers_, Phase::Comm);

@@ -35,12 +35,6 @@ void NeighborGrid::bin_particles(const ParticleStore& p, std::size_t count, doub
   for (std::size_t a = 0; a < count; ++a) items_[fill_[cell_of_[a]]++] = std::uint32_t(a);
 }
 
-void NeighborGrid::sort_order(const ParticleStore& p, double bin,
-                              std::vector<std::uint32_t>& perm) {
-  bin_particles(p, p.n_owned, bin);
-  perm.assign(items_.begin(), items_.end()); // counting sort: stable within a bin
-}
-
 void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairList& out) {
   const std::size_t n = p.size(), no = p.n_owned;
   bin_particles(p, n, bin);

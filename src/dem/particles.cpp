@@ -85,7 +85,7 @@ void apply(std::vector<T>& a, const std::vector<std::uint32_t>& perm, Tmp& tmp) 
 }
 } // namespace
 
-void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm, HistoryRows* hist) {
+void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm) {
   apply(id, perm, tmp_i64_);
   apply(type, perm, tmp_i32_);
   apply(radius, perm, tmp_d_), apply(mass, perm, tmp_d_), apply(inv_mass, perm, tmp_d_);
@@ -95,18 +95,6 @@ void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm, Histor
   if (ab2_) {
     apply(a_prev, perm, tmp_v_), apply(v_prev, perm, tmp_v_);
     apply(alpha_prev, perm, tmp_v_), apply(w_prev, perm, tmp_v_);
-  }
-  if (hist && !hist->offset.empty()) {
-    HistoryRows h;
-    h.offset.resize(perm.size() + 1);
-    h.offset[0] = 0;
-    for (std::size_t k = 0; k < perm.size(); ++k) {
-      const auto b = hist->offset[perm[k]], e = hist->offset[perm[k] + 1];
-      for (auto q = b; q < e; ++q)
-        h.partner.push_back(hist->partner[q]), h.shear.push_back(hist->shear[q]);
-      h.offset[k + 1] = std::int64_t(h.partner.size());
-    }
-    *hist = std::move(h);
   }
 }
 

@@ -36,8 +36,6 @@ public:
   /// particle and distance < r_i + r_j + extra. `bin` is the bin edge (>= d_max + extra).
   /// Precondition: owned particles are in increasing id order (Engine::rebuild keeps them so).
   void build(const ParticleStore& p, double bin, double extra, PairList& out);
-  /// Permutation of owned particles that orders them by bin (for memory locality).
-  void sort_order(const ParticleStore& p, double bin, std::vector<std::uint32_t>& perm);
   /// Permutation of owned particles that orders them by global id. With the canonical pair
   /// order this makes results independent of the rank count; for beds whose ids are spatially
   /// coherent (lattice fills, bed files) it also keeps neighbours close in memory.

@@ -12,8 +12,9 @@
 
 namespace px::dem {
 
-/// Per-particle contact history as compressed rows, only valid during a rebuild (between
-/// rebuilds the history lives in the pair list). Partner < 0 means wall -(partner + 1).
+/// Contact history of migrating particles as compressed rows, only valid during a rebuild
+/// (between rebuilds the history lives in the pair and wall lists). Partner < 0 means wall
+/// -(partner + 1).
 struct HistoryRows {
   std::vector<std::int64_t> offset;  ///< n_owned + 1
   std::vector<std::int64_t> partner; ///< partner global id, or -(wall + 1)
@@ -53,7 +54,7 @@ public:
   /// Copy particle `from` to slot `to` (all owned fields).
   void copy(std::size_t from, std::size_t to);
   /// Reorder owned particles: new slot k holds old particle perm[k].
-  void permute_owned(const std::vector<std::uint32_t>& perm, HistoryRows* hist);
+  void permute_owned(const std::vector<std::uint32_t>& perm);
 
 private:
   bool ab2_;
