@@ -22,11 +22,11 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
   try {
     px::config::Case c = px::config::load_case(file, sets);
     if (!outdir.empty()) c.output.directory = outdir;
+    const auto d = px::config::derive(c);
     if (check_only) {
       log.info(px::config::describe(c));
       // Also build the decomposition for this run's rank count and place the particles, so
       // particle files and the rank grid are checked too (each rank keeps only its own).
-      const auto d = px::config::derive(c);
       px::grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
       px::dem::ParticleStore store;
       const auto n = px::dem::place_particles(c, dec, store);
@@ -35,7 +35,6 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       log.info(fmt::format("{}: OK", file));
       return px::kExitOk;
     }
-    const auto d = px::config::derive(c);
     if (c.run.dt > d.dt_max)
       log.warnf("run.dt = {} s is above t_c/10 = {:.4g} s: running only because "
                 "run.allow_unsafe_dt = true",

@@ -4,6 +4,7 @@
 #include "px/dem/placement.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -13,6 +14,17 @@ namespace px::dem {
 using config::Integrator;
 
 namespace {
+/// Distance from a centre to wall w (0..5 = x-, x+, y-, y+, z-, z+) of the box [0, L].
+double wall_gap(int w, const Vec3& x, const Vec3& L) {
+  const int ax = w / 2;
+  return (w % 2) ? L[ax] - x[ax] : x[ax];
+}
+/// Axis (0..2) along which centre x lies outside the column, or -1 (periodic axes never).
+int outside_axis(const Vec3& x, const Vec3& L, const std::array<bool, 2>& periodic) {
+  for (int k = 0; k < 3; ++k)
+    if (!(k < 2 && periodic[k]) && (x[k] < 0 || x[k] > L[k])) return k;
+  return -1;
+}
 const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
                                    "the wall y = 0",        "the wall y = Ly",
                                    "the bottom wall z = 0", "the top wall z = H"};
@@ -106,7 +118,8 @@ void Engine::collect_history() {
 
 void Engine::absorb_arrivals(std::size_t first) {
   // Rows that arrived with migrated particles join the compact lists (a pair this rank already
-  // had, e.g. with the arriving particle as a ghost, appears twice with the same value).
+  // had, e.g. with the arriving particle as a ghost, appears twice with the same value); then
+  // the pair entries are sorted for restore_history()'s lookups.
   bool added = false;
   for (std::size_t a = first; a < p_.n_owned; ++a)
     for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q) {
@@ -172,9 +185,7 @@ void Engine::build_walls() {
     const double reach = p_.radius[a] + c_.skin;
     for (int w = 0; w < 6; ++w) {
       if (!active_wall_[w]) continue;
-      const int ax = w / 2;
-      const double gap = (w % 2) ? L[ax] - p_.x[a][ax] : p_.x[a][ax];
-      if (gap < reach) {
+      if (wall_gap(w, p_.x[a], L) < reach) {
         walls_.i.push_back(std::uint32_t(a));
         walls_.wall.push_back(std::uint8_t(w));
         walls_.shear.push_back(Vec3::Zero());
@@ -219,14 +230,13 @@ void Engine::pre_force(double& disp2, double flags[2]) {
   // Watchdogs on the new positions, fused with the update: displacement since the last
   // rebuild (Verlet-list rule), non-finite state, centre outside a non-periodic side.
   const Vec3 L = c_.domain.size;
-  const bool px = c_.domain.periodic[0], py = c_.domain.periodic[1];
-  double d2max = 0, bad = 0, out = 0;
+  double d2max = 0, bad = 0;
+  int out = 0;
   auto watch = [&](std::size_t i) {
     const Vec3& x = P.x[i];
     d2max = std::max(d2max, (x - P.x0[i]).squaredNorm());
     bad += x.sum() + P.v[i].sum() + P.w[i].sum(); // NaN/Inf propagate into the sum
-    out += (!px && (x[0] < 0 || x[0] > L[0])) + (!py && (x[1] < 0 || x[1] > L[1])) +
-           (x[2] < 0 || x[2] > L[2]);
+    out |= outside_axis(x, L, c_.domain.periodic) >= 0;
   };
   switch (c_.run.integrator) {
   case Integrator::VelocityVerlet: // kick-drift; the second kick is in post_force()
@@ -339,7 +349,7 @@ template <bool kClip> void Engine::wall_forces() {
     const std::uint32_t i = walls_.i[k];
     const int w = walls_.wall[k], ax = w / 2;
     const bool hi = w % 2;
-    const double gap = hi ? Lbox[ax] - P.x[i][ax] : P.x[i][ax];
+    const double gap = wall_gap(w, P.x[i], Lbox);
     Vec3 n = Vec3::Zero();
     n[ax] = hi ? 1.0 : -1.0;
     if (!wall_contact<kClip>(laws_.wall[P.type[i]], n, gap, P.v[i], P.w[i], P.radius[i],
@@ -406,10 +416,7 @@ void Engine::fail(int code) {
     const Vec3& x = p_.x[i];
     if (code == 1 && !std::isfinite(x.sum() + p_.v[i].sum() + p_.w[i].sum())) set(i, -1, 0);
     if (code == 2)
-      for (int k = 0; k < 3; ++k) {
-        const bool per = k < 2 && c_.domain.periodic[k];
-        if (!per && (x[k] < 0 || x[k] > L[k])) set(i, k, 0);
-      }
+      if (const int k = outside_axis(x, L, c_.domain.periodic); k >= 0) set(i, k, 0);
     if (code == 3 && p_.id[i] == overlap_id_ && max_overlap_ > c_.watchdog.max_overlap)
       set(i, double(overlap_partner_), max_overlap_);
   }
@@ -483,8 +490,7 @@ Stats Engine::stats() const {
   const Vec3& L = c_.domain.size;
   for (std::size_t k = 0; k < walls_.size(); ++k) {
     const auto i = walls_.i[k];
-    const int ax = walls_.wall[k] / 2;
-    const double gap = (walls_.wall[k] % 2) ? L[ax] - p_.x[i][ax] : p_.x[i][ax];
+    const double gap = wall_gap(walls_.wall[k], p_.x[i], L);
     if (gap < p_.radius[i]) {
       loc[3] += 1;
       const auto& W = laws_.wall[p_.type[i]];
@@ -540,15 +546,13 @@ void Engine::run(std::int64_t n) {
                    s.max_overlap, s.top);
   };
   write_diag();
-  const double t0 = MPI_Wtime();
-  double diag_time = 0;
+  const double t0 = MPI_Wtime(), diag0 = timers_.get(Phase::Diagnostics);
   const std::int64_t first = step_;
   for (std::int64_t k = 1; k <= n; ++k) {
     step();
     if (k % diag_every == 0 || k == n) {
-      const double d0 = MPI_Wtime();
+      ScopedPhase s(timers_, Phase::Diagnostics);
       write_diag();
-      diag_time += MPI_Wtime() - d0;
     }
     if (k % every == 0 || k == n) {
       const double el = MPI_Wtime() - t0;
@@ -559,7 +563,9 @@ void Engine::run(std::int64_t n) {
                  sps * double(n_global_), double(n - k) / sps);
     }
   }
-  loop_seconds_ = MPI_Wtime() - t0 - diag_time;
+  // Loop time excludes the diagnostics rows (their reductions and file writes): it is the time
+  // the benchmark compares, and the diagnostics phase is reported on its own.
+  loop_seconds_ = MPI_Wtime() - t0 - (timers_.get(Phase::Diagnostics) - diag0);
   if (diag) std::fclose(diag);
 }
 

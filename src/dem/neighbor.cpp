@@ -10,15 +10,9 @@ void NeighborGrid::bin_particles(const ParticleStore& p, std::size_t count, doub
   for (std::size_t a = 0; a < count; ++a) lo = lo.cwiseMin(p.x[a]), hi = hi.cwiseMax(p.x[a]);
   if (count == 0) lo.setZero(), hi.setZero();
   lo_ = lo;
-  // Bins at least `bin` wide: nb = floor(extent / bin), edge = extent / nb >= bin.
-  double edge = bin;
-  for (int k = 0; k < 3; ++k) {
-    const double ext = hi[k] - lo[k];
-    nb_[k] = std::max(1, int(std::floor(ext / bin)));
-    edge = std::max(edge, nb_[k] > 0 && ext > 0 ? ext / nb_[k] : bin);
-  }
-  // One edge for all axes (the largest needed), so bins are cubes of at least `bin`.
-  inv_bin_ = 1.0 / edge;
+  // nb = floor(extent / bin) bins of edge `bin` per axis; the last one absorbs the remainder
+  // (index clamped below), so every bin is at least `bin` wide.
+  inv_bin_ = 1.0 / bin;
   for (int k = 0; k < 3; ++k) nb_[k] = std::max(1, int(std::floor((hi[k] - lo[k]) * inv_bin_)));
   const std::size_t nbins = std::size_t(nb_[0]) * nb_[1] * nb_[2];
   start_.assign(nbins + 1, 0);

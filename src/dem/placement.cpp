@@ -197,15 +197,13 @@ std::int64_t place_file(const config::Case& c, const config::Placement& pl,
     for (int tx = 0; tx < pl.tile[0]; ++tx)
       for (const auto& fp : parts) {
         const std::int64_t id = gid++;
-        const Vec3 x = fp.x + pl.offset + Vec3(tx * period[0], ty * period[1], 0);
-        check_inside(c, wrap(c, x), 0.0,
-                     fmt::format("{} (particle {} of the file)", pl.path, fp.file_id));
+        const Vec3 xw = wrap(c, fp.x + pl.offset + Vec3(tx * period[0], ty * period[1], 0));
+        check_inside(c, xw, 0.0, fmt::format("{} (particle {} of the file)", pl.path, fp.file_id));
         if (fp.d > dmax * (1 + 1e-9))
           throw InputError(fmt::format("{}: particle {} has diameter {} m, larger than the "
                                        "largest diameter {} m of type '{}' (the neighbour search "
                                        "and contact time are sized from the type)",
                                        pl.path, fp.file_id, fp.d, dmax, c.types[pl.type].name));
-        const Vec3 xw = wrap(c, x);
         if (dec.owner(xw) != dec.rank()) continue;
         p.add(id, pl.type, 0.5 * fp.d, fp.rho, xw, fp.v + pl.velocity, fp.w);
       }

@@ -19,7 +19,6 @@ struct HistoryRows {
   std::vector<std::int64_t> offset;  ///< n_owned + 1
   std::vector<std::int64_t> partner; ///< partner global id, or -(wall + 1)
   std::vector<Vec3> shear;           ///< tangential spring displacement [m]
-  void clear() { offset.clear(), partner.clear(), shear.clear(); }
 };
 
 class ParticleStore {
