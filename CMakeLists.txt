@@ -50,13 +50,19 @@ add_library(px
   src/core/timers.cpp
   src/config/reader.cpp
   src/config/case.cpp
+  src/config/fluid_case.cpp
   src/grid/decomposition.cpp
+  src/grid/staggered.cpp
   src/parallel/exchange.cpp
   src/dem/particles.cpp
   src/dem/contact.cpp
   src/dem/neighbor.cpp
   src/dem/placement.cpp
   src/dem/engine.cpp
+  src/fluid/access.cpp
+  src/fluid/inlet.cpp
+  src/fluid/solver.cpp
+  src/fluid/run.cpp
 )
 target_include_directories(px PUBLIC include ${CMAKE_BINARY_DIR}/generated)
 target_compile_options(px PRIVATE ${PX_WARNINGS})

@@ -61,3 +61,5 @@ px_cli_test(petsc_options "Option left: name:-my_petsc_flag value: 3"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set run.end_time=4e-5 --output
             ${CMAKE_BINARY_DIR}/cli-out -my_petsc_flag 3 -options_left)
 set_tests_properties(cli_petsc_options PROPERTIES FAIL_REGULAR_EXPRESSION "input error|MPI_ABORT|Segmentation")
+px_mpi_test(px_fluid_tests SOURCES verification/test_fluid.cpp RANKS 1 2 TIMEOUT 600
+            LABEL verification)

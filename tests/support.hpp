@@ -41,4 +41,9 @@ inline px::config::Case load(const std::string& text,
   return px::config::load_case_text(text, "test.toml", overrides, PX_SOURCE_DIR);
 }
 
+inline px::config::Case load_file(const std::string& rel,
+                                  const std::vector<std::string>& overrides = {}) {
+  return px::config::load_case(std::string(PX_SOURCE_DIR) + "/" + rel, overrides);
+}
+
 } // namespace pxtest

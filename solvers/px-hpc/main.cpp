@@ -5,6 +5,8 @@
 #include "px/core/log.hpp"
 #include "px/dem/engine.hpp"
 #include "px/dem/placement.hpp"
+#include "px/fluid/solver.hpp"
+#include "px/grid/staggered.hpp"
 
 #include <CLI/CLI.hpp>
 #include <filesystem>
@@ -28,11 +30,22 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       // Also build the decomposition for this run's rank count and place the particles, so
       // particle files and the rank grid are checked too (each rank keeps only its own).
       px::grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
-      px::dem::ParticleStore store;
-      const auto n = px::dem::place_particles(c, dec, store);
-      log.infof("placement  {} particles in all; decomposition {} x {} x {} blocks on {} ranks", n,
-                dec.procs()[0], dec.procs()[1], dec.procs()[2], dec.size());
+      if (c.ntypes() > 0) {
+        px::dem::ParticleStore store;
+        const auto n = px::dem::place_particles(c, dec, store);
+        log.infof("placement  {} particles in all", n);
+      }
+      if (c.fluid.enabled) px::grid::StaggeredGrid grid(dec); // checks the fluid block widths
+      log.infof("decomposition {} x {} x {} blocks on {} ranks", dec.procs()[0], dec.procs()[1],
+                dec.procs()[2], dec.size());
       log.info(fmt::format("{}: OK", file));
+      return px::kExitOk;
+    }
+    if (c.fluid.enabled) {
+      if (rank == 0) std::filesystem::create_directories(c.output.directory);
+      MPI_Barrier(comm);
+      log.info(px::about());
+      px::fluid::run_fluid_case(comm, c);
       return px::kExitOk;
     }
     if (c.run.dt > d.dt_max)

@@ -1,6 +1,7 @@
 #include "px/config/case.hpp"
 
 #include "reader.hpp"
+#include "sections.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -158,9 +159,9 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
 
   // ---- particle types -------------------------------------------------------------------
   auto ptabs = top.array_of_tables("particles");
-  if (ptabs.empty())
+  if (ptabs.empty() && !top.has("fluid"))
     top.fail("particles", "is required: define at least one particle type with [[particles]] "
-                          "(name, density, diameter)");
+                          "(name, density, diameter), or a [fluid] section for a fluid-only case");
   for (auto& t : ptabs) {
     ParticleType p;
     p.name = t.string("name", std::nullopt);
@@ -203,9 +204,14 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     c.domain.top_wall = t.boolean("top_wall", true);
     const double dmax = c.largest_diameter();
     // Default fluid grid: cells of about 3 largest diameters (CFD-DEM rule of thumb), >= 2.
-    std::vector<std::int64_t> def(3);
-    for (int k = 0; k < 3; ++k)
-      def[k] = std::max<std::int64_t>(2, std::int64_t(std::floor(c.domain.size[k] / (3 * dmax))));
+    // A fluid-only case has no particle size to go by: there the cells are required.
+    std::optional<std::vector<std::int64_t>> def;
+    if (nt > 0) {
+      def.emplace(3);
+      for (int k = 0; k < 3; ++k)
+        (*def)[k] =
+            std::max<std::int64_t>(2, std::int64_t(std::floor(c.domain.size[k] / (3 * dmax))));
+    }
     auto cells = t.integers("cells", 3, def, Range{1, 1e9});
     for (int k = 0; k < 3; ++k) c.domain.cells[k] = int(cells[k]);
     t.finish();
@@ -222,12 +228,13 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
   // ---- neighbour list ------------------------------------------------------------------------
   {
     Table t = top.sub("neighbor");
-    c.skin = t.real("skin", 0.1 * c.largest_diameter(), Range::positive());
+    c.skin = t.real("skin", nt > 0 ? 0.1 * c.largest_diameter() : 0.0,
+                    nt > 0 ? Range::positive() : Range::nonnegative());
     t.finish();
   }
 
-  // ---- contact laws ------------------------------------------------------------------------
-  {
+  // ---- contact laws (none without particles: the section is then an unknown key) -------------
+  if (nt > 0) {
     Table t = top.sub("contact");
     c.contact.clip_attractive = t.boolean("clip_attractive_damping", false);
     Table tp = t.sub("particle");
@@ -258,7 +265,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
 
   // ---- placement -------------------------------------------------------------------------
   auto pls = top.array_of_tables("placement");
-  if (pls.empty())
+  if (pls.empty() && nt > 0)
     top.fail("placement", "is required: add a [[placement]] (method = \"lattice\" or \"file\")");
   for (auto& t : pls) {
     Placement p;
@@ -323,6 +330,13 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     c.placement.push_back(p);
   }
 
+  // ---- fluid ---------------------------------------------------------------------------------
+  read_fluid(top, c, dir);
+  if (c.fluid.enabled && nt > 0)
+    top.fail("fluid", "and [[particles]] are both given: this version solves the fluid alone "
+                      "(prescribed voidage and sources) or the particles alone; the CFD-DEM "
+                      "coupling is not built yet");
+
   // ---- output & watchdog -----------------------------------------------------------------
   {
     Table t = top.sub("output");
@@ -341,7 +355,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
 
   // ---- cross-checks that need several sections -----------------------------------------------
   const Derived d = derive(c);
-  if (c.run.dt > d.dt_max && !c.run.allow_unsafe_dt) {
+  if (nt > 0 && c.run.dt > d.dt_max && !c.run.allow_unsafe_dt) {
     Table t = Table(root.get_as<toml::table>("run"), "run", file);
     t.fail("dt", fmt::format("= {} s exceeds t_c/10 = {:.4g} s (contact time t_c = {:.4g} s, set "
                              "by {}): use dt <= {:.4g} s (20-50 steps per contact recommended), "
@@ -518,10 +532,13 @@ std::string describe(const Case& c) {
       line("placement  [{}] file {} ({}), tile {} x {}", i, p.path,
            p.format == FileFormat::Csv ? "csv" : "lammps-data", p.tile[0], p.tile[1]);
   }
-  line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
+  o += describe_fluid(c);
+  if (nt > 0)
+    line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
        d.t_contact_setter);
-  line("           largest safe dt (t_c/10) = {:.6g} s; dt gives {:.1f} steps per contact",
-       d.dt_max, d.t_contact / c.run.dt);
+  if (nt > 0)
+    line("           largest safe dt (t_c/10) = {:.6g} s; dt gives {:.1f} steps per contact",
+         d.dt_max, d.t_contact / c.run.dt);
   line("[output]   directory = {}, final_state = {}", c.output.directory, c.output.final_state);
   line("[watchdog] max_overlap = {} of the smaller diameter", c.watchdog.max_overlap);
   return o;

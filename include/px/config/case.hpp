@@ -2,6 +2,7 @@
 /// \file The validated case: typed, immutable parameter structs read from a TOML case file
 /// (docs/case-reference.md documents every key). Everything here is checked before any time
 /// stepping; a bad value throws px::InputError naming file, line, key, value and what is allowed.
+#include "px/config/fluid.hpp"
 #include "px/core/vec.hpp"
 
 #include <array>
@@ -116,6 +117,7 @@ struct Case {
   std::vector<Placement> placement;
   Output output;
   Watchdog watchdog;
+  Fluid fluid; ///< [fluid]; fluid.enabled is false when the section is absent
 
   int ntypes() const { return int(types.size()); }
   double largest_diameter() const;
@@ -124,7 +126,7 @@ struct Case {
 
 /// Derived values printed by --check and used by the time-step rule (physics.md §9.2).
 struct Derived {
-  double t_contact = 0;         ///< pi sqrt(m*_min / kn) minimised over pairs and walls [s]
+  double t_contact = 0; ///< pi sqrt(m*_min / kn) over pairs and walls [s] (inf: no particles)
   std::string t_contact_setter; ///< which pair or wall sets it
   double dt_max = 0;            ///< refuse dt above t_c / 10 [s]
   double dt_warn = 0;           ///< warn above t_c / 20 [s]

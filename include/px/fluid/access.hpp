@@ -1,0 +1,42 @@
+#pragma once
+/// \file Scoped access to DMDA vectors by global (i, j, k) index, and the index arithmetic of
+/// the staggered grid. A view holds DMDAVecGetArray[Read] for its lifetime; on a local
+/// (ghosted) vector the ghost points are addressable too.
+#include "px/grid/staggered.hpp"
+
+#include <array>
+#include <petscdmda.h>
+
+namespace px::fluid {
+
+using Idx = std::array<int, 3>;
+
+/// q moved by s points along axis a.
+inline Idx shift(Idx q, int a, int s) {
+  q[a] += s;
+  return q;
+}
+
+class GridView {
+public:
+  GridView(DM dm, Vec v, bool read_only = false);
+  ~GridView();
+  GridView(const GridView&) = delete;
+  GridView& operator=(const GridView&) = delete;
+  double& operator()(int i, int j, int k) const { return a_[k][j][i]; }
+  double& operator()(const Idx& q) const { return a_[q[2]][q[1]][q[0]]; }
+
+private:
+  DM dm_;
+  Vec v_;
+  bool ro_;
+  PetscScalar*** a_ = nullptr;
+};
+using CellView = GridView;
+using FaceView = GridView;
+
+/// Fill the domain-boundary ghost layers of a local cell vector with the nearest interior
+/// value (zero normal gradient), edges and corners included. Periodic ghosts are left alone.
+void fill_zero_gradient_ghosts(const grid::StaggeredGrid& g, Vec local);
+
+} // namespace px::fluid

@@ -1,0 +1,126 @@
+#pragma once
+/// \file The volume-averaged fluid (physics.md §1-2): continuity and momentum with voidage
+/// eps(x, t) on the staggered grid, backward Euler in time, upwind convection with an optional
+/// van Leer deferred correction, SIMPLE pressure-velocity coupling with under-relaxation, and
+/// every linear system solved by PETSc KSP (pressure correction: CG + GAMG by default).
+///
+/// Conventions (docs/design.md, "Fluid"):
+/// - u is the interstitial velocity on the faces; the mass flux through a face is
+///   rho eps_f u A with eps_f the mean of the two adjacent cells.
+/// - The pressure P includes the hydrostatic part; the momentum equation carries eps grad P
+///   (not grad(eps P), physics.md §1.2), so the pressure datum does not matter.
+/// - A cell force density f (N/m^3, on the fluid) and a drag coefficient beta (kg/(m^3 s),
+///   force -beta u, implicit) enter a face as eps_f times the mean of f/eps over its two cells,
+///   so a 1-D packed bed's pressure drop is the sum of its cells' force balances exactly.
+#include "px/config/case.hpp"
+#include "px/grid/staggered.hpp"
+
+#include <array>
+#include <petscksp.h>
+#include <string>
+#include <vector>
+
+namespace px::fluid {
+
+/// Per-step record of the SIMPLE loop.
+struct StepReport {
+  int iterations = 0;
+  double momentum_residual = 0; ///< normalised, at the last iteration (before its solve)
+  double mass_residual = 0;     ///< continuity of u* / reference mass flow, last iteration
+  double continuity = 0;        ///< continuity of the corrected field / reference mass flow
+  long pressure_ksp_its = 0;    ///< summed over the step
+  long momentum_ksp_its = 0;
+  double pressure_seconds = 0; ///< assembly + solve of the pressure correction
+  double momentum_seconds = 0;
+};
+
+/// Residual history of one step, kept for failure messages.
+struct IterationRecord {
+  int it;
+  double momentum, mass;
+  int ksp_its;
+};
+
+class Solver {
+public:
+  Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec);
+  ~Solver();
+  Solver(const Solver&) = delete;
+  Solver& operator=(const Solver&) = delete;
+
+  /// Hydrostatic pressure, initial velocity, inlet values, prescribed voidage at t = 0.
+  void initialize();
+  /// Advance one fluid step of size dt (backward Euler), SIMPLE to convergence. Throws
+  /// RuntimeFailure (with residual history and hints) on divergence.
+  StepReport step(double dt);
+
+  /// Multiplies the inlet velocity from the next step on (timeline events, tests).
+  void set_inlet_factor(double f) { inlet_factor_ = f; }
+  double time() const { return time_; }
+  std::int64_t steps_done() const { return nsteps_; }
+  const grid::StaggeredGrid& grid() const { return grid_; }
+
+  /// Owned fields (global vectors): pressure and voidage at cells, velocity component c on
+  /// its faces. Read with DMDAVecGetArrayRead on grid().cell_dm() / grid().face_dm(c).
+  Vec pressure() const { return p_; }
+  Vec voidage() const { return eps_; }
+  Vec velocity(int c) const { return u_[c]; }
+  /// Source fields a coupling (or a test) may fill; allocated on first request.
+  Vec force_density(int c);
+  Vec drag_coefficient();
+  /// Mean pressure over the owned cells of layer k (collective) [Pa].
+  double layer_mean_pressure(int k) const;
+  /// Reference mass flow for the normalised mass residual [kg/s].
+  double reference_mass_flow() const { return mref_; }
+  /// Inflow mass rate at the current inlet factor [kg/s] (0 without an inlet).
+  double inflow() const;
+  /// KSP of the pressure correction (tests read its type and options).
+  KSP pressure_ksp() const { return kspp_; }
+
+private:
+  void set_prescribed_voidage(double t, Vec eps);
+  void set_prescribed_sources();
+  void update_ergun();
+  void fill_voidage_ghosts();
+  void scatter_velocity();
+  double assemble_momentum(int c, double dt, double relax, double uscale);
+  void assemble_pressure_correction(bool build_matrix, double dt);
+  double continuity_residual(double dt); // sum |b| of the continuity of the current u
+  void correct(double relax_p);
+  void set_boundary_values();
+  void inlet_profile();
+  void setup_ksp(KSP ksp, const config::SolverOptions& o, const char* prefix, bool pressure);
+  [[noreturn]] void fail(const std::string& what, const std::vector<IterationRecord>& hist,
+                         double dt) const;
+  double velocity_scale() const;
+
+  MPI_Comm comm_;
+  const config::Case& case_;
+  const config::Fluid& f_;
+  grid::StaggeredGrid grid_;
+  // cell fields
+  Vec p_ = nullptr, p_loc_ = nullptr, pc_ = nullptr, pc_loc_ = nullptr;
+  Vec eps_ = nullptr, eps_loc_ = nullptr, eps_old_ = nullptr, eps_old_loc_ = nullptr;
+  Vec beta_ = nullptr, beta_loc_ = nullptr; // optional (sources, coupling)
+  std::array<Vec, 3> force_{nullptr, nullptr, nullptr}, force_loc_{nullptr, nullptr, nullptr};
+  // face fields
+  std::array<Vec, 3> u_{}, u_loc_{}, u_old_{}, d_{}, d_loc_{}, b_{};
+  std::array<Mat, 3> A_{};
+  std::array<KSP, 3> kspm_{};
+  Mat Ap_ = nullptr;
+  Vec bp_ = nullptr;
+  KSP kspp_ = nullptr;
+  MatNullSpace nullspace_ = nullptr;
+  std::vector<double> inlet_u_; // superficial inlet velocity of owned bottom faces, factor 1
+  double inlet_factor_ = 1.0;
+  double mref_ = 0;
+  double time_ = 0;
+  std::int64_t nsteps_ = 0;
+  bool has_ergun_ = false;
+};
+
+/// Fluid-only run of a case: initialize, then run.steps steps of run.dt with progress lines
+/// and a diagnostics CSV in output.directory. Returns the loop time [s].
+double run_fluid_case(MPI_Comm comm, const config::Case& c);
+
+} // namespace px::fluid

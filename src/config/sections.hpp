@@ -1,0 +1,13 @@
+#pragma once
+/// \file Readers of case sections that live in their own source files (private to src/config).
+#include "px/config/case.hpp"
+#include "reader.hpp"
+
+namespace px::config {
+
+/// Read `[fluid]` into c.fluid (c.domain must be read already). `dir` resolves relative paths.
+void read_fluid(Table& top, Case& c, const std::string& dir);
+/// Lines for --check.
+std::string describe_fluid(const Case& c);
+
+} // namespace px::config

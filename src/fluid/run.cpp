@@ -1,0 +1,67 @@
+/// Fluid-only time loop of px-hpc: progress lines, a diagnostics CSV, failure reporting.
+#include "px/core/error.hpp"
+#include "px/core/log.hpp"
+#include "px/fluid/solver.hpp"
+
+#include <cstdio>
+#include <fmt/format.h>
+#include <memory>
+
+namespace px::fluid {
+
+double run_fluid_case(MPI_Comm comm, const config::Case& c) {
+  Log log(comm);
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  const auto d = config::derive(c);
+  grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
+  Solver s(comm, c, dec);
+  s.initialize();
+  const auto& g = s.grid();
+  log.infof("fluid: {} x {} x {} cells ({} in all) on {} x {} x {} blocks; pressure KSP {}", g.n(0),
+            g.n(1), g.n(2), long(g.n(0)) * g.n(1) * g.n(2), dec.procs()[0], dec.procs()[1],
+            dec.procs()[2], c.fluid.pressure.ksp_type + " + " + c.fluid.pressure.pc_type);
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
+  if (rank == 0) {
+    const std::string path = c.output.directory + "/fluid_diagnostics.csv";
+    csv.reset(std::fopen(path.c_str(), "w"));
+    if (!csv) throw InputError(fmt::format("cannot write {}", path));
+    fmt::print(csv.get(), "step,time,simple_iterations,momentum_residual,mass_residual,"
+                          "continuity,pressure_ksp_its,momentum_ksp_its,pressure_seconds,"
+                          "momentum_seconds,p_bottom,p_top,inflow\n");
+  }
+  const std::int64_t n = c.run.steps;
+  const std::int64_t every = c.output.progress_every > 0 ? c.output.progress_every
+                                                         : std::max<std::int64_t>(1, n / 20);
+  const std::int64_t diag = c.output.diagnostics_every > 0 ? c.output.diagnostics_every
+                                                           : std::max<std::int64_t>(1, n / 100);
+  const double t0 = MPI_Wtime();
+  long simple_total = 0, pits_total = 0;
+  for (std::int64_t q = 1; q <= n; ++q) {
+    const StepReport r = s.step(c.run.dt);
+    simple_total += r.iterations;
+    pits_total += r.pressure_ksp_its;
+    const bool show = q % every == 0 || q == n, record = q % diag == 0 || q == n;
+    if (show || record) {
+      const double pb = s.layer_mean_pressure(0), pt = s.layer_mean_pressure(g.n(2) - 1);
+      if (show)
+        log.infof("step {:>7} t {:.5g} s: SIMPLE {} its, momentum res {:.2e}, mass res {:.2e}, "
+                  "continuity {:.2e}, pressure KSP {} its ({:.3f} s), p_bottom - p_top {:.6g} Pa",
+                  q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
+                  r.pressure_ksp_its, r.pressure_seconds, pb - pt);
+      if (record && csv)
+        fmt::print(csv.get(), "{},{:.9g},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.10g},{:.10g},"
+                              "{:.6e}\n",
+                   q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
+                   r.pressure_ksp_its, r.momentum_ksp_its, r.pressure_seconds, r.momentum_seconds,
+                   pb, pt, s.inflow());
+    }
+  }
+  const double loop = MPI_Wtime() - t0;
+  log.infof("done: {} fluid steps in {:.3f} s: {:.2f} SIMPLE iterations and {:.1f} pressure KSP "
+            "iterations per step",
+            n, loop, n ? double(simple_total) / n : 0.0, n ? double(pits_total) / n : 0.0);
+  return loop;
+}
+
+} // namespace px::fluid

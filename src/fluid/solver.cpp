@@ -1,0 +1,721 @@
+/// SIMPLE on the staggered grid. See solver.hpp for the conventions and docs/design.md
+/// ("Fluid") for the discretisation, written out face by face.
+#include "px/fluid/solver.hpp"
+
+#include "px/core/error.hpp"
+#include "px/fluid/access.hpp"
+#include "px/fluid/inlet.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include <numbers>
+#include <optional>
+#include <petscdmda.h>
+
+namespace px::fluid {
+
+using config::FaceBC;
+
+namespace {
+constexpr double kFourThirds = 4.0 / 3.0;
+
+double van_leer(double r) {
+  return (r + std::abs(r)) / (1.0 + std::abs(r));
+}
+
+/// Bounded high-order face value minus the upwind value (van Leer), from upwind-upwind (uu),
+/// upwind (u) and downwind (d) values.
+double tvd_correction(double uu, double u, double d) {
+  const double den = d - u;
+  if (std::abs(den) < 1e-300) return 0.0;
+  return 0.5 * van_leer((u - uu) / den) * den;
+}
+
+Vec create_global(DM dm) {
+  Vec v;
+  PX_CHECK_PETSC(DMCreateGlobalVector(dm, &v));
+  PX_CHECK_PETSC(VecSet(v, 0.0));
+  return v;
+}
+Vec create_local(DM dm) {
+  Vec v;
+  PX_CHECK_PETSC(DMCreateLocalVector(dm, &v));
+  PX_CHECK_PETSC(VecSet(v, 0.0));
+  return v;
+}
+void to_local(DM dm, Vec g, Vec l) {
+  PX_CHECK_PETSC(DMGlobalToLocalBegin(dm, g, INSERT_VALUES, l));
+  PX_CHECK_PETSC(DMGlobalToLocalEnd(dm, g, INSERT_VALUES, l));
+}
+void destroy(Vec& v) {
+  if (v) VecDestroy(&v);
+}
+} // namespace
+
+Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec)
+    : comm_(comm), case_(c), f_(c.fluid), grid_(dec) {
+  DM cdm = grid_.cell_dm();
+  p_ = create_global(cdm), p_loc_ = create_local(cdm);
+  pc_ = create_global(cdm), pc_loc_ = create_local(cdm);
+  eps_ = create_global(cdm), eps_loc_ = create_local(cdm);
+  eps_old_ = create_global(cdm), eps_old_loc_ = create_local(cdm);
+  bp_ = create_global(cdm);
+  PX_CHECK_PETSC(DMCreateMatrix(cdm, &Ap_));
+  for (int k = 0; k < 3; ++k) {
+    DM fdm = grid_.face_dm(k);
+    u_[k] = create_global(fdm), u_loc_[k] = create_local(fdm), u_old_[k] = create_global(fdm);
+    d_[k] = create_global(fdm), d_loc_[k] = create_local(fdm), b_[k] = create_global(fdm);
+    PX_CHECK_PETSC(DMCreateMatrix(fdm, &A_[k]));
+    PX_CHECK_PETSC(KSPCreate(comm_, &kspm_[k]));
+    setup_ksp(kspm_[k], f_.momentum, "mom_", false);
+  }
+  PX_CHECK_PETSC(KSPCreate(comm_, &kspp_));
+  setup_ksp(kspp_, f_.pressure, nullptr, true);
+  if (f_.closed()) {
+    PX_CHECK_PETSC(MatNullSpaceCreate(comm_, PETSC_TRUE, 0, nullptr, &nullspace_));
+    PX_CHECK_PETSC(MatSetNullSpace(Ap_, nullspace_));
+    PX_CHECK_PETSC(MatSetTransposeNullSpace(Ap_, nullspace_));
+  }
+  for (const auto& s : f_.sources) has_ergun_ = has_ergun_ || s.kind == config::Source::Kind::Ergun;
+  inlet_profile();
+}
+
+Solver::~Solver() {
+  for (int k = 0; k < 3; ++k) {
+    destroy(u_[k]), destroy(u_loc_[k]), destroy(u_old_[k]), destroy(d_[k]), destroy(d_loc_[k]);
+    destroy(b_[k]), destroy(force_[k]), destroy(force_loc_[k]);
+    if (A_[k]) MatDestroy(&A_[k]);
+    if (kspm_[k]) KSPDestroy(&kspm_[k]);
+  }
+  destroy(p_), destroy(p_loc_), destroy(pc_), destroy(pc_loc_), destroy(eps_), destroy(eps_loc_);
+  destroy(eps_old_), destroy(eps_old_loc_), destroy(beta_), destroy(beta_loc_), destroy(bp_);
+  if (Ap_) MatDestroy(&Ap_);
+  if (kspp_) KSPDestroy(&kspp_);
+  if (nullspace_) MatNullSpaceDestroy(&nullspace_);
+}
+
+void Solver::setup_ksp(KSP ksp, const config::SolverOptions& o, const char* prefix,
+                       bool pressure) {
+  if (prefix) PX_CHECK_PETSC(KSPSetOptionsPrefix(ksp, prefix));
+  PX_CHECK_PETSC(KSPSetType(ksp, o.ksp_type.c_str()));
+  PC pc;
+  PX_CHECK_PETSC(KSPGetPC(ksp, &pc));
+  PX_CHECK_PETSC(PCSetType(pc, o.pc_type.c_str()));
+  if (o.pc_type == "sor") PX_CHECK_PETSC(PCSORSetOmega(pc, o.sor_omega));
+  PX_CHECK_PETSC(KSPSetTolerances(ksp, o.rtol, o.atol, PETSC_DEFAULT, o.max_iterations));
+  if (o.norm == "unpreconditioned") PX_CHECK_PETSC(KSPSetNormType(ksp, KSP_NORM_UNPRECONDITIONED));
+  if (o.norm == "preconditioned") PX_CHECK_PETSC(KSPSetNormType(ksp, KSP_NORM_PRECONDITIONED));
+  if (!pressure) {
+    // Warm start from the current iterate, and measure rtol against the initial residual, so
+    // every SIMPLE iteration cuts the momentum residual by rtol however close it already is.
+    PX_CHECK_PETSC(KSPSetInitialGuessNonzero(ksp, PETSC_TRUE));
+    PX_CHECK_PETSC(KSPConvergedDefaultSetUIRNorm(ksp));
+  }
+  // The pressure correction tends to zero: always start it from zero (pitfalls.md).
+  PX_CHECK_PETSC(KSPSetFromOptions(ksp)); // command-line options win over the case file
+  PCType t;
+  PX_CHECK_PETSC(PCGetType(pc, &t));
+  if (pressure && t && std::string(t) == PCGAMG)
+    PX_CHECK_PETSC(PCGAMGSetReuseInterpolation(pc, PETSC_TRUE));
+}
+
+Vec Solver::force_density(int c) {
+  if (!force_[c]) {
+    force_[c] = create_global(grid_.cell_dm());
+    force_loc_[c] = create_local(grid_.cell_dm());
+  }
+  return force_[c];
+}
+
+Vec Solver::drag_coefficient() {
+  if (!beta_) {
+    beta_ = create_global(grid_.cell_dm());
+    beta_loc_ = create_local(grid_.cell_dm());
+  }
+  return beta_;
+}
+
+// ---- prescribed fields ------------------------------------------------------------------------
+
+void Solver::set_prescribed_voidage(double t, Vec eps) {
+  const auto& v = f_.voidage;
+  const auto& b = grid_.cells();
+  CellView e(grid_.cell_dm(), eps);
+  for (int k = b.lo[2]; k < b.hi[2]; ++k)
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+        const Vec3 x = grid_.centre(i, j, k);
+        double val = v.value;
+        for (const auto& [r, rv] : v.regions)
+          if (r.contains(x)) val = rv;
+        if (v.wave_amplitude > 0)
+          val += v.wave_amplitude *
+                 std::sin(2 * std::numbers::pi * (x[2] - v.wave_speed * t) / v.wave_length);
+        e(i, j, k) = val;
+      }
+}
+
+void Solver::set_prescribed_sources() {
+  bool any_force = false;
+  for (const auto& s : f_.sources) any_force = any_force || s.kind == config::Source::Kind::Force;
+  if (any_force) {
+    const auto& b = grid_.cells();
+    for (int c = 0; c < 3; ++c) {
+      force_density(c);
+      CellView fv(grid_.cell_dm(), force_[c]);
+      for (int k = b.lo[2]; k < b.hi[2]; ++k)
+        for (int j = b.lo[1]; j < b.hi[1]; ++j)
+          for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+            double val = 0;
+            for (const auto& s : f_.sources)
+              if (s.kind == config::Source::Kind::Force && s.region.contains(grid_.centre(i, j, k)))
+                val += s.force[c];
+            fv(i, j, k) = val;
+          }
+    }
+  }
+  if (has_ergun_) drag_coefficient();
+}
+
+void Solver::update_ergun() {
+  // beta = 150 mu (1-eps)^2 / (eps d^2) + 1.75 rho (1-eps) |u| / d with the cell's interstitial
+  // speed of the current iterate (Picard: converges with SIMPLE).
+  const auto& b = grid_.cells();
+  CellView beta(grid_.cell_dm(), beta_);
+  CellView e(grid_.cell_dm(), eps_loc_, true);
+  FaceView u0(grid_.face_dm(0), u_loc_[0], true), u1(grid_.face_dm(1), u_loc_[1], true),
+      u2(grid_.face_dm(2), u_loc_[2], true);
+  for (int k = b.lo[2]; k < b.hi[2]; ++k)
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+        double val = 0;
+        for (const auto& s : f_.sources) {
+          if (s.kind != config::Source::Kind::Ergun || !s.region.contains(grid_.centre(i, j, k)))
+            continue;
+          // cell interstitial velocity from the mean superficial flux of its two faces
+          auto ef = [&](int a, int ii, int jj, int kk) {
+            Idx q{ii, jj, kk};
+            return 0.5 * (e(shift(q, a, -1)) + e(q));
+          };
+          const double ec = e(i, j, k);
+          const double ux =
+              0.5 * (ef(0, i, j, k) * u0(i, j, k) + ef(0, i + 1, j, k) * u0(i + 1, j, k)) / ec;
+          const double uy =
+              0.5 * (ef(1, i, j, k) * u1(i, j, k) + ef(1, i, j + 1, k) * u1(i, j + 1, k)) / ec;
+          const double uz =
+              0.5 * (ef(2, i, j, k) * u2(i, j, k) + ef(2, i, j, k + 1) * u2(i, j, k + 1)) / ec;
+          const double speed = std::sqrt(ux * ux + uy * uy + uz * uz);
+          const double ev = e(i, j, k), dd = s.diameter;
+          val += 150.0 * f_.viscosity * (1 - ev) * (1 - ev) / (ev * dd * dd) +
+                 1.75 * f_.density * (1 - ev) * speed / dd;
+        }
+        beta(i, j, k) = val;
+      }
+}
+
+void Solver::fill_voidage_ghosts() {
+  for (Vec l : {eps_loc_, eps_old_loc_}) fill_zero_gradient_ghosts(grid_, l);
+}
+
+// ---- boundary values --------------------------------------------------------------------------
+
+void Solver::inlet_profile() {
+  if (f_.bc[4] != FaceBC::Inlet) return;
+  inlet_u_ = inlet_superficial_velocity(comm_, f_.inlet, grid_);
+}
+
+double Solver::inflow() const {
+  if (f_.bc[4] != FaceBC::Inlet) return 0.0;
+  double s = 0;
+  for (double v : inlet_u_) s += v;
+  double g = 0;
+  MPI_Allreduce(&s, &g, 1, MPI_DOUBLE, MPI_SUM, comm_);
+  return f_.density * inlet_factor_ * g * grid_.area(2);
+}
+
+void Solver::set_boundary_values() {
+  // Normal velocity on the boundary faces: 0 on walls, the inlet velocity at the bottom
+  // (superficial / eps of the first cell: the face voidage is zero-gradient there).
+  CellView e(grid_.cell_dm(), eps_loc_, true);
+  for (int c = 0; c < 3; ++c) {
+    if (grid_.periodic(c)) continue;
+    const auto& fb = grid_.faces(c);
+    FaceView u(grid_.face_dm(c), u_[c]);
+    const int n = grid_.n(c);
+    for (int k = fb.lo[2]; k < fb.hi[2]; ++k)
+      for (int j = fb.lo[1]; j < fb.hi[1]; ++j)
+        for (int i = fb.lo[0]; i < fb.hi[0]; ++i) {
+          const Idx f{i, j, k};
+          if (f[c] == 0) {
+            if (c == 2 && f_.bc[4] == FaceBC::Inlet) {
+              const auto& cb = grid_.cells();
+              const std::size_t q =
+                  std::size_t(j - cb.lo[1]) * std::size_t(cb.hi[0] - cb.lo[0]) + (i - cb.lo[0]);
+              u(f) = inlet_factor_ * inlet_u_[q] / e(i, j, 0);
+            } else {
+              u(f) = 0.0;
+            }
+          } else if (f[c] == n && !(c == 2 && f_.bc[5] == FaceBC::Outlet)) {
+            u(f) = 0.0;
+          }
+        }
+  }
+}
+
+void Solver::initialize() {
+  time_ = 0;
+  nsteps_ = 0;
+  set_prescribed_voidage(0.0, eps_);
+  PX_CHECK_PETSC(VecCopy(eps_, eps_old_));
+  set_prescribed_sources();
+  for (int c = 0; c < 3; ++c) {
+    if (force_[c]) to_local(grid_.cell_dm(), force_[c], force_loc_[c]);
+  }
+  to_local(grid_.cell_dm(), eps_, eps_loc_);
+  to_local(grid_.cell_dm(), eps_old_, eps_old_loc_);
+  fill_voidage_ghosts();
+  // Hydrostatic pressure referred to the top centre (P = P_out there), so the discrete momentum
+  // balance eps_f (P_- - P_+) A + eps_f rho g dV = 0 holds exactly at rest.
+  {
+    const auto& b = grid_.cells();
+    CellView p(grid_.cell_dm(), p_);
+    const Vec3 ref(0.5 * grid_.n(0) * grid_.h(0), 0.5 * grid_.n(1) * grid_.h(1),
+                   f_.closed() ? 0.5 * grid_.n(2) * grid_.h(2) : grid_.n(2) * grid_.h(2));
+    const double p0 = f_.closed() ? 0.0 : f_.outlet_pressure;
+    for (int k = b.lo[2]; k < b.hi[2]; ++k)
+      for (int j = b.lo[1]; j < b.hi[1]; ++j)
+        for (int i = b.lo[0]; i < b.hi[0]; ++i)
+          p(i, j, k) = p0 + f_.density * case_.run.gravity.dot(grid_.centre(i, j, k) - ref);
+  }
+  for (int c = 0; c < 3; ++c) PX_CHECK_PETSC(VecSet(u_[c], f_.initial_velocity[c]));
+  set_boundary_values();
+}
+
+double Solver::velocity_scale() const {
+  double s = 1e-9; // floor: a fluid at rest still gets a finite residual scale
+  for (int c = 0; c < 3; ++c) {
+    PetscReal m;
+    PX_CHECK_PETSC(VecNorm(u_[c], NORM_INFINITY, &m));
+    s = std::max(s, double(m));
+  }
+  double in = 0;
+  for (double v : inlet_u_) in = std::max(in, std::abs(v * inlet_factor_));
+  double g = 0;
+  MPI_Allreduce(&in, &g, 1, MPI_DOUBLE, MPI_MAX, comm_);
+  return std::max({s, g, f_.top_velocity.norm()});
+}
+
+double Solver::layer_mean_pressure(int layer) const {
+  const auto& b = grid_.cells();
+  double s = 0;
+  if (layer >= b.lo[2] && layer < b.hi[2]) {
+    CellView p(grid_.cell_dm(), p_, true);
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) s += p(i, j, layer);
+  }
+  double g = 0;
+  MPI_Allreduce(&s, &g, 1, MPI_DOUBLE, MPI_SUM, comm_);
+  return g / (double(grid_.n(0)) * grid_.n(1));
+}
+
+void Solver::scatter_velocity() {
+  for (int c = 0; c < 3; ++c) to_local(grid_.face_dm(c), u_[c], u_loc_[c]);
+}
+
+// ---- momentum ---------------------------------------------------------------------------------
+
+double Solver::assemble_momentum(int c, double dt, double relax, double uscale) {
+  const auto& g = grid_;
+  const double rho = f_.density, mu = f_.viscosity, dV = g.cell_volume();
+  const double Ac = g.area(c), hc = g.h(c), gc = case_.run.gravity[c];
+  const bool vanleer = f_.convection == config::Convection::VanLeer;
+  const int nc = g.n(c);
+  CellView e(g.cell_dm(), eps_loc_, true), e0(g.cell_dm(), eps_old_loc_, true);
+  CellView p(g.cell_dm(), p_loc_, true);
+  std::array<FaceView, 3> u{FaceView(g.face_dm(0), u_loc_[0], true),
+                            FaceView(g.face_dm(1), u_loc_[1], true),
+                            FaceView(g.face_dm(2), u_loc_[2], true)};
+  FaceView uold(g.face_dm(c), u_old_[c], true);
+  FaceView dvw(g.face_dm(c), d_[c]);
+  FaceView bv(g.face_dm(c), b_[c]);
+  std::optional<CellView> fsrc, beta;
+  if (force_loc_[c]) fsrc.emplace(g.cell_dm(), force_loc_[c], true);
+  if (beta_loc_) beta.emplace(g.cell_dm(), beta_loc_, true);
+
+  auto epsf = [&](int d, const Idx& q) { return 0.5 * (e(shift(q, d, -1)) + e(q)); };
+  auto mflux = [&](int d, const Idx& q) { return rho * epsf(d, q) * u[d](q) * g.area(d); };
+  // Along direction d, is face/cell index q valid as a stencil point of component c?
+  auto valid = [&](int d, const Idx& q) {
+    if (g.periodic(d)) return true;
+    const int top = d == c ? g.n(d) : g.n(d) - 1;
+    return q[d] >= 0 && q[d] <= top;
+  };
+
+  // Rows are added (ADD_VALUES after zeroing): with 2 cells in a periodic direction both
+  // neighbours are the same point, and their coefficients must sum.
+  PX_CHECK_PETSC(MatZeroEntries(A_[c]));
+  double sum_ap = 0; // unrelaxed diagonal, for the residual normalisation
+  const auto& fb = g.faces(c);
+  for (int k = fb.lo[2]; k < fb.hi[2]; ++k)
+    for (int j = fb.lo[1]; j < fb.hi[1]; ++j)
+      for (int i = fb.lo[0]; i < fb.hi[0]; ++i) {
+        const Idx f{i, j, k};
+        MatStencil row{};
+        row.i = i, row.j = j, row.k = k;
+        const bool boundary = !g.periodic(c) && (f[c] == 0 || f[c] == nc);
+        const bool outlet = c == 2 && f[c] == nc && f_.bc[5] == FaceBC::Outlet;
+        if (boundary && !outlet) { // known normal velocity (wall, inlet): identity row
+          const double one = 1.0;
+          PX_CHECK_PETSC(MatSetValuesStencil(A_[c], 1, &row, 1, &row, &one, ADD_VALUES));
+          bv(f) = u[c](f);
+          dvw(f) = 0.0;
+          continue;
+        }
+        MatStencil cols[7];
+        double vals[7];
+        int nn = 0;
+        double ap = 0, b = 0;
+        const Idx fm = shift(f, c, -1); // the cell below the face along c (f itself is above)
+        const double ef = outlet ? e(fm) : epsf(c, f);
+        const double ef0 = outlet ? e0(fm) : 0.5 * (e0(fm) + e0(f));
+        const double vol = outlet ? 0.5 * dV : dV; // the outlet face has a half control volume
+        double sum_nb = 0; // neighbour coefficients that are matrix entries (SIMPLEC)
+        auto add_nb = [&](const Idx& q, double a) {
+          cols[nn].i = q[0], cols[nn].j = q[1], cols[nn].k = q[2], cols[nn].c = 0;
+          vals[nn++] = -a;
+          ap += a;
+          sum_nb += a;
+        };
+        // -- along c: faces f -+ e_c; CV faces at the cell centres fm and f
+        {
+          const double Flo = 0.5 * (mflux(c, shift(f, c, -1)) + mflux(c, f));
+          const double Dlo = e(fm) * kFourThirds * mu * Ac / hc;
+          add_nb(shift(f, c, -1), Dlo + std::max(Flo, 0.0));
+          if (vanleer) {
+            const Idx m2 = shift(f, c, -2), m1 = shift(f, c, -1), p1 = shift(f, c, 1);
+            if (Flo > 0 && valid(c, m2))
+              b += Flo * tvd_correction(u[c](m2), u[c](m1), u[c](f));
+            else if (Flo < 0 && valid(c, p1))
+              b += Flo * tvd_correction(u[c](p1), u[c](f), u[c](m1));
+          }
+          if (!outlet) {
+            const double Fhi = 0.5 * (mflux(c, f) + mflux(c, shift(f, c, 1)));
+            const double Dhi = e(f) * kFourThirds * mu * Ac / hc;
+            add_nb(shift(f, c, 1), Dhi + std::max(-Fhi, 0.0));
+            if (vanleer) {
+              const Idx m1 = shift(f, c, -1), p1 = shift(f, c, 1), p2 = shift(f, c, 2);
+              if (Fhi > 0 && valid(c, m1))
+                b -= Fhi * tvd_correction(u[c](m1), u[c](f), u[c](p1));
+              else if (Fhi < 0 && valid(c, p2))
+                b -= Fhi * tvd_correction(u[c](p2), u[c](p1), u[c](f));
+            }
+          }
+        }
+        // -- across: directions d != c (the outlet face has no lateral terms: 1-D outflow)
+        for (int d = 0; d < 3 && !outlet; ++d) {
+          if (d == c) continue;
+          const double Ad = g.area(d), hd = g.h(d);
+          for (int side = 0; side < 2; ++side) {
+            const int s = side == 0 ? -1 : 1;
+            // the CV face on this side: d-faces of cells f and fm at index f[d] (+1 if high)
+            const Idx qa = side == 0 ? f : shift(f, d, 1);
+            const Idx qb = shift(qa, c, -1);
+            const double F = 0.5 * (mflux(d, qa) + mflux(d, qb));
+            const Idx out = shift(f, d, s), outm = shift(fm, d, s);
+            const double eedge = 0.25 * (e(f) + e(fm) + e(out) + e(outm));
+            const double D = eedge * mu * Ad / hd;
+            const double inflow = side == 0 ? std::max(F, 0.0) : std::max(-F, 0.0);
+            const Idx nb = shift(f, d, s);
+            if (valid(d, nb)) {
+              add_nb(nb, D + inflow);
+              if (vanleer) {
+                const Idx far = shift(f, d, 2 * s), back = shift(f, d, -s);
+                // upwind side of this CV face
+                const bool from_inside = side == 0 ? F < 0 : F > 0;
+                if (from_inside && valid(d, back))
+                  b -= s * F * tvd_correction(u[c](back), u[c](f), u[c](nb));
+                else if (!from_inside && valid(d, far))
+                  b -= s * F * tvd_correction(u[c](far), u[c](nb), u[c](f));
+              }
+              // cross viscous term d/dd (eps mu du_d/dc), deferred (current iterate)
+              const double dudc = (u[d](qa) - u[d](qb)) / hc;
+              b += s * eedge * mu * dudc * Ad;
+            } else {
+              const FaceBC bc = f_.bc[2 * d + side];
+              if (bc == FaceBC::NoSlip || bc == FaceBC::Inlet) {
+                const double wall_u = (d == 2 && side == 1) ? f_.top_velocity[c] : 0.0;
+                const double a = 2.0 * D + inflow;
+                ap += a;
+                b += a * wall_u;
+              }
+              // the normal velocity is zero along a wall, so its tangential derivative is 0
+              // (inlet: the jets' x/y variation of w is kept)
+              const double dudc = (u[d](qa) - u[d](qb)) / hc;
+              if (bc == FaceBC::Inlet) b += s * eedge * mu * dudc * Ad;
+            }
+          }
+          // dilatational part d/dc (-2/3 eps mu (du_d/dd)) of the normal stress, deferred
+        }
+        if (!outlet) {
+          double div_hi = 0, div_lo = 0;
+          for (int d = 0; d < 3; ++d) {
+            if (d == c) continue;
+            div_hi += (u[d](shift(f, d, 1)) - u[d](f)) / g.h(d);
+            div_lo += (u[d](shift(fm, d, 1)) - u[d](fm)) / g.h(d);
+          }
+          b += -2.0 / 3.0 * mu * (e(f) * div_hi - e(fm) * div_lo) / hc * dV;
+        }
+        // -- time, pressure, gravity, sources
+        const double a0 = rho * ef0 * vol / dt;
+        ap += a0;
+        b += a0 * uold(f);
+        const double pplus = outlet ? f_.outlet_pressure : p(f);
+        b += ef * (p(fm) - pplus) * Ac;
+        b += ef * rho * gc * vol;
+        if (fsrc) {
+          const double fm_ = (*fsrc)(fm) / e(fm);
+          const double fp_ = outlet ? fm_ : (*fsrc)(f) / e(f);
+          b += ef * 0.5 * (fm_ + fp_) * vol;
+        }
+        if (beta) {
+          const double bm = (*beta)(fm) / (e(fm) * e(fm));
+          const double bp = outlet ? bm : (*beta)(f) / (e(f) * e(f));
+          ap += ef * ef * 0.5 * (bm + bp) * vol;
+        }
+        sum_ap += ap;
+        // -- implicit under-relaxation (Patankar): ap/alpha, b += (1-alpha)/alpha ap u*
+        const double apr = ap / relax;
+        b += (1.0 - relax) / relax * ap * u[c](f);
+        cols[nn].i = i, cols[nn].j = j, cols[nn].k = k, cols[nn].c = 0;
+        vals[nn++] = apr;
+        PX_CHECK_PETSC(MatSetValuesStencil(A_[c], 1, &row, nn, cols, vals, ADD_VALUES));
+        bv(f) = b;
+        // SIMPLE drops the neighbour corrections; SIMPLEC subtracts their coefficients
+        dvw(f) = ef * Ac / (f_.simple.simplec ? apr - sum_nb : apr);
+      }
+  (void)uscale;
+  PX_CHECK_PETSC(MatAssemblyBegin(A_[c], MAT_FINAL_ASSEMBLY));
+  PX_CHECK_PETSC(MatAssemblyEnd(A_[c], MAT_FINAL_ASSEMBLY));
+  double gsum = 0;
+  MPI_Allreduce(&sum_ap, &gsum, 1, MPI_DOUBLE, MPI_SUM, comm_);
+  return gsum;
+}
+
+// ---- pressure correction ----------------------------------------------------------------------
+
+void Solver::assemble_pressure_correction(bool build_matrix, double dt) {
+  const auto& g = grid_;
+  const double rho = f_.density, dV = g.cell_volume();
+  CellView e(g.cell_dm(), eps_loc_, true), e0(g.cell_dm(), eps_old_loc_, true);
+  std::array<FaceView, 3> u{FaceView(g.face_dm(0), u_loc_[0], true),
+                            FaceView(g.face_dm(1), u_loc_[1], true),
+                            FaceView(g.face_dm(2), u_loc_[2], true)};
+  std::array<FaceView, 3> dd{FaceView(g.face_dm(0), d_loc_[0], true),
+                             FaceView(g.face_dm(1), d_loc_[1], true),
+                             FaceView(g.face_dm(2), d_loc_[2], true)};
+  CellView bv(g.cell_dm(), bp_);
+  auto epsf = [&](int c, const Idx& q) { return 0.5 * (e(shift(q, c, -1)) + e(q)); };
+  if (build_matrix) PX_CHECK_PETSC(MatZeroEntries(Ap_));
+  const auto& cb = g.cells();
+  for (int k = cb.lo[2]; k < cb.hi[2]; ++k)
+    for (int j = cb.lo[1]; j < cb.hi[1]; ++j)
+      for (int i = cb.lo[0]; i < cb.hi[0]; ++i) {
+        const Idx P{i, j, k};
+        double b = rho * (e0(P) - e(P)) * dV / dt;
+        MatStencil cols[7];
+        double vals[7];
+        int nn = 0;
+        double diag = 0;
+        for (int c = 0; c < 3; ++c) {
+          const double A = g.area(c);
+          const Idx lo = P, hi = shift(P, c, 1);
+          b += rho * epsf(c, lo) * u[c](lo) * A - rho * epsf(c, hi) * u[c](hi) * A;
+          if (!build_matrix) continue;
+          const double alo = rho * epsf(c, lo) * A * dd[c](lo);
+          const double ahi = rho * epsf(c, hi) * A * dd[c](hi);
+          if (alo != 0) {
+            const Idx q = shift(P, c, -1);
+            cols[nn].i = q[0], cols[nn].j = q[1], cols[nn].k = q[2], cols[nn].c = 0;
+            vals[nn++] = -alo;
+            diag += alo;
+          }
+          if (ahi != 0) {
+            diag += ahi;
+            const bool outlet_face = c == 2 && hi[2] == g.n(2); // P' = 0 beyond the outlet
+            if (!outlet_face) {
+              cols[nn].i = hi[0], cols[nn].j = hi[1], cols[nn].k = hi[2], cols[nn].c = 0;
+              vals[nn++] = -ahi;
+            }
+          }
+        }
+        bv(P) = b;
+        if (!build_matrix) continue;
+        MatStencil row{};
+        row.i = i, row.j = j, row.k = k;
+        cols[nn] = row;
+        vals[nn++] = diag > 0 ? diag : 1.0; // an isolated cell (all faces closed) keeps P' = 0
+        PX_CHECK_PETSC(MatSetValuesStencil(Ap_, 1, &row, nn, cols, vals, ADD_VALUES));
+      }
+  if (build_matrix) {
+    PX_CHECK_PETSC(MatAssemblyBegin(Ap_, MAT_FINAL_ASSEMBLY));
+    PX_CHECK_PETSC(MatAssemblyEnd(Ap_, MAT_FINAL_ASSEMBLY));
+  }
+}
+
+double Solver::continuity_residual(double dt) {
+  assemble_pressure_correction(false, dt);
+  PetscReal n1;
+  PX_CHECK_PETSC(VecNorm(bp_, NORM_1, &n1));
+  return n1;
+}
+
+void Solver::correct(double relax_p) {
+  const auto& g = grid_;
+  to_local(g.cell_dm(), pc_, pc_loc_);
+  CellView pc(g.cell_dm(), pc_loc_, true);
+  for (int c = 0; c < 3; ++c) {
+    FaceView u(g.face_dm(c), u_[c]);
+    FaceView d(g.face_dm(c), d_[c], true);
+    const auto& fb = g.faces(c);
+    const bool outlet_c = c == 2 && f_.bc[5] == FaceBC::Outlet;
+    for (int k = fb.lo[2]; k < fb.hi[2]; ++k)
+      for (int j = fb.lo[1]; j < fb.hi[1]; ++j)
+        for (int i = fb.lo[0]; i < fb.hi[0]; ++i) {
+          const Idx f{i, j, k};
+          const double dv = d(f);
+          if (dv == 0) continue;
+          const double pplus = (outlet_c && f[2] == g.n(2)) ? 0.0 : pc(f);
+          u(f) += dv * (pc(shift(f, c, -1)) - pplus);
+        }
+  }
+  PX_CHECK_PETSC(VecAXPY(p_, relax_p, pc_));
+}
+
+// ---- one step ---------------------------------------------------------------------------------
+
+StepReport Solver::step(double dt) {
+  const auto& s = f_.simple;
+  StepReport rep;
+  const double t_new = time_ + dt;
+  PX_CHECK_PETSC(VecCopy(eps_, eps_old_));
+  set_prescribed_voidage(t_new, eps_);
+  to_local(grid_.cell_dm(), eps_, eps_loc_);
+  to_local(grid_.cell_dm(), eps_old_, eps_old_loc_);
+  fill_voidage_ghosts();
+  for (int c = 0; c < 3; ++c) PX_CHECK_PETSC(VecCopy(u_[c], u_old_[c]));
+  set_boundary_values();
+  const double in = inflow();
+  std::vector<IterationRecord> hist;
+  Vec work[3];
+  for (int c = 0; c < 3; ++c) PX_CHECK_PETSC(VecDuplicate(b_[c], &work[c]));
+  bool converged = false;
+  for (int it = 1; it <= s.max_iterations; ++it) {
+    double t0 = MPI_Wtime();
+    scatter_velocity();
+    to_local(grid_.cell_dm(), p_, p_loc_);
+    if (has_ergun_) {
+      update_ergun();
+      to_local(grid_.cell_dm(), beta_, beta_loc_);
+    }
+    const double uscale = velocity_scale();
+    mref_ = in > 0 ? in : f_.density * uscale * std::max({grid_.area(0) * grid_.n(1) * grid_.n(2),
+                                                          grid_.area(1) * grid_.n(0) * grid_.n(2),
+                                                          grid_.area(2) * grid_.n(0) * grid_.n(1)});
+    double res_num = 0, res_den = 0;
+    int kits_m = 0;
+    for (int c = 0; c < 3; ++c) {
+      const double sum_ap = assemble_momentum(c, dt, s.relax_velocity, uscale);
+      PX_CHECK_PETSC(MatMult(A_[c], u_[c], work[c]));
+      PX_CHECK_PETSC(VecAYPX(work[c], -1.0, b_[c]));
+      PetscReal r;
+      PX_CHECK_PETSC(VecNorm(work[c], NORM_1, &r));
+      res_num += r;
+      res_den += sum_ap * uscale;
+      PX_CHECK_PETSC(KSPSetOperators(kspm_[c], A_[c], A_[c]));
+      PX_CHECK_PETSC(KSPSolve(kspm_[c], b_[c], u_[c]));
+      KSPConvergedReason why;
+      PX_CHECK_PETSC(KSPGetConvergedReason(kspm_[c], &why));
+      PetscInt its;
+      PX_CHECK_PETSC(KSPGetIterationNumber(kspm_[c], &its));
+      kits_m += int(its);
+      if (why < 0 && why != KSP_DIVERGED_ITS)
+        fail(fmt::format("the {}-momentum solve failed: KSP {} after {} iterations",
+                         "xyz"[c], KSPConvergedReasons[why], its),
+             hist, dt);
+    }
+    rep.momentum_ksp_its += kits_m;
+    const double mom = res_den > 0 ? res_num / res_den : 0.0;
+    double t1 = MPI_Wtime();
+    rep.momentum_seconds += t1 - t0;
+
+    scatter_velocity();
+    for (int c = 0; c < 3; ++c) to_local(grid_.face_dm(c), d_[c], d_loc_[c]);
+    assemble_pressure_correction(true, dt);
+    PetscReal bn;
+    PX_CHECK_PETSC(VecNorm(bp_, NORM_1, &bn));
+    const double mass = bn / mref_;
+    if (!std::isfinite(mom) || !std::isfinite(mass)) {
+      hist.push_back({it, mom, mass, 0});
+      fail("a residual is not finite (NaN/Inf)", hist, dt);
+    }
+    PX_CHECK_PETSC(KSPSetOperators(kspp_, Ap_, Ap_));
+    if (f_.pressure.reuse_preconditioner)
+      PX_CHECK_PETSC(KSPSetReusePreconditioner(kspp_, it > 1 ? PETSC_TRUE : PETSC_FALSE));
+    PX_CHECK_PETSC(VecSet(pc_, 0.0));
+    PX_CHECK_PETSC(KSPSolve(kspp_, bp_, pc_));
+    KSPConvergedReason why;
+    PX_CHECK_PETSC(KSPGetConvergedReason(kspp_, &why));
+    PetscInt its;
+    PX_CHECK_PETSC(KSPGetIterationNumber(kspp_, &its));
+    rep.pressure_ksp_its += its;
+    hist.push_back({it, mom, mass, int(its)});
+    if (why < 0)
+      fail(fmt::format("the pressure-correction solve did not converge: KSP {} after {} "
+                       "iterations (for the pressure correction every negative reason is an "
+                       "error, DIVERGED_ITS included)",
+                       KSPConvergedReasons[why], its),
+           hist, dt);
+    correct(s.relax_pressure);
+    rep.pressure_seconds += MPI_Wtime() - t1;
+    rep.iterations = it;
+    rep.momentum_residual = mom;
+    rep.mass_residual = mass;
+    if (it >= s.min_iterations && mom < s.momentum_tolerance && mass < s.mass_tolerance) {
+      converged = true;
+      break;
+    }
+  }
+  for (auto& w : work) VecDestroy(&w);
+  if (!converged)
+    fail(fmt::format("SIMPLE did not converge in {} iterations (momentum residual {:.3e} vs "
+                     "tolerance {:.1e}, mass residual {:.3e} vs {:.1e})",
+                     s.max_iterations, rep.momentum_residual, s.momentum_tolerance,
+                     rep.mass_residual, s.mass_tolerance),
+         hist, dt);
+  scatter_velocity();
+  rep.continuity = continuity_residual(dt) / mref_;
+  time_ = t_new;
+  ++nsteps_;
+  return rep;
+}
+
+void Solver::fail(const std::string& what, const std::vector<IterationRecord>& hist,
+                  double dt) const {
+  std::string h;
+  const std::size_t from = hist.size() > 12 ? hist.size() - 12 : 0;
+  for (std::size_t q = from; q < hist.size(); ++q)
+    h += fmt::format("\n    iteration {:4d}: momentum residual {:.3e}, mass residual {:.3e}, "
+                     "pressure KSP iterations {}",
+                     hist[q].it, hist[q].momentum, hist[q].mass, hist[q].ksp_its);
+  throw RuntimeFailure(fmt::format(
+      "fluid step {} (t = {:.6g} s, dt = {:.4g} s): {}.\n  residual history (last {} of {} "
+      "iterations):{}\n  hint: a smaller time step (run.dt), smaller relaxation factors "
+      "(fluid.simple.relax_velocity = {}, relax_pressure = {}), more iterations "
+      "(fluid.simple.max_iterations = {}), or looser tolerances; -ksp_monitor shows the "
+      "pressure solve",
+      nsteps_ + 1, time_ + dt, dt, what, hist.size() - from, hist.size(), h,
+      f_.simple.relax_velocity, f_.simple.relax_pressure, f_.simple.max_iterations));
+}
+
+} // namespace px::fluid

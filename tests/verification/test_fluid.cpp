@@ -1,0 +1,370 @@
+// The fluid solver against analytic and published solutions (issue 3). Every test runs on
+// MPI_COMM_WORLD, so it runs unchanged at 1 and 2 ranks; the numbers printed here are the
+// ones in docs/verification.md.
+#include "../fluid_util.hpp"
+#include "../support.hpp"
+#include "px/core/error.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <numbers>
+
+using px::Vec3;
+using pxtest::FluidRun;
+using pxtest::load;
+
+namespace {
+constexpr double kPi = std::numbers::pi;
+
+int world_rank() {
+  int r;
+  MPI_Comm_rank(MPI_COMM_WORLD, &r);
+  return r;
+}
+template <class... A> void say(fmt::format_string<A...> f, A&&... a) {
+  if (world_rank() == 0) fmt::print("{}\n", fmt::format(f, std::forward<A>(a)...));
+}
+
+// ---- channel and duct flow --------------------------------------------------------------------
+
+constexpr double kMu = 1e-3, kRho = 1000.0, kF = 1.0, kH = 0.01;
+
+/// Flow along y (periodic) driven by a force density kF, walls at x = 0, H (and at z = 0, H for
+/// the duct; free-slip z walls for the plane channel).
+std::string channel_case(int n, bool duct, double tol = 1e-10) {
+  return fmt::format(R"(
+[run]
+dt = 1000.0
+steps = 3
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [{H}, 0.002, {Z}]
+periodic = [false, true]
+cells = [{n}, 2, {nz}]
+[fluid]
+density = {rho}
+viscosity = {mu}
+[fluid.boundary]
+x = "no-slip"
+bottom = "{w}"
+top = "{w}"
+[fluid.simple]
+momentum_tolerance = {tol}
+mass_tolerance = {tol}
+max_iterations = 500
+relax_velocity = 1.0
+[fluid.momentum_solver]
+rtol = 1e-8
+[[fluid.sources]]
+kind = "force"
+force = [0.0, {f}, 0.0]
+)",
+                     fmt::arg("H", kH), fmt::arg("Z", duct ? kH : 0.001), fmt::arg("n", n),
+                     fmt::arg("nz", duct ? n : 1), fmt::arg("rho", kRho), fmt::arg("mu", kMu),
+                     fmt::arg("w", duct ? "no-slip" : "free-slip"), fmt::arg("tol", tol),
+                     fmt::arg("f", kF));
+}
+
+double plane_exact(const Vec3& x) {
+  return kF * x[0] * (kH - x[0]) / (2 * kMu);
+}
+
+/// Square duct of side H (White, Viscous Fluid Flow, Eq. 3-48, half-widths a = b = H/2).
+double duct_exact(const Vec3& x) {
+  const double a = 0.5 * kH, y = x[0] - a, z = x[2] - a;
+  double s = 0;
+  for (int i = 1; i < 200; i += 2) {
+    const double q = i * kPi / (2 * a);
+    s += ((i / 2) % 2 ? -1.0 : 1.0) * (1 - std::cosh(q * z) / std::cosh(q * a)) * std::cos(q * y) /
+         (i * i * i);
+  }
+  return 16 * a * a * kF / (kMu * kPi * kPi * kPi) * s;
+}
+
+struct OrderRow {
+  int n;
+  double l2, linf, seconds;
+};
+
+std::vector<OrderRow> convergence(bool duct) {
+  std::vector<OrderRow> rows;
+  const double umax = duct ? duct_exact(Vec3(0.5 * kH, 0, 0.5 * kH)) : plane_exact(Vec3(0.5 * kH, 0, 0));
+  for (int n : {8, 16, 32}) {
+    FluidRun r(MPI_COMM_WORLD, load(channel_case(n, duct)));
+    r.run();
+    const auto e = pxtest::face_error(*r.s, 1, duct ? duct_exact : plane_exact);
+    rows.push_back({n, e.l2 / umax, e.linf / umax, r.seconds});
+  }
+  return rows;
+}
+
+void print_order(const char* name, const std::vector<OrderRow>& rows) {
+  say("{}: cells | L2 error / u_max | order | Linf / u_max | order | wall s", name);
+  for (std::size_t q = 0; q < rows.size(); ++q) {
+    const double o2 = q ? std::log2(rows[q - 1].l2 / rows[q].l2) : 0;
+    const double oi = q ? std::log2(rows[q - 1].linf / rows[q].linf) : 0;
+    say("  {:3d} | {:.3e} | {:.2f} | {:.3e} | {:.2f} | {:.3f}", rows[q].n, rows[q].l2, o2,
+        rows[q].linf, oi, rows[q].seconds);
+  }
+}
+
+TEST(Fluid, PlanePoiseuilleSecondOrder) {
+  const auto rows = convergence(false);
+  print_order("plane Poiseuille", rows);
+  // The MAC scheme with the half-cell wall treatment is second order; allow 1.8 for the
+  // pre-asymptotic coarse grid. The fine-grid error bound is 2x the measured 1.0e-3.
+  for (std::size_t q = 1; q < rows.size(); ++q)
+    EXPECT_GT(std::log2(rows[q - 1].l2 / rows[q].l2), 1.8);
+  EXPECT_LT(rows.back().l2, 2e-3);
+}
+
+TEST(Fluid, RectangularDuctSecondOrder) {
+  const auto rows = convergence(true);
+  print_order("square duct", rows);
+  for (std::size_t q = 1; q < rows.size(); ++q)
+    EXPECT_GT(std::log2(rows[q - 1].l2 / rows[q].l2), 1.8);
+  EXPECT_LT(rows.back().l2, 4e-3);
+}
+
+// ---- fixed bed with Ergun drag ----------------------------------------------------------------
+
+constexpr double kDp = 1e-3, kU = 2e-3, kEpsBed = 0.4;
+constexpr double kBedLo = 0.02, kBedHi = 0.06, kLz = 0.08;
+
+std::string ergun_case(double p_out, int nz = 80) {
+  return fmt::format(R"(
+[run]
+dt = 0.05
+steps = 40
+[domain]
+size = [0.004, 0.004, {Lz}]
+periodic = [true, true]
+cells = [2, 2, {nz}]
+[fluid]
+density = {rho}
+viscosity = {mu}
+[fluid.boundary]
+outlet_pressure = {p}
+[fluid.inlet]
+velocity = {U}
+[fluid.simple]
+momentum_tolerance = 1e-10
+mass_tolerance = 3e-8
+relax_velocity = 0.8
+relax_pressure = 0.5
+max_iterations = 400
+[fluid.pressure_solver]
+rtol = 1e-12
+[fluid.momentum_solver]
+rtol = 1e-10
+[fluid.voidage]
+value = 1.0
+[[fluid.voidage.regions]]
+lo = [0.0, 0.0, {lo}]
+hi = [0.004, 0.004, {hi}]
+value = {e}
+[[fluid.sources]]
+kind = "ergun"
+lo = [0.0, 0.0, {lo}]
+hi = [0.004, 0.004, {hi}]
+diameter = {d}
+)",
+                     fmt::arg("Lz", kLz), fmt::arg("nz", nz), fmt::arg("rho", kRho),
+                     fmt::arg("mu", kMu), fmt::arg("p", p_out), fmt::arg("U", kU),
+                     fmt::arg("lo", kBedLo), fmt::arg("hi", kBedHi), fmt::arg("e", kEpsBed),
+                     fmt::arg("d", kDp));
+}
+
+// The mass tolerance 3e-8: at 1e5 Pa the pressure carries 15 significant digits of which the
+// bed's correction needs the last ones; the attainable normalised mass residual there is 8e-9
+// (measured), at 0 Pa 3e-11.
+TEST(Fluid, ErgunFixedBedPressureDropAndDatum) {
+  FluidRun a(MPI_COMM_WORLD, load(ergun_case(0.0)));
+  FluidRun b(MPI_COMM_WORLD, load(ergun_case(1e5)));
+  a.run(), b.run();
+  const auto& g = a.s->grid();
+  // pressure difference between the cells just below and just above the bed, minus the
+  // hydrostatic part over the same distance
+  const int kb = int(kBedLo / g.h(2)) - 1, kt = int(kBedHi / g.h(2));
+  const double dz = (kt - kb) * g.h(2);
+  const double dp = a.s->layer_mean_pressure(kb) - a.s->layer_mean_pressure(kt) - kRho * 9.81 * dz;
+  const double e = kEpsBed, L = kBedHi - kBedLo;
+  const double ergun = L * (150 * kMu * (1 - e) * (1 - e) / (e * e * e * kDp * kDp) * kU +
+                            1.75 * kRho * (1 - e) / (e * e * e * kDp) * kU * kU);
+  say("Ergun bed: dp {:.6f} Pa, Ergun {:.6f} Pa, error {:.3e}; {} steps in {:.2f} s", dp, ergun,
+      dp / ergun - 1, a.reports.size(), a.seconds);
+  // 1 %: the issue's bound. The discrete bed is exactly 40 cells (faces on the bed ends) and the
+  // face forces are cell-balance consistent, so the scheme itself adds only round-off.
+  EXPECT_NEAR(dp / ergun, 1.0, 0.01);
+  // datum: velocities of the two runs agree to 1e-8 of the superficial velocity
+  double worst = 0;
+  for (int c = 0; c < 3; ++c) {
+    const auto& fb = g.faces(c);
+    px::fluid::FaceView ua(g.face_dm(c), a.s->velocity(c), true),
+        ub(g.face_dm(c), b.s->velocity(c), true);
+    for (int k = fb.lo[2]; k < fb.hi[2]; ++k)
+      for (int j = fb.lo[1]; j < fb.hi[1]; ++j)
+        for (int i = fb.lo[0]; i < fb.hi[0]; ++i)
+          worst = std::max(worst, std::abs(ua(i, j, k) - ub(i, j, k)));
+  }
+  double gw;
+  MPI_Allreduce(&worst, &gw, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  say("Ergun bed: outlet pressure 0 vs 1e5 Pa: largest velocity difference {:.3e} U", gw / kU);
+  EXPECT_LT(gw / kU, 1e-8);
+  // steady 1-D continuity: the face velocity is U / eps_f (eps_f = 0.7 on the two bed ends)
+  const double h = g.h(2);
+  const auto w = pxtest::face_error(*a.s, 2, [&](const Vec3& x) {
+    const double z = x[2];
+    const double ef = std::abs(z - kBedLo) < 0.5 * h || std::abs(z - kBedHi) < 0.5 * h
+                          ? 0.5 * (1 + kEpsBed)
+                          : (z > kBedLo && z < kBedHi ? kEpsBed : 1.0);
+    return kU / ef;
+  });
+  EXPECT_LT(w.linf / kU, 1e-9);
+}
+
+// ---- moving voidage ---------------------------------------------------------------------------
+
+TEST(Fluid, MassConservedWithMovingVoidage) {
+  // eps = 0.7 + 0.2 sin(2 pi (z - c t) / lambda) travels up through a column with an inlet:
+  // d eps/dt != 0 everywhere. Continuity of the corrected field, sum over cells of
+  // |rho (eps - eps0) dV/dt + net mass outflow| (L1 norm), must stay below 1e-6 of the inflow.
+  const std::string text = R"(
+[run]
+dt = 0.01
+steps = 30
+[domain]
+size = [0.02, 0.01, 0.06]
+cells = [8, 4, 24]
+[fluid]
+density = 1000.0
+viscosity = 1e-3
+[fluid.inlet]
+velocity = 0.01
+[fluid.simple]
+momentum_tolerance = 1e-5
+mass_tolerance = 1e-8
+[fluid.voidage]
+value = 0.7
+[fluid.voidage.wave]
+amplitude = 0.2
+wavelength = 0.03
+speed = 0.05
+)";
+  FluidRun r(MPI_COMM_WORLD, load(text));
+  r.run();
+  double worst = 0;
+  for (const auto& rep : r.reports) worst = std::max(worst, rep.continuity);
+  say("moving voidage: worst continuity residual {:.3e} of the inflow over {} steps "
+      "(SIMPLE {} its in the last step)",
+      worst, r.reports.size(), r.reports.back().iterations);
+  EXPECT_LT(worst, 1e-6);
+}
+
+// ---- lid-driven cavity at Re = 100 -----------------------------------------------------------
+
+// Ghia, Ghia & Shin (1982), Tables I and II, Re = 100: u on the vertical centreline, v on the
+// horizontal one (their y is our z).
+const double kGhiaZ[] = {0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172,
+                         0.5000, 0.4531, 0.2813, 0.1719, 0.1016, 0.0703, 0.0625, 0.0547};
+const double kGhiaU[] = {0.84123,  0.78871,  0.73722,  0.68717,  0.23151,
+                         0.00332,  -0.13641, -0.20581, -0.21090, -0.15662,
+                         -0.10150, -0.06434, -0.04775, -0.04192, -0.03717};
+const double kGhiaX[] = {0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047,
+                         0.5000, 0.2344, 0.2266, 0.1563, 0.0938, 0.0781, 0.0703, 0.0625};
+const double kGhiaV[] = {-0.05906, -0.07391, -0.08864, -0.10313, -0.16914,
+                         -0.22445, -0.24533, 0.05454,  0.17527,  0.17507,
+                         0.16077,  0.12317,  0.10890,  0.10091,  0.09233};
+
+struct CavityResult {
+  double u_err, v_err, seconds;
+  long simple_its;
+};
+
+/// Largest deviation from Ghia's values on both centrelines (velocities in lid units).
+CavityResult cavity(int n, const std::string& convection) {
+  auto c = pxtest::load_file("cases/verification/cavity-re100.toml",
+                             {fmt::format("domain.cells=[{}, 1, {}]", n, n),
+                              fmt::format("fluid.convection=\"{}\"", convection)});
+  FluidRun r(MPI_COMM_WORLD, c);
+  r.run();
+  const auto& g = r.s->grid();
+  // centreline profiles: u on faces i = n/2 at the cell-centre heights, w on faces k = n/2
+  std::vector<double> uz(n, 0.0), wx(n, 0.0);
+  {
+    px::fluid::FaceView u(g.face_dm(0), r.s->velocity(0), true);
+    const auto& b = g.faces(0);
+    if (n / 2 >= b.lo[0] && n / 2 < b.hi[0])
+      for (int k = b.lo[2]; k < b.hi[2]; ++k) uz[k] = u(n / 2, 0, k);
+  }
+  {
+    px::fluid::FaceView w(g.face_dm(2), r.s->velocity(2), true);
+    const auto& b = g.faces(2);
+    if (n / 2 >= b.lo[2] && n / 2 < b.hi[2])
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) wx[i] = w(i, 0, n / 2);
+  }
+  MPI_Allreduce(MPI_IN_PLACE, uz.data(), n, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, wx.data(), n, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  // linear interpolation between cell-centre samples; walls: 0, lid: 1
+  auto interp = [&](const std::vector<double>& f, double x, double lo, double hi) {
+    const double s = x * n - 0.5;
+    if (s < 0) return lo + (f[0] - lo) * (x * n / 0.5);
+    if (s > n - 1) return f[n - 1] + (hi - f[n - 1]) * ((s - (n - 1)) / 0.5);
+    const int a = int(std::floor(s));
+    const double t = s - a;
+    return a + 1 < n ? f[a] * (1 - t) + f[a + 1] * t : f[a];
+  };
+  CavityResult res{0, 0, r.seconds, 0};
+  for (std::size_t q = 0; q < std::size(kGhiaZ); ++q) {
+    res.u_err = std::max(res.u_err, std::abs(interp(uz, kGhiaZ[q], 0.0, 1.0) - kGhiaU[q]));
+    res.v_err = std::max(res.v_err, std::abs(interp(wx, kGhiaX[q], 0.0, 0.0) - kGhiaV[q]));
+  }
+  for (const auto& rep : r.reports) res.simple_its += rep.iterations;
+  return res;
+}
+
+TEST(Fluid, LidDrivenCavityMatchesGhia) {
+  const auto a = cavity(32, "van-leer");
+  say("cavity Re 100, 32 x 32, van Leer: max |u - Ghia| {:.4f}, max |w - Ghia| {:.4f} "
+      "(lid velocity 1); {} SIMPLE iterations, {:.2f} s",
+      a.u_err, a.v_err, a.simple_its, a.seconds);
+  // Tolerance 0.01 lid velocities, 2x the measured 0.0038 / 0.0055 (Ghia's values come from a
+  // 129 x 129 grid; docs/verification.md has 64 x 64 and upwind for comparison).
+  EXPECT_LT(a.u_err, 0.01);
+  EXPECT_LT(a.v_err, 0.01);
+}
+
+// ---- failure behaviour ------------------------------------------------------------------------
+
+TEST(Fluid, SimpleNonConvergenceStopsWithHistory) {
+  auto c = load(channel_case(8, false), {"fluid.simple.max_iterations=3"});
+  FluidRun r(MPI_COMM_WORLD, c);
+  try {
+    r.run(1);
+    ADD_FAILURE() << "no failure";
+  } catch (const px::RuntimeFailure& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("SIMPLE did not converge in 3 iterations"), std::string::npos) << m;
+    EXPECT_NE(m.find("iteration    3"), std::string::npos) << m;
+    EXPECT_NE(m.find("relax_velocity"), std::string::npos) << m;
+  }
+}
+
+TEST(Fluid, PressureKspFailureIsAnError) {
+  auto c = load(ergun_case(0.0), {"fluid.pressure_solver.max_iterations=1",
+                                  "fluid.pressure_solver.pc_type=\"jacobi\""});
+  FluidRun r(MPI_COMM_WORLD, c);
+  try {
+    r.run(1);
+    ADD_FAILURE() << "no failure";
+  } catch (const px::RuntimeFailure& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("pressure-correction solve did not converge: KSP DIVERGED_ITS"),
+              std::string::npos)
+        << m;
+  }
+}
+
+} // namespace
