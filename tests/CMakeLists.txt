@@ -63,3 +63,22 @@ px_cli_test(petsc_options "Option left: name:-my_petsc_flag value: 3"
 set_tests_properties(cli_petsc_options PROPERTIES FAIL_REGULAR_EXPRESSION "input error|MPI_ABORT|Segmentation")
 px_mpi_test(px_fluid_tests SOURCES verification/test_fluid.cpp RANKS 1 2 TIMEOUT 600
             LABEL verification)
+
+# ---- fluid: command line, PETSc options and case-file errors ----------------------------------
+set(ver ${PROJECT_SOURCE_DIR}/cases/verification)
+# -ksp_type on the command line replaces the case file's CG for the pressure correction
+px_cli_test(fluid_petsc_options "KSP Object: 1 MPI process.*type: gmres"
+            ${ver}/poiseuille-plane.toml --set run.steps=1 --output ${CMAKE_BINARY_DIR}/cli-out
+            -ksp_type gmres -ksp_view)
+px_cli_test(fluid_run "done: 40 fluid steps" ${ver}/ergun-fixed-bed.toml --output
+            ${CMAKE_BINARY_DIR}/cli-out)
+px_cli_test(fluid_misspelt_key "viscosty.*did you mean 'viscosity'" ${ver}/ergun-fixed-bed.toml
+            --check --set fluid.viscosty=1.0)
+px_cli_test(fluid_inlet_needs_outlet "bottom.*needs top = .outlet." ${ver}/ergun-fixed-bed.toml
+            --check --set fluid.boundary.top=\"no-slip\")
+px_cli_test(fluid_periodic_wall "fluid.boundary.x is given but domain.periodic.0. = true"
+            ${ver}/ergun-fixed-bed.toml --check --set fluid.boundary.x=\"no-slip\")
+px_cli_test(fluid_bad_relax "relax_velocity.*out of range|relax_velocity.*must"
+            ${ver}/ergun-fixed-bed.toml --check --set fluid.simple.relax_velocity=1.5)
+px_cli_test(fluid_diverges "run stopped: fluid step 1.*SIMPLE did not converge.*hint"
+            ${ver}/ergun-fixed-bed.toml --set fluid.simple.max_iterations=2)

@@ -535,7 +535,7 @@ std::string describe(const Case& c) {
   o += describe_fluid(c);
   if (nt > 0)
     line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
-       d.t_contact_setter);
+         d.t_contact_setter);
   if (nt > 0)
     line("           largest safe dt (t_c/10) = {:.6g} s; dt gives {:.1f} steps per contact",
          d.dt_max, d.t_contact / c.run.dt);

@@ -55,8 +55,8 @@ std::vector<double> read_profile(Table& t, const std::string& path, const Domain
     int cols = 0;
     for (double x; ss >> x; ++cols) v.push_back(x);
     if (!ss.eof())
-      t.fail("file", fmt::format("= \"{}\": row {} holds a value that is not a number", path,
-                                 rows + 1));
+      t.fail("file",
+             fmt::format("= \"{}\": row {} holds a value that is not a number", path, rows + 1));
     if (cols != d.cells[0])
       t.fail("file", fmt::format("= \"{}\": row {} has {} values; domain.cells[0] = {} needs one "
                                  "superficial velocity per bottom cell along x",
@@ -123,6 +123,9 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
     f.bc[4] = bottom == "inlet" ? FaceBC::Inlet : wall_bc(bottom);
     const std::string topb = b.choice("top", "outlet", {"outlet", "no-slip", "free-slip"});
     f.bc[5] = topb == "outlet" ? FaceBC::Outlet : wall_bc(topb);
+    if (f.bc[4] == FaceBC::Inlet && f.bc[5] != FaceBC::Outlet)
+      b.fail("bottom", "= \"inlet\" needs top = \"outlet\": an inflow into a closed column has "
+                       "nowhere to go");
     f.top_velocity = b.vec3("top_velocity", Vec3(0, 0, 0));
     if (f.top_velocity[2] != 0)
       b.fail("top_velocity", "must be tangential (its z component must be 0)");
@@ -131,9 +134,6 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
     f.outlet_pressure = b.real("outlet_pressure", 0.0);
     if (b.has("outlet_pressure") && f.bc[5] != FaceBC::Outlet)
       b.fail("outlet_pressure", "is given but top is not \"outlet\"");
-    if (f.bc[4] == FaceBC::Inlet && f.bc[5] != FaceBC::Outlet)
-      b.fail("bottom", "= \"inlet\" needs top = \"outlet\": an inflow into a closed column has "
-                       "nowhere to go");
     b.finish();
   }
 
@@ -190,8 +190,8 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
     p.max_iterations = int(s.integer("max_iterations", p.max_iterations, Range{1, 1e6}));
     p.min_iterations = int(s.integer("min_iterations", p.min_iterations, Range{1, 1e6}));
     if (p.min_iterations > p.max_iterations)
-      s.fail("min_iterations", fmt::format("= {} exceeds max_iterations = {}", p.min_iterations,
-                                           p.max_iterations));
+      s.fail("min_iterations",
+             fmt::format("= {} exceeds max_iterations = {}", p.min_iterations, p.max_iterations));
     p.momentum_tolerance =
         s.real("momentum_tolerance", p.momentum_tolerance, Range{0.0, 1.0, true, true});
     p.mass_tolerance = s.real("mass_tolerance", p.mass_tolerance, Range{0.0, 1.0, true, true});
@@ -224,7 +224,18 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
     e.wave_length = w.real("wavelength", c.domain.size[2], Range::positive());
     e.wave_speed = w.real("speed", 0.0);
     w.finish();
+    if (v.has("random")) {
+      Table rt = v.sub("random");
+      e.random = true;
+      e.random_min = rt.real("min", 0.4, frac);
+      e.random_max = rt.real("max", 1.0, frac);
+      e.random_seed = std::uint64_t(rt.integer("seed", 1, Range::nonnegative()));
+      if (e.random_max < e.random_min)
+        rt.fail("max", fmt::format("= {} is below min = {}", e.random_max, e.random_min));
+      rt.finish();
+    }
     double lo = e.value, hi = e.value;
+    if (e.random) lo = std::min(lo, e.random_min), hi = std::max(hi, e.random_max);
     for (const auto& [g, x] : e.regions) lo = std::min(lo, x), hi = std::max(hi, x);
     if (lo - e.wave_amplitude <= 0 || hi + e.wave_amplitude > 1)
       v.fail("wave", fmt::format("amplitude {} takes the voidage outside (0, 1] (prescribed values "
@@ -262,8 +273,8 @@ std::string describe_fluid(const Case& c) {
   };
   line("[fluid]    density {} kg/m^3, viscosity {} Pa s, convection {}", f.density, f.viscosity,
        f.convection == Convection::VanLeer ? "van-leer (deferred correction)" : "upwind");
-  line("           faces x-/x+ {}/{}, y-/y+ {}/{}, bottom {}, top {}", name(f.bc[0]),
-       name(f.bc[1]), name(f.bc[2]), name(f.bc[3]), name(f.bc[4]), name(f.bc[5]));
+  line("           faces x-/x+ {}/{}, y-/y+ {}/{}, bottom {}, top {}", name(f.bc[0]), name(f.bc[1]),
+       name(f.bc[2]), name(f.bc[3]), name(f.bc[4]), name(f.bc[5]));
   if (f.bc[4] == FaceBC::Inlet) {
     const char* kinds[] = {"uniform", "distributor", "profile"};
     line("           inlet {} superficial velocity {} m/s{}", kinds[int(f.inlet.kind)],
@@ -272,8 +283,9 @@ std::string describe_fluid(const Case& c) {
   }
   if (f.bc[5] == FaceBC::Outlet) line("           outlet pressure {} Pa", f.outlet_pressure);
   line("           {}: <= {} iterations, momentum tol {}, mass tol {}, relax u {} p {}",
-       f.simple.simplec ? "SIMPLEC" : "SIMPLE", f.simple.max_iterations, f.simple.momentum_tolerance, f.simple.mass_tolerance,
-       f.simple.relax_velocity, f.simple.relax_pressure);
+       f.simple.simplec ? "SIMPLEC" : "SIMPLE", f.simple.max_iterations,
+       f.simple.momentum_tolerance, f.simple.mass_tolerance, f.simple.relax_velocity,
+       f.simple.relax_pressure);
   line("           pressure KSP {} + {} rtol {} (PETSc options override); momentum KSP {} + {} "
        "rtol {} (prefix -mom_)",
        f.pressure.ksp_type, f.pressure.pc_type, f.pressure.rtol, f.momentum.ksp_type,

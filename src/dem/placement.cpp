@@ -12,12 +12,6 @@
 namespace px::dem {
 
 namespace {
-std::uint64_t splitmix(std::uint64_t z) {
-  z += 0x9e3779b97f4a7c15ULL;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
 
 double normal(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
   // Box-Muller from two hashed uniforms.
@@ -210,12 +204,6 @@ std::int64_t place_file(const config::Case& c, const config::Placement& pl,
   return gid - base;
 }
 } // namespace
-
-double hash_uniform(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
-  const std::uint64_t h =
-      splitmix(splitmix(seed ^ 0x5851f42d4c957f2dULL) ^ splitmix(splitmix(id) + draw));
-  return double(h >> 11) * (1.0 / 9007199254740992.0);
-}
 
 double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id) {
   using K = config::SizeKind;

@@ -31,8 +31,8 @@ double run_fluid_case(MPI_Comm comm, const config::Case& c) {
                           "momentum_seconds,p_bottom,p_top,inflow\n");
   }
   const std::int64_t n = c.run.steps;
-  const std::int64_t every = c.output.progress_every > 0 ? c.output.progress_every
-                                                         : std::max<std::int64_t>(1, n / 20);
+  const std::int64_t every =
+      c.output.progress_every > 0 ? c.output.progress_every : std::max<std::int64_t>(1, n / 20);
   const std::int64_t diag = c.output.diagnostics_every > 0 ? c.output.diagnostics_every
                                                            : std::max<std::int64_t>(1, n / 100);
   const double t0 = MPI_Wtime();
@@ -50,8 +50,9 @@ double run_fluid_case(MPI_Comm comm, const config::Case& c) {
                   q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
                   r.pressure_ksp_its, r.pressure_seconds, pb - pt);
       if (record && csv)
-        fmt::print(csv.get(), "{},{:.9g},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.10g},{:.10g},"
-                              "{:.6e}\n",
+        fmt::print(csv.get(),
+                   "{},{:.9g},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.10g},{:.10g},"
+                   "{:.6e}\n",
                    q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
                    r.pressure_ksp_its, r.momentum_ksp_its, r.pressure_seconds, r.momentum_seconds,
                    pb, pt, s.inflow());

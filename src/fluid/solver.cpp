@@ -3,6 +3,7 @@
 #include "px/fluid/solver.hpp"
 
 #include "px/core/error.hpp"
+#include "px/core/random.hpp"
 #include "px/fluid/access.hpp"
 #include "px/fluid/inlet.hpp"
 
@@ -61,12 +62,12 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
   eps_ = create_global(cdm), eps_loc_ = create_local(cdm);
   eps_old_ = create_global(cdm), eps_old_loc_ = create_local(cdm);
   bp_ = create_global(cdm);
-  PX_CHECK_PETSC(DMCreateMatrix(cdm, &Ap_));
+  PX_CHECK_PETSC(DMCreateMatrix(grid_.cell_matrix_dm(), &Ap_));
   for (int k = 0; k < 3; ++k) {
     DM fdm = grid_.face_dm(k);
     u_[k] = create_global(fdm), u_loc_[k] = create_local(fdm), u_old_[k] = create_global(fdm);
     d_[k] = create_global(fdm), d_loc_[k] = create_local(fdm), b_[k] = create_global(fdm);
-    PX_CHECK_PETSC(DMCreateMatrix(fdm, &A_[k]));
+    PX_CHECK_PETSC(DMCreateMatrix(grid_.face_matrix_dm(k), &A_[k]));
     PX_CHECK_PETSC(KSPCreate(comm_, &kspm_[k]));
     setup_ksp(kspm_[k], f_.momentum, "mom_", false);
   }
@@ -95,8 +96,7 @@ Solver::~Solver() {
   if (nullspace_) MatNullSpaceDestroy(&nullspace_);
 }
 
-void Solver::setup_ksp(KSP ksp, const config::SolverOptions& o, const char* prefix,
-                       bool pressure) {
+void Solver::setup_ksp(KSP ksp, const config::SolverOptions& o, const char* prefix, bool pressure) {
   if (prefix) PX_CHECK_PETSC(KSPSetOptionsPrefix(ksp, prefix));
   PX_CHECK_PETSC(KSPSetType(ksp, o.ksp_type.c_str()));
   PC pc;
@@ -116,6 +116,14 @@ void Solver::setup_ksp(KSP ksp, const config::SolverOptions& o, const char* pref
   PX_CHECK_PETSC(KSPSetFromOptions(ksp)); // command-line options win over the case file
   PCType t;
   PX_CHECK_PETSC(PCGetType(pc, &t));
+  // PETSc's Richardson has a fast path for PCs with their own Richardson sweep (SOR) that runs
+  // max_it sweeps without ever testing rtol; a monitor switches it to the checked path.
+  KSPType kt;
+  PX_CHECK_PETSC(KSPGetType(ksp, &kt));
+  if (kt && std::string(kt) == KSPRICHARDSON)
+    PX_CHECK_PETSC(KSPMonitorSet(
+        ksp, [](KSP, PetscInt, PetscReal, void*) -> PetscErrorCode { return 0; }, nullptr,
+        nullptr));
   if (pressure && t && std::string(t) == PCGAMG)
     PX_CHECK_PETSC(PCGAMGSetReuseInterpolation(pc, PETSC_TRUE));
 }
@@ -149,6 +157,11 @@ void Solver::set_prescribed_voidage(double t, Vec eps) {
         double val = v.value;
         for (const auto& [r, rv] : v.regions)
           if (r.contains(x)) val = rv;
+        if (v.random) {
+          const std::uint64_t cell =
+              std::uint64_t(i) + std::uint64_t(grid_.n(0)) * (j + std::uint64_t(grid_.n(1)) * k);
+          val = v.random_min + (v.random_max - v.random_min) * hash_uniform(v.random_seed, cell, 0);
+        }
         if (v.wave_amplitude > 0)
           val += v.wave_amplitude *
                  std::sin(2 * std::numbers::pi * (x[2] - v.wave_speed * t) / v.wave_length);
@@ -594,10 +607,7 @@ void Solver::correct(double relax_p) {
 
 // ---- one step ---------------------------------------------------------------------------------
 
-StepReport Solver::step(double dt) {
-  const auto& s = f_.simple;
-  StepReport rep;
-  const double t_new = time_ + dt;
+void Solver::begin_step(double t_new) {
   PX_CHECK_PETSC(VecCopy(eps_, eps_old_));
   set_prescribed_voidage(t_new, eps_);
   to_local(grid_.cell_dm(), eps_, eps_loc_);
@@ -605,6 +615,70 @@ StepReport Solver::step(double dt) {
   fill_voidage_ghosts();
   for (int c = 0; c < 3; ++c) PX_CHECK_PETSC(VecCopy(u_[c], u_old_[c]));
   set_boundary_values();
+}
+
+PressureBenchmark Solver::benchmark_pressure(double dt, int repeats) {
+  // The first SIMPLE iteration of a step: momentum predictor, then the pressure-correction
+  // system, solved `repeats` times from zero with the same operator.
+  begin_step(time_ + dt);
+  scatter_velocity();
+  to_local(grid_.cell_dm(), p_, p_loc_);
+  if (has_ergun_) {
+    update_ergun();
+    to_local(grid_.cell_dm(), beta_, beta_loc_);
+  }
+  const double uscale = velocity_scale();
+  for (int c = 0; c < 3; ++c) {
+    assemble_momentum(c, dt, f_.simple.relax_velocity, uscale);
+    PX_CHECK_PETSC(KSPSetOperators(kspm_[c], A_[c], A_[c]));
+    PX_CHECK_PETSC(KSPSolve(kspm_[c], b_[c], u_[c]));
+  }
+  scatter_velocity();
+  for (int c = 0; c < 3; ++c) to_local(grid_.face_dm(c), d_[c], d_loc_[c]);
+  PressureBenchmark r;
+  double t0 = MPI_Wtime();
+  assemble_pressure_correction(true, dt);
+  r.assembly_seconds = MPI_Wtime() - t0;
+  PX_CHECK_PETSC(KSPSetOperators(kspp_, Ap_, Ap_));
+  std::vector<double> times;
+  for (int q = 0; q <= repeats; ++q) {
+    PX_CHECK_PETSC(VecSet(pc_, 0.0));
+    MPI_Barrier(comm_);
+    t0 = MPI_Wtime();
+    PX_CHECK_PETSC(KSPSolve(kspp_, bp_, pc_));
+    const double t = MPI_Wtime() - t0;
+    double tmax = 0;
+    MPI_Allreduce(&t, &tmax, 1, MPI_DOUBLE, MPI_MAX, comm_);
+    if (q == 0)
+      r.first_solve_seconds = tmax; // includes the preconditioner set-up
+    else
+      times.push_back(tmax);
+    KSPConvergedReason why;
+    PX_CHECK_PETSC(KSPGetConvergedReason(kspp_, &why));
+    PetscInt its;
+    PX_CHECK_PETSC(KSPGetIterationNumber(kspp_, &its));
+    r.iterations = int(its);
+    r.reason = KSPConvergedReasons[why];
+  }
+  std::sort(times.begin(), times.end());
+  r.solve_seconds = times.empty() ? r.first_solve_seconds : times[times.size() / 2];
+  Vec w;
+  PX_CHECK_PETSC(VecDuplicate(bp_, &w));
+  PX_CHECK_PETSC(MatMult(Ap_, pc_, w));
+  PX_CHECK_PETSC(VecAYPX(w, -1.0, bp_));
+  PetscReal rn, bn;
+  PX_CHECK_PETSC(VecNorm(w, NORM_2, &rn));
+  PX_CHECK_PETSC(VecNorm(bp_, NORM_2, &bn));
+  VecDestroy(&w);
+  r.true_relative_residual = bn > 0 ? rn / bn : 0.0;
+  return r;
+}
+
+StepReport Solver::step(double dt) {
+  const auto& s = f_.simple;
+  StepReport rep;
+  const double t_new = time_ + dt;
+  begin_step(t_new);
   const double in = inflow();
   std::vector<IterationRecord> hist;
   Vec work[3];
@@ -619,9 +693,11 @@ StepReport Solver::step(double dt) {
       to_local(grid_.cell_dm(), beta_, beta_loc_);
     }
     const double uscale = velocity_scale();
-    mref_ = in > 0 ? in : f_.density * uscale * std::max({grid_.area(0) * grid_.n(1) * grid_.n(2),
-                                                          grid_.area(1) * grid_.n(0) * grid_.n(2),
-                                                          grid_.area(2) * grid_.n(0) * grid_.n(1)});
+    mref_ = in > 0 ? in
+                   : f_.density * uscale *
+                         std::max({grid_.area(0) * grid_.n(1) * grid_.n(2),
+                                   grid_.area(1) * grid_.n(0) * grid_.n(2),
+                                   grid_.area(2) * grid_.n(0) * grid_.n(1)});
     double res_num = 0, res_den = 0;
     int kits_m = 0;
     for (int c = 0; c < 3; ++c) {
@@ -640,8 +716,8 @@ StepReport Solver::step(double dt) {
       PX_CHECK_PETSC(KSPGetIterationNumber(kspm_[c], &its));
       kits_m += int(its);
       if (why < 0 && why != KSP_DIVERGED_ITS)
-        fail(fmt::format("the {}-momentum solve failed: KSP {} after {} iterations",
-                         "xyz"[c], KSPConvergedReasons[why], its),
+        fail(fmt::format("the {}-momentum solve failed: KSP {} after {} iterations", "xyz"[c],
+                         KSPConvergedReasons[why], its),
              hist, dt);
     }
     rep.momentum_ksp_its += kits_m;

@@ -4,6 +4,7 @@
 #include "../fluid_util.hpp"
 #include "../support.hpp"
 #include "px/core/error.hpp"
+#include "px/fluid/inlet.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -90,7 +91,8 @@ struct OrderRow {
 
 std::vector<OrderRow> convergence(bool duct) {
   std::vector<OrderRow> rows;
-  const double umax = duct ? duct_exact(Vec3(0.5 * kH, 0, 0.5 * kH)) : plane_exact(Vec3(0.5 * kH, 0, 0));
+  const double umax =
+      duct ? duct_exact(Vec3(0.5 * kH, 0, 0.5 * kH)) : plane_exact(Vec3(0.5 * kH, 0, 0));
   for (int n : {8, 16, 32}) {
     FluidRun r(MPI_COMM_WORLD, load(channel_case(n, duct)));
     r.run();
@@ -128,6 +130,33 @@ TEST(Fluid, RectangularDuctSecondOrder) {
   EXPECT_LT(rows.back().l2, 4e-3);
 }
 
+TEST(Fluid, WorkPrecisionTable) {
+  // Square duct, SIMPLEC with relax_velocity 0.9, SIMPLE and momentum-KSP tolerances
+  // varied together: error against the analytic solution and wall time per grid and tolerance.
+  const double umax = duct_exact(Vec3(0.5 * kH, 0, 0.5 * kH));
+  say("work-precision (square duct): cells | tolerance | L2 error / u_max | SIMPLE its | wall s");
+  std::vector<std::vector<double>> err;
+  for (int n : {8, 16, 32}) {
+    err.emplace_back();
+    for (double tol : {1e-3, 1e-5, 1e-7}) {
+      auto c =
+          load(channel_case(n, true, tol),
+               {"fluid.simple.relax_velocity=0.9", "fluid.simple.algorithm=\"simplec\"",
+                fmt::format("fluid.momentum_solver.rtol={}", tol), "run.dt=20.0", "run.steps=10"});
+      FluidRun r(MPI_COMM_WORLD, c);
+      r.run();
+      long its = 0;
+      for (const auto& rep : r.reports) its += rep.iterations;
+      const double e = pxtest::face_error(*r.s, 1, duct_exact).l2 / umax;
+      err.back().push_back(e);
+      say("  {:3d} | {:.0e} | {:.3e} | {} | {:.3f}", n, tol, e, its, r.seconds);
+    }
+  }
+  // At the tightest tolerance the error is the discretisation error: second order between the
+  // grids (as in RectangularDuctSecondOrder), so the iteration error is no longer visible.
+  EXPECT_GT(std::log2(err[1][2] / err[2][2]), 1.8);
+}
+
 // ---- fixed bed with Ergun drag ----------------------------------------------------------------
 
 constexpr double kDp = 1e-3, kU = 2e-3, kEpsBed = 0.4;
@@ -142,6 +171,8 @@ steps = 40
 size = [0.004, 0.004, {Lz}]
 periodic = [true, true]
 cells = [2, 2, {nz}]
+[parallel]
+ranks = [1, 1, 0]
 [fluid]
 density = {rho}
 viscosity = {mu}
@@ -267,13 +298,13 @@ speed = 0.05
 
 // Ghia, Ghia & Shin (1982), Tables I and II, Re = 100: u on the vertical centreline, v on the
 // horizontal one (their y is our z).
-const double kGhiaZ[] = {0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172,
-                         0.5000, 0.4531, 0.2813, 0.1719, 0.1016, 0.0703, 0.0625, 0.0547};
+const double kGhiaZ[] = {0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172, 0.5000,
+                         0.4531, 0.2813, 0.1719, 0.1016, 0.0703, 0.0625, 0.0547};
 const double kGhiaU[] = {0.84123,  0.78871,  0.73722,  0.68717,  0.23151,
                          0.00332,  -0.13641, -0.20581, -0.21090, -0.15662,
                          -0.10150, -0.06434, -0.04775, -0.04192, -0.03717};
-const double kGhiaX[] = {0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047,
-                         0.5000, 0.2344, 0.2266, 0.1563, 0.0938, 0.0781, 0.0703, 0.0625};
+const double kGhiaX[] = {0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047, 0.5000,
+                         0.2344, 0.2266, 0.1563, 0.0938, 0.0781, 0.0703, 0.0625};
 const double kGhiaV[] = {-0.05906, -0.07391, -0.08864, -0.10313, -0.16914,
                          -0.22445, -0.24533, 0.05454,  0.17527,  0.17507,
                          0.16077,  0.12317,  0.10890,  0.10091,  0.09233};
@@ -301,6 +332,7 @@ CavityResult cavity(int n, const std::string& convection) {
   }
   {
     px::fluid::FaceView w(g.face_dm(2), r.s->velocity(2), true);
+    px::fluid::CellView eps(g.cell_dm(), r.s->voidage(), true);
     const auto& b = g.faces(2);
     if (n / 2 >= b.lo[2] && n / 2 < b.hi[2])
       for (int i = b.lo[0]; i < b.hi[0]; ++i) wx[i] = w(i, 0, n / 2);
@@ -336,10 +368,144 @@ TEST(Fluid, LidDrivenCavityMatchesGhia) {
   EXPECT_LT(a.v_err, 0.01);
 }
 
+// ---- 1 vs N ranks ----------------------------------------------------------------------------
+
+/// A 3-D column with everything on: no-slip walls, a distributor, variable and moving voidage,
+/// an Ergun bed, gravity, van Leer, at tight tolerances.
+std::string rank_case(const std::string& ranks) {
+  return fmt::format(R"(
+[run]
+dt = 0.01
+steps = 4
+[domain]
+size = [0.02, 0.012, 0.04]
+cells = [10, 6, 16]
+[parallel]
+ranks = {}
+[fluid]
+density = 1000.0
+viscosity = 1e-3
+convection = "van-leer"
+[fluid.inlet]
+kind = "distributor"
+velocity = 0.01
+hole_diameter = 0.003
+holes = [3, 2]
+[fluid.simple]
+momentum_tolerance = 1e-10
+mass_tolerance = 1e-10
+max_iterations = 400
+[fluid.pressure_solver]
+rtol = 1e-10
+[fluid.momentum_solver]
+rtol = 1e-10
+[fluid.voidage]
+value = 0.9
+[fluid.voidage.wave]
+amplitude = 0.05
+wavelength = 0.02
+speed = 0.02
+[[fluid.voidage.regions]]
+lo = [0.0, 0.0, 0.005]
+hi = [0.02, 0.012, 0.015]
+value = 0.5
+[[fluid.sources]]
+kind = "ergun"
+lo = [0.0, 0.0, 0.005]
+hi = [0.02, 0.012, 0.015]
+diameter = 1e-3
+)",
+                     ranks);
+}
+
+TEST(Fluid, OneVersusManyRanks) {
+  int size;
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  for (const std::string& ranks :
+       std::vector<std::string>{"[0, 0, 1]", fmt::format("[1, 1, {}]", size)}) {
+    FluidRun par(MPI_COMM_WORLD, load(rank_case(ranks)));
+    par.run();
+    std::vector<std::vector<double>> pf;
+    pf.push_back(pxtest::gather_natural(par.s->grid().cell_dm(), par.s->pressure()));
+    for (int c = 0; c < 3; ++c)
+      pf.push_back(pxtest::gather_natural(par.s->grid().face_dm(c), par.s->velocity(c)));
+    double du = 0, dp = 0;
+    if (world_rank() == 0) {
+      FluidRun ser(PETSC_COMM_SELF, load(rank_case("[1, 1, 1]")));
+      ser.run();
+      std::vector<std::vector<double>> sf;
+      sf.push_back(pxtest::gather_natural(ser.s->grid().cell_dm(), ser.s->pressure()));
+      for (int c = 0; c < 3; ++c)
+        sf.push_back(pxtest::gather_natural(ser.s->grid().face_dm(c), ser.s->velocity(c)));
+      for (std::size_t f = 0; f < 4; ++f) {
+        ASSERT_EQ(sf[f].size(), pf[f].size());
+        for (std::size_t q = 0; q < sf[f].size(); ++q)
+          (f == 0 ? dp : du) = std::max(f == 0 ? dp : du, std::abs(sf[f][q] - pf[f][q]));
+      }
+    }
+    MPI_Bcast(&du, 1, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    MPI_Bcast(&dp, 1, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    // velocities relative to the inlet velocity, pressure relative to rho g H (392 Pa)
+    say("1 vs {} ranks, parallel.ranks = {}: largest velocity difference {:.2e} U, pressure "
+        "{:.2e} rho g H",
+        size, ranks, du / 0.01, dp / (1000 * 9.81 * 0.04));
+    EXPECT_LT(du / 0.01, 1e-8);
+    EXPECT_LT(dp / (1000 * 9.81 * 0.04), 1e-8);
+  }
+}
+
+// ---- inlet ------------------------------------------------------------------------------------
+
+TEST(Fluid, DistributorJetsAndInletFactor) {
+  // 1 mm cells so that some bottom faces lie wholly inside a 3 mm hole
+  FluidRun r(MPI_COMM_WORLD, load(rank_case("[0, 0, 1]"), {"domain.cells=[20, 12, 8]"}));
+  const double A = 0.02 * 0.012, U = 0.01;
+  // the hole-resolved inlet carries exactly the mean superficial velocity
+  EXPECT_NEAR(r.s->inflow() / (1000 * U * A), 1.0, 1e-12);
+  const auto& g = r.s->grid();
+  const auto holes = px::fluid::distributor_holes(r.c.fluid.inlet, 0.02, 0.012);
+  ASSERT_EQ(holes.size(), 6u);
+  // faces far from every hole carry nothing; faces inside a hole carry U / phi_mean
+  const double phi_mean = 6 * kPi * 0.0015 * 0.0015 / A; // 0.2356; sampling error < 1 %
+  double worst_out = 0, worst_in = 0, inside = 0;
+  {
+    px::fluid::FaceView w(g.face_dm(2), r.s->velocity(2), true);
+    px::fluid::CellView eps(g.cell_dm(), r.s->voidage(), true);
+    const auto& b = g.faces(2);
+    if (b.lo[2] == 0)
+      for (int j = b.lo[1]; j < b.hi[1]; ++j)
+        for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+          const Vec3 x = g.centre(i, j, 0);
+          double dmin = 1e9;
+          for (const auto& h : holes) dmin = std::min(dmin, std::hypot(x[0] - h[0], x[1] - h[1]));
+          const double half_diag = 0.5 * std::hypot(g.h(0), g.h(1));
+          const double superficial = w(i, j, 0) * eps(i, j, 0); // face eps: zero gradient
+          if (dmin > 0.0015 + half_diag) worst_out = std::max(worst_out, std::abs(w(i, j, 0)));
+          if (dmin + half_diag < 0.0015) inside += 1;
+          if (dmin + half_diag < 0.0015)
+            worst_in = std::max(worst_in, std::abs(superficial / (U / phi_mean) - 1));
+        }
+  }
+  MPI_Allreduce(MPI_IN_PLACE, &worst_out, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, &worst_in, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, &inside, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  EXPECT_GT(inside, 0);
+  EXPECT_EQ(worst_out, 0.0);
+  // 1 %: phi_mean is sampled on 64 x 64 points per face, the exact value is the circle area
+  EXPECT_LT(worst_in, 0.01);
+  say("distributor: {} faces inside holes carry U / phi_mean to {:.2e}", inside, worst_in);
+  // an inlet factor (the timeline's handle) scales the inflow, and continuity follows it
+  r.s->set_inlet_factor(0.5);
+  EXPECT_NEAR(r.s->inflow() / (1000 * U * A), 0.5, 1e-12);
+  r.run(2);
+  EXPECT_LT(r.reports.back().continuity, 1e-8);
+}
+
 // ---- failure behaviour ------------------------------------------------------------------------
 
 TEST(Fluid, SimpleNonConvergenceStopsWithHistory) {
-  auto c = load(channel_case(8, false), {"fluid.simple.max_iterations=3"});
+  auto c = load(channel_case(8, false),
+                {"fluid.simple.max_iterations=3", "fluid.simple.relax_velocity=0.5"});
   FluidRun r(MPI_COMM_WORLD, c);
   try {
     r.run(1);

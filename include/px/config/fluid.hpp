@@ -6,6 +6,7 @@
 #include "px/core/vec.hpp"
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -25,9 +26,9 @@ struct SolverOptions {
   double rtol = 1e-8;
   double atol = 1e-50;
   int max_iterations = 1000;
-  double sor_omega = 1.8;                ///< used when pc_type = "sor"
-  std::string norm = "default";          ///< "default", "unpreconditioned", "preconditioned"
-  bool reuse_preconditioner = false;     ///< keep the PC of the first solve of each step
+  double sor_omega = 1.8;            ///< used when pc_type = "sor"
+  std::string norm = "default";      ///< "default", "unpreconditioned", "preconditioned"
+  bool reuse_preconditioner = false; ///< keep the PC of the first solve of each step
 };
 
 /// Inlet at z = 0: superficial velocity along +z. The velocity is multiplied by a time factor
@@ -58,6 +59,11 @@ struct VoidageSpec {
   double value = 1.0;
   std::vector<std::pair<Region, double>> regions;
   double wave_amplitude = 0, wave_length = 1, wave_speed = 0;
+  /// Optional cell-wise random field uniform in [random_min, random_max] (replaces value and
+  /// regions; a stress test for the pressure solver), hashed from (seed, global cell index).
+  bool random = false;
+  double random_min = 0.4, random_max = 1.0;
+  std::uint64_t random_seed = 1;
 };
 
 /// Prescribed momentum source per cell: a constant force density, or the Ergun drag of a fixed

@@ -5,6 +5,7 @@
 /// particles its block owns, so no rank stores all particles. Random numbers come from a
 /// counter-based hash of (seed, global id, draw), so the state does not depend on the rank count.
 #include "px/config/case.hpp"
+#include "px/core/random.hpp"
 #include "px/dem/particles.hpp"
 #include "px/grid/decomposition.hpp"
 
@@ -12,8 +13,7 @@
 
 namespace px::dem {
 
-/// Uniform number in [0, 1) from (seed, id, draw): splitmix64 hashing.
-double hash_uniform(std::uint64_t seed, std::uint64_t id, std::uint64_t draw);
+using px::hash_uniform;
 /// One diameter drawn from a size distribution for particle `id` [m].
 double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id);
 

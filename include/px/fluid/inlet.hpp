@@ -17,7 +17,6 @@ std::vector<double> inlet_superficial_velocity(MPI_Comm comm, const config::Inle
                                                const grid::StaggeredGrid& g);
 
 /// Hole centres of a distributor on a plate of size lx x ly (square or triangular pattern).
-std::vector<std::array<double, 2>> distributor_holes(const config::Inlet& in, double lx,
-                                                     double ly);
+std::vector<std::array<double, 2>> distributor_holes(const config::Inlet& in, double lx, double ly);
 
 } // namespace px::fluid

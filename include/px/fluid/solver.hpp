@@ -34,6 +34,16 @@ struct StepReport {
   double momentum_seconds = 0;
 };
 
+/// One pressure-correction system timed in isolation (jobs/bench_pressure.py).
+struct PressureBenchmark {
+  int iterations = 0;
+  std::string reason;
+  double assembly_seconds = 0;
+  double first_solve_seconds = 0;    ///< includes the preconditioner set-up
+  double solve_seconds = 0;          ///< median of the repeats, same operator, from zero
+  double true_relative_residual = 0; ///< ||b - A x|| / ||b||, unpreconditioned
+};
+
 /// Residual history of one step, kept for failure messages.
 struct IterationRecord {
   int it;
@@ -53,6 +63,10 @@ public:
   /// Advance one fluid step of size dt (backward Euler), SIMPLE to convergence. Throws
   /// RuntimeFailure (with residual history and hints) on divergence.
   StepReport step(double dt);
+
+  /// Time the pressure-correction solve of the first SIMPLE iteration of the next step
+  /// (`repeats` solves after a first one that sets up the preconditioner). Changes the state.
+  PressureBenchmark benchmark_pressure(double dt, int repeats);
 
   /// Multiplies the inlet velocity from the next step on (timeline events, tests).
   void set_inlet_factor(double f) { inlet_factor_ = f; }
@@ -78,6 +92,7 @@ public:
   KSP pressure_ksp() const { return kspp_; }
 
 private:
+  void begin_step(double t_new);
   void set_prescribed_voidage(double t, Vec eps);
   void set_prescribed_sources();
   void update_ergun();

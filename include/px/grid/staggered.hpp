@@ -30,6 +30,10 @@ public:
   MPI_Comm comm() const { return comm_; }
   DM cell_dm() const { return cell_; }
   DM face_dm(int c) const { return face_[c]; }
+  /// Same layouts with a 7-point STAR stencil of width 1: matrices are created from these, so
+  /// a row preallocates 7 entries, not the 125 of the field DMs' BOX width-2 stencil.
+  DM cell_matrix_dm() const { return cell_mat_; }
+  DM face_matrix_dm(int c) const { return face_mat_[c]; }
   /// Cells along each axis, cell size, periodicity.
   int n(int k) const { return n_[k]; }
   double h(int k) const { return h_[k]; }
@@ -49,8 +53,8 @@ public:
 
 private:
   MPI_Comm comm_;
-  DM cell_ = nullptr;
-  std::array<DM, 3> face_{nullptr, nullptr, nullptr};
+  DM cell_ = nullptr, cell_mat_ = nullptr;
+  std::array<DM, 3> face_{nullptr, nullptr, nullptr}, face_mat_{nullptr, nullptr, nullptr};
   std::array<int, 3> n_{0, 0, 0};
   std::array<double, 3> h_{0, 0, 0};
   std::array<bool, 3> periodic_{false, false, false};
