@@ -82,3 +82,5 @@ px_cli_test(fluid_bad_relax "relax_velocity.*out of range|relax_velocity.*must"
             ${ver}/ergun-fixed-bed.toml --check --set fluid.simple.relax_velocity=1.5)
 px_cli_test(fluid_diverges "run stopped: fluid step 1.*SIMPLE did not converge.*hint"
             ${ver}/ergun-fixed-bed.toml --set fluid.simple.max_iterations=2)
+px_cli_test(fluid_bad_profile "inlet-profile.csv. has 2 rows; domain.cells.1. = 3"
+            ${bad}/inlet-profile.toml --check --set domain.cells=[4,3,8])

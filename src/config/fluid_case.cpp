@@ -197,6 +197,7 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
     p.mass_tolerance = s.real("mass_tolerance", p.mass_tolerance, Range{0.0, 1.0, true, true});
     p.relax_velocity = s.real("relax_velocity", p.relax_velocity, Range{0.0, 1.0, true, false});
     p.relax_pressure = s.real("relax_pressure", p.relax_pressure, Range{0.0, 1.0, true, false});
+    p.log_iterations = s.boolean("log_iterations", p.log_iterations);
     s.finish();
   }
   {
@@ -258,9 +259,11 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
 
   // Block widths: the van Leer correction reads two neighbours, so the fluid DMs have stencil
   // width 2 and every block needs at least 2 cells per direction (pitfalls.md).
-  for (int k = 0; k < 3; ++k)
-    if (c.domain.cells[k] < 2 && (k < 2 && c.domain.periodic[k]))
-      t.fail("density", fmt::format("needs domain.cells[{}] >= 2 in a periodic direction", k));
+  for (int k = 0; k < 2; ++k)
+    if (c.domain.cells[k] < 2 && c.domain.periodic[k])
+      throw InputError(fmt::format("{}: domain.cells[{}] = {}: the fluid needs at least 2 cells "
+                                   "along a periodic direction",
+                                   c.file, k, c.domain.cells[k]));
   t.finish();
 }
 

@@ -3,6 +3,7 @@
 #include "px/fluid/solver.hpp"
 
 #include "px/core/error.hpp"
+#include "px/core/log.hpp"
 #include "px/core/random.hpp"
 #include "px/fluid/access.hpp"
 #include "px/fluid/inlet.hpp"
@@ -746,6 +747,10 @@ StepReport Solver::step(double dt) {
     PX_CHECK_PETSC(KSPGetIterationNumber(kspp_, &its));
     rep.pressure_ksp_its += its;
     hist.push_back({it, mom, mass, int(its)});
+    if (s.log_iterations)
+      Log(comm_).infof("  step {} SIMPLE iteration {}: momentum residual {:.3e}, mass residual "
+                       "{:.3e}, momentum KSP {} its, pressure KSP {} its",
+                       nsteps_ + 1, it, mom, mass, kits_m, its);
     if (why < 0)
       fail(fmt::format("the pressure-correction solve did not converge: KSP {} after {} "
                        "iterations (for the pressure correction every negative reason is an "

@@ -33,39 +33,15 @@ template <class... A> void say(fmt::format_string<A...> f, A&&... a) {
 constexpr double kMu = 1e-3, kRho = 1000.0, kF = 1.0, kH = 0.01;
 
 /// Flow along y (periodic) driven by a force density kF, walls at x = 0, H (and at z = 0, H for
-/// the duct; free-slip z walls for the plane channel).
-std::string channel_case(int n, bool duct, double tol = 1e-10) {
-  return fmt::format(R"(
-[run]
-dt = 1000.0
-steps = 3
-gravity = [0.0, 0.0, 0.0]
-[domain]
-size = [{H}, 0.002, {Z}]
-periodic = [false, true]
-cells = [{n}, 2, {nz}]
-[fluid]
-density = {rho}
-viscosity = {mu}
-[fluid.boundary]
-x = "no-slip"
-bottom = "{w}"
-top = "{w}"
-[fluid.simple]
-momentum_tolerance = {tol}
-mass_tolerance = {tol}
-max_iterations = 500
-relax_velocity = 1.0
-[fluid.momentum_solver]
-rtol = 1e-8
-[[fluid.sources]]
-kind = "force"
-force = [0.0, {f}, 0.0]
-)",
-                     fmt::arg("H", kH), fmt::arg("Z", duct ? kH : 0.001), fmt::arg("n", n),
-                     fmt::arg("nz", duct ? n : 1), fmt::arg("rho", kRho), fmt::arg("mu", kMu),
-                     fmt::arg("w", duct ? "no-slip" : "free-slip"), fmt::arg("tol", tol),
-                     fmt::arg("f", kF));
+/// the duct; free-slip z walls for the plane channel): the case files, on n cells across.
+px::config::Case channel_case(int n, bool duct, double tol = 1e-10,
+                              std::vector<std::string> more = {}) {
+  more.push_back(fmt::format("domain.cells=[{}, 2, {}]", n, duct ? n : 1));
+  more.push_back(fmt::format("fluid.simple.momentum_tolerance={}", tol));
+  more.push_back(fmt::format("fluid.simple.mass_tolerance={}", tol));
+  return pxtest::load_file(duct ? "cases/verification/duct-square.toml"
+                                : "cases/verification/poiseuille-plane.toml",
+                           more);
 }
 
 double plane_exact(const Vec3& x) {
@@ -94,7 +70,7 @@ std::vector<OrderRow> convergence(bool duct) {
   const double umax =
       duct ? duct_exact(Vec3(0.5 * kH, 0, 0.5 * kH)) : plane_exact(Vec3(0.5 * kH, 0, 0));
   for (int n : {8, 16, 32}) {
-    FluidRun r(MPI_COMM_WORLD, load(channel_case(n, duct)));
+    FluidRun r(MPI_COMM_WORLD, channel_case(n, duct));
     r.run();
     const auto e = pxtest::face_error(*r.s, 1, duct ? duct_exact : plane_exact);
     rows.push_back({n, e.l2 / umax, e.linf / umax, r.seconds});
@@ -139,10 +115,10 @@ TEST(Fluid, WorkPrecisionTable) {
   for (int n : {8, 16, 32}) {
     err.emplace_back();
     for (double tol : {1e-3, 1e-5, 1e-7}) {
-      auto c =
-          load(channel_case(n, true, tol),
-               {"fluid.simple.relax_velocity=0.9", "fluid.simple.algorithm=\"simplec\"",
-                fmt::format("fluid.momentum_solver.rtol={}", tol), "run.dt=20.0", "run.steps=10"});
+      auto c = channel_case(
+          n, true, tol,
+          {"fluid.simple.relax_velocity=0.9", "fluid.simple.algorithm=\"simplec\"",
+           fmt::format("fluid.momentum_solver.rtol={}", tol), "run.dt=20.0", "run.steps=10"});
       FluidRun r(MPI_COMM_WORLD, c);
       r.run();
       long its = 0;
@@ -160,60 +136,20 @@ TEST(Fluid, WorkPrecisionTable) {
 // ---- fixed bed with Ergun drag ----------------------------------------------------------------
 
 constexpr double kDp = 1e-3, kU = 2e-3, kEpsBed = 0.4;
-constexpr double kBedLo = 0.02, kBedHi = 0.06, kLz = 0.08;
+constexpr double kBedLo = 0.02, kBedHi = 0.06; // as in ergun-fixed-bed.toml
 
-std::string ergun_case(double p_out, int nz = 80) {
-  return fmt::format(R"(
-[run]
-dt = 0.05
-steps = 40
-[domain]
-size = [0.004, 0.004, {Lz}]
-periodic = [true, true]
-cells = [2, 2, {nz}]
-[parallel]
-ranks = [1, 1, 0]
-[fluid]
-density = {rho}
-viscosity = {mu}
-[fluid.boundary]
-outlet_pressure = {p}
-[fluid.inlet]
-velocity = {U}
-[fluid.simple]
-momentum_tolerance = 1e-10
-mass_tolerance = 3e-8
-relax_velocity = 0.8
-relax_pressure = 0.5
-max_iterations = 400
-[fluid.pressure_solver]
-rtol = 1e-12
-[fluid.momentum_solver]
-rtol = 1e-10
-[fluid.voidage]
-value = 1.0
-[[fluid.voidage.regions]]
-lo = [0.0, 0.0, {lo}]
-hi = [0.004, 0.004, {hi}]
-value = {e}
-[[fluid.sources]]
-kind = "ergun"
-lo = [0.0, 0.0, {lo}]
-hi = [0.004, 0.004, {hi}]
-diameter = {d}
-)",
-                     fmt::arg("Lz", kLz), fmt::arg("nz", nz), fmt::arg("rho", kRho),
-                     fmt::arg("mu", kMu), fmt::arg("p", p_out), fmt::arg("U", kU),
-                     fmt::arg("lo", kBedLo), fmt::arg("hi", kBedHi), fmt::arg("e", kEpsBed),
-                     fmt::arg("d", kDp));
+px::config::Case ergun_case(double p_out, std::vector<std::string> more = {}) {
+  more.push_back(fmt::format("fluid.boundary.outlet_pressure={:.1f}", p_out));
+  more.push_back("fluid.simple.mass_tolerance=3e-8");
+  return pxtest::load_file("cases/verification/ergun-fixed-bed.toml", more);
 }
 
 // The mass tolerance 3e-8: at 1e5 Pa the pressure carries 15 significant digits of which the
 // bed's correction needs the last ones; the attainable normalised mass residual there is 8e-9
 // (measured), at 0 Pa 3e-11.
 TEST(Fluid, ErgunFixedBedPressureDropAndDatum) {
-  FluidRun a(MPI_COMM_WORLD, load(ergun_case(0.0)));
-  FluidRun b(MPI_COMM_WORLD, load(ergun_case(1e5)));
+  FluidRun a(MPI_COMM_WORLD, ergun_case(0.0));
+  FluidRun b(MPI_COMM_WORLD, ergun_case(1e5));
   a.run(), b.run();
   const auto& g = a.s->grid();
   // pressure difference between the cells just below and just above the bed, minus the
@@ -262,29 +198,7 @@ TEST(Fluid, MassConservedWithMovingVoidage) {
   // eps = 0.7 + 0.2 sin(2 pi (z - c t) / lambda) travels up through a column with an inlet:
   // d eps/dt != 0 everywhere. Continuity of the corrected field, sum over cells of
   // |rho (eps - eps0) dV/dt + net mass outflow| (L1 norm), must stay below 1e-6 of the inflow.
-  const std::string text = R"(
-[run]
-dt = 0.01
-steps = 30
-[domain]
-size = [0.02, 0.01, 0.06]
-cells = [8, 4, 24]
-[fluid]
-density = 1000.0
-viscosity = 1e-3
-[fluid.inlet]
-velocity = 0.01
-[fluid.simple]
-momentum_tolerance = 1e-5
-mass_tolerance = 1e-8
-[fluid.voidage]
-value = 0.7
-[fluid.voidage.wave]
-amplitude = 0.2
-wavelength = 0.03
-speed = 0.05
-)";
-  FluidRun r(MPI_COMM_WORLD, load(text));
+  FluidRun r(MPI_COMM_WORLD, pxtest::load_file("cases/verification/moving-voidage.toml"));
   r.run();
   double worst = 0;
   for (const auto& rep : r.reports) worst = std::max(worst, rep.continuity);
@@ -368,54 +282,25 @@ TEST(Fluid, LidDrivenCavityMatchesGhia) {
   EXPECT_LT(a.v_err, 0.01);
 }
 
+// Longer runs for docs/verification.md (not in CI): run with
+//   build/tests/px_fluid_tests --gtest_also_run_disabled_tests --gtest_filter='*CavityGrids*'
+TEST(Fluid, DISABLED_LidDrivenCavityGrids) {
+  for (const auto& [n, conv] :
+       std::vector<std::pair<int, std::string>>{{32, "upwind"}, {64, "upwind"}, {64, "van-leer"}}) {
+    const auto a = cavity(n, conv);
+    say("cavity Re 100, {} x {}, {}: max |u - Ghia| {:.4f}, max |w - Ghia| {:.4f}; {} SIMPLE "
+        "iterations, {:.1f} s",
+        n, n, conv, a.u_err, a.v_err, a.simple_its, a.seconds);
+  }
+}
+
 // ---- 1 vs N ranks ----------------------------------------------------------------------------
 
-/// A 3-D column with everything on: no-slip walls, a distributor, variable and moving voidage,
-/// an Ergun bed, gravity, van Leer, at tight tolerances.
-std::string rank_case(const std::string& ranks) {
-  return fmt::format(R"(
-[run]
-dt = 0.01
-steps = 4
-[domain]
-size = [0.02, 0.012, 0.04]
-cells = [10, 6, 16]
-[parallel]
-ranks = {}
-[fluid]
-density = 1000.0
-viscosity = 1e-3
-convection = "van-leer"
-[fluid.inlet]
-kind = "distributor"
-velocity = 0.01
-hole_diameter = 0.003
-holes = [3, 2]
-[fluid.simple]
-momentum_tolerance = 1e-10
-mass_tolerance = 1e-10
-max_iterations = 400
-[fluid.pressure_solver]
-rtol = 1e-10
-[fluid.momentum_solver]
-rtol = 1e-10
-[fluid.voidage]
-value = 0.9
-[fluid.voidage.wave]
-amplitude = 0.05
-wavelength = 0.02
-speed = 0.02
-[[fluid.voidage.regions]]
-lo = [0.0, 0.0, 0.005]
-hi = [0.02, 0.012, 0.015]
-value = 0.5
-[[fluid.sources]]
-kind = "ergun"
-lo = [0.0, 0.0, 0.005]
-hi = [0.02, 0.012, 0.015]
-diameter = 1e-3
-)",
-                     ranks);
+/// cases/verification/distributor-column.toml: walls, distributor, Ergun bed, moving voidage,
+/// gravity, van Leer, tight tolerances; on the given rank grid.
+px::config::Case rank_case(const std::string& ranks, std::vector<std::string> more = {}) {
+  more.push_back("parallel.ranks=" + ranks);
+  return pxtest::load_file("cases/verification/distributor-column.toml", more);
 }
 
 TEST(Fluid, OneVersusManyRanks) {
@@ -423,7 +308,7 @@ TEST(Fluid, OneVersusManyRanks) {
   MPI_Comm_size(MPI_COMM_WORLD, &size);
   for (const std::string& ranks :
        std::vector<std::string>{"[0, 0, 1]", fmt::format("[1, 1, {}]", size)}) {
-    FluidRun par(MPI_COMM_WORLD, load(rank_case(ranks)));
+    FluidRun par(MPI_COMM_WORLD, rank_case(ranks));
     par.run();
     std::vector<std::vector<double>> pf;
     pf.push_back(pxtest::gather_natural(par.s->grid().cell_dm(), par.s->pressure()));
@@ -431,7 +316,7 @@ TEST(Fluid, OneVersusManyRanks) {
       pf.push_back(pxtest::gather_natural(par.s->grid().face_dm(c), par.s->velocity(c)));
     double du = 0, dp = 0;
     if (world_rank() == 0) {
-      FluidRun ser(PETSC_COMM_SELF, load(rank_case("[1, 1, 1]")));
+      FluidRun ser(PETSC_COMM_SELF, rank_case("[1, 1, 1]"));
       ser.run();
       std::vector<std::vector<double>> sf;
       sf.push_back(pxtest::gather_natural(ser.s->grid().cell_dm(), ser.s->pressure()));
@@ -458,7 +343,7 @@ TEST(Fluid, OneVersusManyRanks) {
 
 TEST(Fluid, DistributorJetsAndInletFactor) {
   // 1 mm cells so that some bottom faces lie wholly inside a 3 mm hole
-  FluidRun r(MPI_COMM_WORLD, load(rank_case("[0, 0, 1]"), {"domain.cells=[20, 12, 8]"}));
+  FluidRun r(MPI_COMM_WORLD, rank_case("[0, 0, 1]", {"domain.cells=[20, 12, 8]"}));
   const double A = 0.02 * 0.012, U = 0.01;
   // the hole-resolved inlet carries exactly the mean superficial velocity
   EXPECT_NEAR(r.s->inflow() / (1000 * U * A), 1.0, 1e-12);
@@ -501,11 +386,36 @@ TEST(Fluid, DistributorJetsAndInletFactor) {
   EXPECT_LT(r.reports.back().continuity, 1e-8);
 }
 
+TEST(Fluid, InletProfileFromFile) {
+  // cases/tests/inlet-profile.csv: 2 rows of 4 superficial velocities; the inflow is their sum
+  // times the face area and each bottom face carries its own value.
+  auto c = pxtest::load_file("cases/tests/inlet-profile.toml");
+  FluidRun r(MPI_COMM_WORLD, c);
+  const double face = 0.02 / 4 * 0.01 / 2;
+  EXPECT_NEAR(r.s->inflow() / (1000.0 * 0.12 * face), 1.0, 1e-12);
+  const double want[2][4] = {{0.01, 0.02, 0.03, 0.04}, {0.0, 0.01, 0.01, 0.0}};
+  const auto& g = r.s->grid();
+  double worst = 0;
+  {
+    px::fluid::FaceView w(g.face_dm(2), r.s->velocity(2), true);
+    px::fluid::CellView eps(g.cell_dm(), r.s->voidage(), true);
+    const auto& b = g.faces(2);
+    if (b.lo[2] == 0)
+      for (int j = b.lo[1]; j < b.hi[1]; ++j)
+        for (int i = b.lo[0]; i < b.hi[0]; ++i)
+          worst = std::max(worst, std::abs(w(i, j, 0) * eps(i, j, 0) - want[j][i]));
+  }
+  MPI_Allreduce(MPI_IN_PLACE, &worst, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  EXPECT_LT(worst, 1e-15);
+  r.run();
+  EXPECT_LT(r.reports.back().continuity, 1e-6);
+}
+
 // ---- failure behaviour ------------------------------------------------------------------------
 
 TEST(Fluid, SimpleNonConvergenceStopsWithHistory) {
-  auto c = load(channel_case(8, false),
-                {"fluid.simple.max_iterations=3", "fluid.simple.relax_velocity=0.5"});
+  auto c = channel_case(8, false, 1e-10,
+                        {"fluid.simple.max_iterations=3", "fluid.simple.relax_velocity=0.5"});
   FluidRun r(MPI_COMM_WORLD, c);
   try {
     r.run(1);
@@ -519,8 +429,8 @@ TEST(Fluid, SimpleNonConvergenceStopsWithHistory) {
 }
 
 TEST(Fluid, PressureKspFailureIsAnError) {
-  auto c = load(ergun_case(0.0), {"fluid.pressure_solver.max_iterations=1",
-                                  "fluid.pressure_solver.pc_type=\"jacobi\""});
+  auto c = ergun_case(
+      0.0, {"fluid.pressure_solver.max_iterations=1", "fluid.pressure_solver.pc_type=\"jacobi\""});
   FluidRun r(MPI_COMM_WORLD, c);
   try {
     r.run(1);

@@ -84,6 +84,7 @@ struct Simple {
   double mass_tolerance = 1e-6;     ///< continuity residual / reference mass flow
   double relax_velocity = 0.7;      ///< implicit (Patankar) under-relaxation of momentum
   double relax_pressure = 0.3;      ///< pressure update P += alpha P'
+  bool log_iterations = false;      ///< one log line per outer iteration
 };
 
 struct Fluid {
@@ -99,7 +100,7 @@ struct Fluid {
   double outlet_pressure = 0; ///< [Pa]
   Inlet inlet;
   Simple simple;
-  SolverOptions pressure{"cg", "gamg", 1e-8, 1e-50, 1000, 1.8, "default", false};
+  SolverOptions pressure{"cg", "gamg", 1e-8, 1e-50, 1000, 1.8, "default", true};
   SolverOptions momentum{"bcgs", "bjacobi", 1e-6, 1e-50, 200, 1.0, "default", false};
   VoidageSpec voidage;
   std::vector<Source> sources;
