@@ -69,6 +69,7 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
     u_[k] = create_global(fdm), u_loc_[k] = create_local(fdm), u_old_[k] = create_global(fdm);
     d_[k] = create_global(fdm), d_loc_[k] = create_local(fdm), b_[k] = create_global(fdm);
     PX_CHECK_PETSC(DMCreateMatrix(grid_.face_matrix_dm(k), &A_[k]));
+    work_[k] = create_global(fdm);
     PX_CHECK_PETSC(KSPCreate(comm_, &kspm_[k]));
     setup_ksp(kspm_[k], f_.momentum, "mom_", false);
   }
@@ -81,12 +82,13 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
   }
   for (const auto& s : f_.sources) has_ergun_ = has_ergun_ || s.kind == config::Source::Kind::Ergun;
   inlet_profile();
+  hist_.reserve(std::size_t(f_.simple.max_iterations) + 1);
 }
 
 Solver::~Solver() {
   for (int k = 0; k < 3; ++k) {
     destroy(u_[k]), destroy(u_loc_[k]), destroy(u_old_[k]), destroy(d_[k]), destroy(d_loc_[k]);
-    destroy(b_[k]), destroy(force_[k]), destroy(force_loc_[k]);
+    destroy(b_[k]), destroy(force_[k]), destroy(force_loc_[k]), destroy(work_[k]);
     if (A_[k]) MatDestroy(&A_[k]);
     if (kspm_[k]) KSPDestroy(&kspm_[k]);
   }
@@ -339,7 +341,7 @@ void Solver::scatter_velocity() {
 
 // ---- momentum ---------------------------------------------------------------------------------
 
-double Solver::assemble_momentum(int c, double dt, double relax, double uscale) {
+double Solver::assemble_momentum(int c, double dt, double relax) {
   const auto& g = grid_;
   const double rho = f_.density, mu = f_.viscosity, dV = g.cell_volume();
   const double Ac = g.area(c), hc = g.h(c), gc = case_.run.gravity[c];
@@ -508,7 +510,6 @@ double Solver::assemble_momentum(int c, double dt, double relax, double uscale) 
         // SIMPLE drops the neighbour corrections; SIMPLEC subtracts their coefficients
         dvw(f) = ef * Ac / (f_.simple.simplec ? apr - sum_nb : apr);
       }
-  (void)uscale;
   PX_CHECK_PETSC(MatAssemblyBegin(A_[c], MAT_FINAL_ASSEMBLY));
   PX_CHECK_PETSC(MatAssemblyEnd(A_[c], MAT_FINAL_ASSEMBLY));
   double gsum = 0;
@@ -628,9 +629,8 @@ PressureBenchmark Solver::benchmark_pressure(double dt, int repeats) {
     update_ergun();
     to_local(grid_.cell_dm(), beta_, beta_loc_);
   }
-  const double uscale = velocity_scale();
   for (int c = 0; c < 3; ++c) {
-    assemble_momentum(c, dt, f_.simple.relax_velocity, uscale);
+    assemble_momentum(c, dt, f_.simple.relax_velocity);
     PX_CHECK_PETSC(KSPSetOperators(kspm_[c], A_[c], A_[c]));
     PX_CHECK_PETSC(KSPSolve(kspm_[c], b_[c], u_[c]));
   }
@@ -681,9 +681,9 @@ StepReport Solver::step(double dt) {
   const double t_new = time_ + dt;
   begin_step(t_new);
   const double in = inflow();
-  std::vector<IterationRecord> hist;
-  Vec work[3];
-  for (int c = 0; c < 3; ++c) PX_CHECK_PETSC(VecDuplicate(b_[c], &work[c]));
+  std::vector<IterationRecord>& hist = hist_;
+  hist.clear(); // capacity reserved at construction: no allocation in the time loop
+  auto& work = work_;
   bool converged = false;
   for (int it = 1; it <= s.max_iterations; ++it) {
     double t0 = MPI_Wtime();
@@ -702,7 +702,7 @@ StepReport Solver::step(double dt) {
     double res_num = 0, res_den = 0;
     int kits_m = 0;
     for (int c = 0; c < 3; ++c) {
-      const double sum_ap = assemble_momentum(c, dt, s.relax_velocity, uscale);
+      const double sum_ap = assemble_momentum(c, dt, s.relax_velocity);
       PX_CHECK_PETSC(MatMult(A_[c], u_[c], work[c]));
       PX_CHECK_PETSC(VecAYPX(work[c], -1.0, b_[c]));
       PetscReal r;
@@ -767,7 +767,6 @@ StepReport Solver::step(double dt) {
       break;
     }
   }
-  for (auto& w : work) VecDestroy(&w);
   if (!converged)
     fail(fmt::format("SIMPLE did not converge in {} iterations (momentum residual {:.3e} vs "
                      "tolerance {:.1e}, mass residual {:.3e} vs {:.1e})",

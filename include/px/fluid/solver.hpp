@@ -98,7 +98,8 @@ private:
   void update_ergun();
   void fill_voidage_ghosts();
   void scatter_velocity();
-  double assemble_momentum(int c, double dt, double relax, double uscale);
+  /// Assemble component c; returns the summed unrelaxed diagonal (residual normalisation).
+  double assemble_momentum(int c, double dt, double relax);
   void assemble_pressure_correction(bool build_matrix, double dt);
   double continuity_residual(double dt); // sum |b| of the continuity of the current u
   void correct(double relax_p);
@@ -119,7 +120,8 @@ private:
   Vec beta_ = nullptr, beta_loc_ = nullptr; // optional (sources, coupling)
   std::array<Vec, 3> force_{nullptr, nullptr, nullptr}, force_loc_{nullptr, nullptr, nullptr};
   // face fields
-  std::array<Vec, 3> u_{}, u_loc_{}, u_old_{}, d_{}, d_loc_{}, b_{};
+  std::array<Vec, 3> u_{}, u_loc_{}, u_old_{}, d_{}, d_loc_{}, b_{}, work_{};
+  std::vector<IterationRecord> hist_; // residual history of the current step
   std::array<Mat, 3> A_{};
   std::array<KSP, 3> kspm_{};
   Mat Ap_ = nullptr;
