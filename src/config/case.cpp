@@ -498,7 +498,8 @@ std::string describe(const Case& c) {
       c.domain.periodic[1], c.domain.top_wall, c.domain.cells[0], c.domain.cells[1],
       c.domain.cells[2]);
   line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
-  line("[neighbor] skin = {} m; ghost cutoff d_max + skin = {} m", c.skin, d.ghost_cutoff);
+  if (c.ntypes() > 0)
+    line("[neighbor] skin = {} m; ghost cutoff d_max + skin = {} m", c.skin, d.ghost_cutoff);
   for (const auto& t : c.types) {
     const double ms = t.density * sphere_volume(t.size.smallest());
     const double ml = t.density * sphere_volume(t.size.largest());
@@ -518,7 +519,7 @@ std::string describe(const Case& c) {
     line("wall       {}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
          c.types[a].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t);
   }
-  line("           clip_attractive_damping = {}", c.contact.clip_attractive);
+  if (nt > 0) line("           clip_attractive_damping = {}", c.contact.clip_attractive);
   for (std::size_t i = 0; i < c.placement.size(); ++i) {
     const auto& p = c.placement[i];
     if (p.method == PlacementMethod::Lattice)
@@ -533,12 +534,12 @@ std::string describe(const Case& c) {
            p.format == FileFormat::Csv ? "csv" : "lammps-data", p.tile[0], p.tile[1]);
   }
   o += describe_fluid(c);
-  if (nt > 0)
+  if (nt > 0) {
     line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
          d.t_contact_setter);
-  if (nt > 0)
     line("           largest safe dt (t_c/10) = {:.6g} s; dt gives {:.1f} steps per contact",
          d.dt_max, d.t_contact / c.run.dt);
+  }
   line("[output]   directory = {}, final_state = {}", c.output.directory, c.output.final_state);
   line("[watchdog] max_overlap = {} of the smaller diameter", c.watchdog.max_overlap);
   return o;
