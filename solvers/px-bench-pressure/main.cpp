@@ -3,6 +3,7 @@
 /// through (-ksp_type, -pc_type, -log_view, ...). Prints one JSON line on rank 0.
 #include "px/config/case.hpp"
 #include "px/core/error.hpp"
+#include "px/core/petsc_init.hpp"
 #include "px/fluid/solver.hpp"
 
 #include <CLI/CLI.hpp>
@@ -25,12 +26,7 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   std::vector<std::string> extras = app.remaining();
-  std::vector<char*> pargv{argv[0]};
-  for (auto& x : extras) pargv.push_back(x.data());
-  pargv.push_back(nullptr);
-  int pargc = int(pargv.size()) - 1;
-  char** pa = pargv.data();
-  if (PetscInitialize(&pargc, &pa, nullptr, nullptr)) return px::kExitInternal;
+  if (px::initialize_petsc(argv[0], extras)) return px::kExitInternal;
   int code = px::kExitOk;
   {
     int rank, size;

@@ -3,6 +3,7 @@
 #include "px/core/about.hpp"
 #include "px/core/error.hpp"
 #include "px/core/log.hpp"
+#include "px/core/petsc_init.hpp"
 #include "px/dem/engine.hpp"
 #include "px/dem/placement.hpp"
 #include "px/fluid/solver.hpp"
@@ -123,12 +124,7 @@ int main(int argc, char** argv) {
       return px::kExitInput;
     }
   std::vector<std::string> extras = app.remaining();
-  std::vector<char*> pargv{argv[0]};
-  for (auto& x : extras) pargv.push_back(x.data());
-  pargv.push_back(nullptr);
-  int pargc = int(pargv.size()) - 1;
-  char** pa = pargv.data();
-  if (PetscInitialize(&pargc, &pa, nullptr, nullptr)) return px::kExitInternal;
+  if (px::initialize_petsc(argv[0], extras)) return px::kExitInternal;
   int code = px::kExitInternal;
   try {
     code = run_case(file, sets, outdir, check);
