@@ -84,3 +84,16 @@ px_cli_test(fluid_diverges "run stopped: fluid step 1.*SIMPLE did not converge.*
             ${ver}/ergun-fixed-bed.toml --set fluid.simple.max_iterations=2)
 px_cli_test(fluid_bad_profile "inlet-profile.csv. has 2 rows; domain.cells.1. = 3"
             ${bad}/inlet-profile.toml --check --set domain.cells=[4,3,8])
+
+# ---- HDF5 frames read back by an independent reader (h5py), 2 ranks ----------------------------
+# Debian's interpreter (its python3-h5py), not one a user's PATH may put first.
+find_program(PX_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT PX_SYSTEM_PYTHON)
+  find_program(PX_SYSTEM_PYTHON python3 REQUIRED)
+endif()
+add_test(NAME io_frames_h5py
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_frames.py
+                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR}/io-frames)
+set_tests_properties(io_frames_h5py PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
+                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")

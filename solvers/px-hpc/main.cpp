@@ -8,10 +8,12 @@
 #include "px/dem/placement.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/grid/staggered.hpp"
+#include "px/io/frames.hpp"
 
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <fmt/format.h>
+#include <memory>
 #include <petscsys.h>
 
 namespace {
@@ -62,7 +64,18 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     log.info(px::about());
     px::dem::Engine engine(comm, c);
     engine.setup();
-    engine.run(c.run.steps);
+    std::unique_ptr<px::io::FrameWriter> frames;
+    if (c.output.frames_every > 0) {
+      frames = std::make_unique<px::io::FrameWriter>(comm, c);
+      frames->write(engine.step_index(), engine.time(), &engine.particles(), nullptr);
+    }
+    engine.run(c.run.steps, [&] {
+      if (frames && engine.step_index() % c.output.frames_every == 0)
+        frames->write(engine.step_index(), engine.time(), &engine.particles(), nullptr);
+    });
+    if (frames)
+      log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s, HDF5 I/O mode {}), index {}.xdmf",
+                frames->frames(), c.output.directory, frames->seconds(), frames->io_mode(), c.name);
     const auto s = engine.stats();
     const auto k = engine.counters();
     const double loop = engine.loop_seconds();

@@ -344,6 +344,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     c.output.progress_every = t.integer("progress_every", 0, Range::nonnegative());
     c.output.diagnostics_every = t.integer("diagnostics_every", 0, Range::nonnegative());
     c.output.final_state = t.boolean("final_state", true);
+    c.output.frames_every = t.integer("frames_every", 0, Range::nonnegative());
+    c.output.float32 = t.choice("precision", "float32", {"float32", "float64"}) == "float32";
     t.finish();
   }
   {

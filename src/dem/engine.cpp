@@ -524,7 +524,7 @@ Counters Engine::counters() const {
   return c;
 }
 
-void Engine::run(std::int64_t n) {
+void Engine::run(std::int64_t n, const std::function<void()>& after_step) {
   const std::int64_t every =
       c_.output.progress_every > 0 ? c_.output.progress_every : std::max<std::int64_t>(1, n / 20);
   const std::int64_t diag_every = c_.output.diagnostics_every > 0
@@ -548,8 +548,14 @@ void Engine::run(std::int64_t n) {
   write_diag();
   const double t0 = MPI_Wtime(), diag0 = timers_.get(Phase::Diagnostics);
   const std::int64_t first = step_;
+  double hook_seconds = 0;
   for (std::int64_t k = 1; k <= n; ++k) {
     step();
+    if (after_step) {
+      const double h0 = MPI_Wtime();
+      after_step();
+      hook_seconds += MPI_Wtime() - h0;
+    }
     if (k % diag_every == 0 || k == n) {
       ScopedPhase s(timers_, Phase::Diagnostics);
       write_diag();
@@ -565,7 +571,7 @@ void Engine::run(std::int64_t n) {
   }
   // Loop time excludes the diagnostics rows (their reductions and file writes): it is the time
   // the benchmark compares, and the diagnostics phase is reported on its own.
-  loop_seconds_ = MPI_Wtime() - t0 - (timers_.get(Phase::Diagnostics) - diag0);
+  loop_seconds_ = MPI_Wtime() - t0 - (timers_.get(Phase::Diagnostics) - diag0) - hook_seconds;
   if (diag) std::fclose(diag);
 }
 

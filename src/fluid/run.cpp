@@ -2,6 +2,7 @@
 #include "px/core/error.hpp"
 #include "px/core/log.hpp"
 #include "px/fluid/solver.hpp"
+#include "px/io/frames.hpp"
 
 #include <cstdio>
 #include <fmt/format.h>
@@ -35,10 +36,16 @@ double run_fluid_case(MPI_Comm comm, const config::Case& c) {
       c.output.progress_every > 0 ? c.output.progress_every : std::max<std::int64_t>(1, n / 20);
   const std::int64_t diag = c.output.diagnostics_every > 0 ? c.output.diagnostics_every
                                                            : std::max<std::int64_t>(1, n / 100);
+  std::unique_ptr<io::FrameWriter> frames;
+  if (c.output.frames_every > 0) {
+    frames = std::make_unique<io::FrameWriter>(comm, c);
+    frames->write(0, 0.0, nullptr, &s);
+  }
   const double t0 = MPI_Wtime();
   long simple_total = 0, pits_total = 0;
   for (std::int64_t q = 1; q <= n; ++q) {
     const StepReport r = s.step(c.run.dt);
+    if (frames && q % c.output.frames_every == 0) frames->write(q, s.time(), nullptr, &s);
     simple_total += r.iterations;
     pits_total += r.pressure_ksp_its;
     const bool show = q % every == 0 || q == n, record = q % diag == 0 || q == n;
@@ -58,7 +65,10 @@ double run_fluid_case(MPI_Comm comm, const config::Case& c) {
                    pb, pt, s.inflow());
     }
   }
-  const double loop = MPI_Wtime() - t0;
+  const double loop = MPI_Wtime() - t0 - (frames ? frames->seconds() : 0.0);
+  if (frames)
+    log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s), index {}.xdmf", frames->frames(),
+              c.output.directory, frames->seconds(), c.name);
   log.infof("done: {} fluid steps in {:.3f} s: {:.2f} SIMPLE iterations and {:.1f} pressure KSP "
             "iterations per step",
             n, loop, n ? double(simple_total) / n : 0.0, n ? double(pits_total) / n : 0.0);

@@ -322,6 +322,26 @@ double Solver::velocity_scale() const {
   return std::max({s, g, f_.top_velocity.norm()});
 }
 
+void Solver::pack_cell_fields(std::vector<double>& eps, std::vector<double>& p,
+                              std::vector<double>& u) {
+  scatter_velocity();
+  const auto& b = grid_.cells();
+  const std::size_t n = std::size_t(b.size());
+  eps.resize(n), p.resize(n), u.resize(3 * n);
+  CellView e(grid_.cell_dm(), eps_, true), pv(grid_.cell_dm(), p_, true);
+  std::array<FaceView, 3> uf{FaceView(grid_.face_dm(0), u_loc_[0], true),
+                             FaceView(grid_.face_dm(1), u_loc_[1], true),
+                             FaceView(grid_.face_dm(2), u_loc_[2], true)};
+  std::size_t q = 0;
+  for (int k = b.lo[2]; k < b.hi[2]; ++k)
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i, ++q) {
+        const Idx c{i, j, k};
+        eps[q] = e(c), p[q] = pv(c);
+        for (int a = 0; a < 3; ++a) u[3 * q + a] = 0.5 * (uf[a](c) + uf[a](shift(c, a, 1)));
+      }
+}
+
 double Solver::layer_mean_pressure(int layer) const {
   const auto& b = grid_.cells();
   double s = 0;

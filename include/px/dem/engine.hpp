@@ -12,6 +12,7 @@
 #include "px/grid/decomposition.hpp"
 #include "px/parallel/exchange.hpp"
 
+#include <functional>
 #include <memory>
 #include <mpi.h>
 
@@ -48,8 +49,9 @@ public:
   void setup();
   /// Advance one step. Collective. Throws RuntimeFailure from a watchdog.
   void step();
-  /// Run `n` steps with progress output and diagnostics rows (rank 0).
-  void run(std::int64_t n);
+  /// Run `n` steps with progress output and diagnostics rows (rank 0). `after_step`, if set,
+  /// runs after every step (output); its time is excluded from the loop time.
+  void run(std::int64_t n, const std::function<void()>& after_step = {});
 
   Stats stats() const;
   Counters counters() const; ///< summed over ranks

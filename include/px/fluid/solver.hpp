@@ -79,6 +79,9 @@ public:
   Vec pressure() const { return p_; }
   Vec voidage() const { return eps_; }
   Vec velocity(int c) const { return u_[c]; }
+  /// Owned cells' voidage, pressure and cell-centre velocity (mean of the two faces, 3 per
+  /// cell), x fastest, for output. Collective (refreshes the face halos).
+  void pack_cell_fields(std::vector<double>& eps, std::vector<double>& p, std::vector<double>& u);
   /// Source fields a coupling (or a test) may fill; allocated on first request.
   Vec force_density(int c);
   Vec drag_coefficient();

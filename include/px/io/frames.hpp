@@ -1,0 +1,57 @@
+#pragma once
+/// \file HDF5 frames of a run, written by all ranks collectively with parallel HDF5 (MPI-IO),
+/// plus an XDMF index so ParaView opens the time series. One file per frame,
+/// `<output>/frames/frame_<step>.h5`, written under a temporary name and renamed after the
+/// collective close. Layout (docs/output.md):
+///   /particles/{id, type, position, velocity, omega, radius, density}   (N, N x 3)
+///   /fluid/{voidage, pressure, velocity}   (nz, ny, nx[, 3]), cell centres
+/// with attributes step and time on the root group. No rank gathers anything: each writes its
+/// own hyperslab, and a rank without particles selects nothing but still takes part.
+#include "px/config/case.hpp"
+#include "px/dem/particles.hpp"
+
+#include <cstdint>
+#include <mpi.h>
+#include <string>
+#include <vector>
+
+namespace px::fluid {
+class Solver;
+}
+
+namespace px::io {
+
+class FrameWriter {
+public:
+  FrameWriter(MPI_Comm comm, const config::Case& c);
+  /// Write one frame (collective). Either source may be null.
+  void write(std::int64_t step, double time, const dem::ParticleStore* p, fluid::Solver* f);
+  /// The I/O mode HDF5 reports for the last particle write ("collective", "independent", ...).
+  const std::string& io_mode() const { return io_mode_; }
+  double seconds() const { return seconds_; }
+  int frames() const { return int(frames_.size()); }
+
+private:
+  struct Frame {
+    std::int64_t step;
+    double time;
+    std::string file;
+    std::int64_t particles;
+  };
+  void write_xdmf() const;
+  MPI_Comm comm_;
+  int rank_ = 0;
+  const config::Case& c_;
+  std::string dir_;
+  std::vector<Frame> frames_;
+  std::array<int, 3> cells_{0, 0, 0};
+  bool has_fluid_ = false, has_particles_ = false;
+  std::string io_mode_;
+  double seconds_ = 0;
+  std::vector<double> buf_d_;
+  std::vector<float> buf_f_;
+  std::vector<std::int64_t> buf_i64_;
+  std::vector<std::int32_t> buf_i32_;
+};
+
+} // namespace px::io
