@@ -81,6 +81,11 @@ target_compile_options(px-bench-pressure PRIVATE ${PX_WARNINGS})
 target_link_libraries(px-bench-pressure PRIVATE px CLI11::CLI11)
 set_target_properties(px-bench-pressure PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+add_executable(px-bench-io solvers/px-bench-io/main.cpp)
+target_compile_options(px-bench-io PRIVATE ${PX_WARNINGS})
+target_link_libraries(px-bench-io PRIVATE px CLI11::CLI11)
+set_target_properties(px-bench-io PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
 if(PX_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

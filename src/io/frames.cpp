@@ -4,10 +4,12 @@
 #include "px/fluid/solver.hpp"
 
 #include <cstdio>
+#include <fcntl.h>
 #include <filesystem>
 #include <fmt/format.h>
 #include <hdf5.h>
 #include <numbers>
+#include <unistd.h>
 
 namespace px::io {
 
@@ -163,8 +165,16 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
     }
   } // collective close
   MPI_Barrier(comm_);
-  if (rank_ == 0 && std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw RuntimeFailure(fmt::format("cannot rename {} to {}", tmp, path));
+  if (rank_ == 0) {
+    if (fsync_) {
+      const int fd = ::open(tmp.c_str(), O_RDONLY);
+      if (fd < 0 || ::fsync(fd) != 0) throw RuntimeFailure(fmt::format("cannot fsync {}", tmp));
+      ::close(fd);
+    }
+    if (std::rename(tmp.c_str(), path.c_str()) != 0)
+      throw RuntimeFailure(fmt::format("cannot rename {} to {}", tmp, path));
+    last_bytes_ = std::filesystem::file_size(path);
+  }
   frames_.push_back({step, time, name, n_global});
   if (rank_ == 0) write_xdmf();
   MPI_Barrier(comm_);

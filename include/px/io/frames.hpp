@@ -24,12 +24,17 @@ namespace px::io {
 class FrameWriter {
 public:
   FrameWriter(MPI_Comm comm, const config::Case& c);
+  /// After each frame, fsync the file (rank 0) so the timing covers the disk, not the page
+  /// cache (benchmarks; checkpoints).
+  void set_fsync(bool on) { fsync_ = on; }
   /// Write one frame (collective). Either source may be null.
   void write(std::int64_t step, double time, const dem::ParticleStore* p, fluid::Solver* f);
   /// The I/O mode HDF5 reports for the last particle write ("collective", "independent", ...).
   const std::string& io_mode() const { return io_mode_; }
   double seconds() const { return seconds_; }
   int frames() const { return int(frames_.size()); }
+  /// Size of the last frame file [bytes] (rank 0; 0 elsewhere).
+  std::uintmax_t last_bytes() const { return last_bytes_; }
 
 private:
   struct Frame {
@@ -45,9 +50,10 @@ private:
   std::string dir_;
   std::vector<Frame> frames_;
   std::array<int, 3> cells_{0, 0, 0};
-  bool has_fluid_ = false, has_particles_ = false;
+  bool has_fluid_ = false, has_particles_ = false, fsync_ = false;
   std::string io_mode_;
   double seconds_ = 0;
+  std::uintmax_t last_bytes_ = 0;
   std::vector<double> buf_d_;
   std::vector<float> buf_f_;
   std::vector<std::int64_t> buf_i64_;

@@ -1,0 +1,92 @@
+/// px-bench-io: time HDF5 frames of a large particle bed plus a fluid grid (jobs/bench_io.py).
+/// The particles come from a DEM case (set up and stepped a few times, which also measures the
+/// DEM's cost per step), the fluid fields from a fluid-only case on the same column; each frame
+/// holds both and is timed through the collective close and an fsync of the file. Prints one
+/// JSON line on rank 0.
+#include "px/config/case.hpp"
+#include "px/core/error.hpp"
+#include "px/core/petsc_init.hpp"
+#include "px/dem/engine.hpp"
+#include "px/fluid/solver.hpp"
+#include "px/io/frames.hpp"
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <fmt/format.h>
+
+int main(int argc, char** argv) {
+  CLI::App app{"px-bench-io: time parallel HDF5 frames of particles and fluid fields"};
+  std::string dem_file, fluid_file, outdir = "build/bench-io/run";
+  std::vector<std::string> sets;
+  int frames = 3, steps = 10;
+  app.add_option("dem_case", dem_file, "DEM case (particles)")->required();
+  app.add_option("fluid_case", fluid_file, "fluid-only case on the same column (fields)")
+      ->required();
+  app.add_option("--set", sets, "override a key of the DEM case")->allow_extra_args(false);
+  app.add_option("--frames", frames, "frames to time")->check(CLI::Range(1, 1000));
+  app.add_option("--steps", steps, "DEM steps timed for the cost per step")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--output", outdir, "where the frames go");
+  app.allow_extras();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  std::vector<std::string> extras = app.remaining();
+  if (px::initialize_petsc(argv[0], extras)) return px::kExitInternal;
+  int code = px::kExitOk;
+  {
+    MPI_Comm comm = PETSC_COMM_WORLD;
+    int rank, size;
+    MPI_Comm_rank(comm, &rank);
+    MPI_Comm_size(comm, &size);
+    try {
+      auto dem = px::config::load_case(dem_file, sets);
+      const auto flu = px::config::load_case(fluid_file);
+      if (flu.domain.cells != dem.domain.cells || (flu.domain.size - dem.domain.size).norm() > 0)
+        throw px::InputError("the two cases must have the same domain.size and domain.cells");
+      dem.output.directory = outdir;
+      px::dem::Engine engine(comm, dem, true);
+      engine.setup();
+      engine.run(steps);
+      const double step_s = engine.loop_seconds() / steps;
+      const auto d = px::config::derive(flu);
+      px::grid::Decomposition dec(comm, flu.domain, dem.ranks, d.ghost_cutoff);
+      px::fluid::Solver fluid(comm, flu, dec);
+      fluid.initialize();
+      px::config::Case both = dem; // the frame layout of a coupled run: particles and fields
+      both.fluid = flu.fluid;
+      px::io::FrameWriter w(comm, both);
+      w.set_fsync(true);
+      std::vector<double> t;
+      std::uintmax_t bytes = 0;
+      for (int q = 0; q < frames; ++q) {
+        const double before = w.seconds();
+        w.write(engine.step_index() + q, engine.time(), &engine.particles(), &fluid);
+        t.push_back(w.seconds() - before);
+        bytes = w.last_bytes();
+      }
+      std::sort(t.begin(), t.end());
+      const double med = t[t.size() / 2];
+      const long long n = engine.global_count();
+      const long long cells = 1LL * dem.domain.cells[0] * dem.domain.cells[1] * dem.domain.cells[2];
+      // fraction of the run spent writing at 30 frames per simulated second
+      const double steps_per_s = 1.0 / dem.run.dt;
+      const double frac = 30 * med / (30 * med + steps_per_s * step_s);
+      if (rank == 0)
+        fmt::print("{{\"ranks\": {}, \"particles\": {}, \"cells\": {}, \"precision\": \"{}\", "
+                   "\"bytes\": {}, \"seconds_median\": {:.4f}, \"seconds_min\": {:.4f}, "
+                   "\"seconds_max\": {:.4f}, \"MB_per_s\": {:.1f}, \"io_mode\": \"{}\", "
+                   "\"dem_step_s\": {:.5f}, \"dt\": {:.3g}, \"output_fraction_30fps\": {:.5f}}}\n",
+                   size, n, cells, dem.output.float32 ? "float32" : "float64", bytes, med,
+                   t.front(), t.back(), double(bytes) / med / 1e6, w.io_mode(), step_s, dem.run.dt,
+                   frac);
+    } catch (const px::InputError& e) {
+      if (rank == 0) fmt::print(stderr, "px-bench-io: input error: {}\n", e.what());
+      code = px::kExitInput;
+    }
+  }
+  PetscFinalize();
+  return code;
+}
