@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 
 pkgs=(build-essential cmake pkg-config openmpi-bin libopenmpi-dev openssh-client petsc-dev
       libhdf5-openmpi-dev libeigen3-dev libtomlplusplus-dev libgtest-dev libcli11-dev libfmt-dev
-      python3 python3-h5py python3-numpy)
+      python3 python3-h5py python3-numpy python3-matplotlib)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -10,7 +10,8 @@ Runs two cases on 2 ranks and checks, with h5py and numpy only:
 - particles (cases/tests/frames-dem.toml, every particle on rank 0): the last frame holds every
   id once and equals final_particles.csv (written by a separate MPI-IO path) to round-off;
 - float32 frames store float32 data;
-- the XDMF files parse and reference datasets that exist with the stated dimensions.
+- the XDMF files parse and reference datasets that exist with the stated dimensions;
+- jobs/plot_series.py draws its two figures from both outputs.
 """
 import os
 import subprocess
@@ -107,5 +108,14 @@ with h5py.File(os.path.join(so, "frames", "frame_000000020.h5"), "r") as f:
     check(f["particles/position"].dtype == np.float32, "float32 frame stores float32")
     check(f["particles/id"].dtype == np.int64, "ids stay int64")
 check_xdmf(os.path.join(so, "frames-dem.xdmf"), so)
+
+# ---- the plotting script runs on both outputs ---------------------------------------------------
+for d in (fo, do):
+    r = subprocess.run([sys.executable, os.path.join(src, "jobs", "plot_series.py"), d],
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    pngs = [os.path.join(d, n) for n in ("series.png", "profiles.png")]
+    ok = r.returncode == 0 and all(os.path.exists(p) and os.path.getsize(p) > 1000 for p in pngs)
+    check(ok, f"jobs/plot_series.py draws series.png and profiles.png for {os.path.basename(d)}"
+          + ("" if ok else "\n" + r.stdout[-1500:]))
 
 sys.exit(1 if failures else 0)
