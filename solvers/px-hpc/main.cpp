@@ -44,10 +44,10 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       log.info(fmt::format("{}: OK", file));
       return px::kExitOk;
     }
+    if (rank == 0) std::filesystem::create_directories(c.output.directory);
+    MPI_Barrier(comm);
+    log.info(px::about());
     if (c.fluid.enabled) {
-      if (rank == 0) std::filesystem::create_directories(c.output.directory);
-      MPI_Barrier(comm);
-      log.info(px::about());
       px::fluid::run_fluid_case(comm, c);
       return px::kExitOk;
     }
@@ -59,9 +59,6 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       log.warnf("run.dt = {} s gives only {:.1f} steps per contact (t_c = {:.4g} s, set by {}); "
                 "20-50 are recommended",
                 c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter);
-    if (rank == 0) std::filesystem::create_directories(c.output.directory);
-    MPI_Barrier(comm);
-    log.info(px::about());
     px::dem::Engine engine(comm, c);
     engine.setup();
     std::unique_ptr<px::io::FrameWriter> frames;

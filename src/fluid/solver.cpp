@@ -83,6 +83,9 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
   for (const auto& s : f_.sources) has_ergun_ = has_ergun_ || s.kind == config::Source::Kind::Ergun;
   inlet_profile();
   hist_.reserve(std::size_t(f_.simple.max_iterations) + 1);
+  max_cross_section_ =
+      std::max({grid_.area(0) * grid_.n(1) * grid_.n(2), grid_.area(1) * grid_.n(0) * grid_.n(2),
+                grid_.area(2) * grid_.n(0) * grid_.n(1)});
 }
 
 Solver::~Solver() {
@@ -200,8 +203,9 @@ void Solver::update_ergun() {
   const auto& b = grid_.cells();
   CellView beta(grid_.cell_dm(), beta_);
   CellView e(grid_.cell_dm(), eps_loc_, true);
-  FaceView u0(grid_.face_dm(0), u_loc_[0], true), u1(grid_.face_dm(1), u_loc_[1], true),
-      u2(grid_.face_dm(2), u_loc_[2], true);
+  std::array<FaceView, 3> u{FaceView(grid_.face_dm(0), u_loc_[0], true),
+                            FaceView(grid_.face_dm(1), u_loc_[1], true),
+                            FaceView(grid_.face_dm(2), u_loc_[2], true)};
   for (int k = b.lo[2]; k < b.hi[2]; ++k)
     for (int j = b.lo[1]; j < b.hi[1]; ++j)
       for (int i = b.lo[0]; i < b.hi[0]; ++i) {
@@ -210,18 +214,16 @@ void Solver::update_ergun() {
           if (s.kind != config::Source::Kind::Ergun || !s.region.contains(grid_.centre(i, j, k)))
             continue;
           // cell interstitial velocity from the mean superficial flux of its two faces
-          auto ef = [&](int a, int ii, int jj, int kk) {
-            Idx q{ii, jj, kk};
-            return 0.5 * (e(shift(q, a, -1)) + e(q));
-          };
-          const double ec = e(i, j, k);
-          const double ux =
-              0.5 * (ef(0, i, j, k) * u0(i, j, k) + ef(0, i + 1, j, k) * u0(i + 1, j, k)) / ec;
-          const double uy =
-              0.5 * (ef(1, i, j, k) * u1(i, j, k) + ef(1, i, j + 1, k) * u1(i, j + 1, k)) / ec;
-          const double uz =
-              0.5 * (ef(2, i, j, k) * u2(i, j, k) + ef(2, i, j, k + 1) * u2(i, j, k + 1)) / ec;
-          const double speed = std::sqrt(ux * ux + uy * uy + uz * uz);
+          const Idx cell{i, j, k};
+          double speed2 = 0;
+          for (int a = 0; a < 3; ++a) {
+            const Idx hi = shift(cell, a, 1);
+            const double ua =
+                0.5 * (face_voidage(e, a, cell) * u[a](cell) + face_voidage(e, a, hi) * u[a](hi)) /
+                e(cell);
+            speed2 += ua * ua;
+          }
+          const double speed = std::sqrt(speed2);
           const double ev = e(i, j, k), dd = s.diameter;
           val += 150.0 * f_.viscosity * (1 - ev) * (1 - ev) / (ev * dd * dd) +
                  1.75 * f_.density * (1 - ev) * speed / dd;
@@ -379,7 +381,7 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
   if (force_loc_[c]) fsrc.emplace(g.cell_dm(), force_loc_[c], true);
   if (beta_loc_) beta.emplace(g.cell_dm(), beta_loc_, true);
 
-  auto epsf = [&](int d, const Idx& q) { return 0.5 * (e(shift(q, d, -1)) + e(q)); };
+  auto epsf = [&](int d, const Idx& q) { return face_voidage(e, d, q); };
   auto mflux = [&](int d, const Idx& q) { return rho * epsf(d, q) * u[d](q) * g.area(d); };
   // Along direction d, is face/cell index q valid as a stencil point of component c?
   auto valid = [&](int d, const Idx& q) {
@@ -550,7 +552,7 @@ void Solver::assemble_pressure_correction(bool build_matrix, double dt) {
                              FaceView(g.face_dm(1), d_loc_[1], true),
                              FaceView(g.face_dm(2), d_loc_[2], true)};
   CellView bv(g.cell_dm(), bp_);
-  auto epsf = [&](int c, const Idx& q) { return 0.5 * (e(shift(q, c, -1)) + e(q)); };
+  auto epsf = [&](int c, const Idx& q) { return face_voidage(e, c, q); };
   if (build_matrix) PX_CHECK_PETSC(MatZeroEntries(Ap_));
   const auto& cb = g.cells();
   for (int k = cb.lo[2]; k < cb.hi[2]; ++k)
@@ -639,21 +641,46 @@ void Solver::begin_step(double t_new) {
   set_boundary_values();
 }
 
-PressureBenchmark Solver::benchmark_pressure(double dt, int repeats) {
-  // The first SIMPLE iteration of a step: momentum predictor, then the pressure-correction
-  // system, solved `repeats` times from zero with the same operator.
-  begin_step(time_ + dt);
+std::pair<double, int> Solver::momentum_predictor(double dt, double uscale) {
+  // Halos and lagged coefficients of the current iterate, then x, y and z momentum, each
+  // component from the same iterate. The residual is measured before each solve.
   scatter_velocity();
   to_local(grid_.cell_dm(), p_, p_loc_);
   if (has_ergun_) {
     update_ergun();
     to_local(grid_.cell_dm(), beta_, beta_loc_);
   }
+  double res_num = 0, res_den = 0;
+  int kits = 0;
   for (int c = 0; c < 3; ++c) {
-    assemble_momentum(c, dt, f_.simple.relax_velocity);
+    const double sum_ap = assemble_momentum(c, dt, f_.simple.relax_velocity);
+    PX_CHECK_PETSC(MatMult(A_[c], u_[c], work_[c]));
+    PX_CHECK_PETSC(VecAYPX(work_[c], -1.0, b_[c]));
+    PetscReal r;
+    PX_CHECK_PETSC(VecNorm(work_[c], NORM_1, &r));
+    res_num += r;
+    res_den += sum_ap * uscale;
     PX_CHECK_PETSC(KSPSetOperators(kspm_[c], A_[c], A_[c]));
     PX_CHECK_PETSC(KSPSolve(kspm_[c], b_[c], u_[c]));
+    KSPConvergedReason why;
+    PX_CHECK_PETSC(KSPGetConvergedReason(kspm_[c], &why));
+    PetscInt its;
+    PX_CHECK_PETSC(KSPGetIterationNumber(kspm_[c], &its));
+    kits += int(its);
+    if (why < 0 && why != KSP_DIVERGED_ITS)
+      fail(fmt::format("the {}-momentum solve failed: KSP {} after {} iterations", "xyz"[c],
+                       KSPConvergedReasons[why], its),
+           hist_, dt);
   }
+  return {res_den > 0 ? res_num / res_den : 0.0, kits};
+}
+
+PressureBenchmark Solver::benchmark_pressure(double dt, int repeats) {
+  // The first SIMPLE iteration of a step: momentum predictor, then the pressure-correction
+  // system, solved `repeats` times from zero with the same operator.
+  begin_step(time_ + dt);
+  hist_.clear();
+  momentum_predictor(dt, velocity_scale());
   scatter_velocity();
   for (int c = 0; c < 3; ++c) to_local(grid_.face_dm(c), d_[c], d_loc_[c]);
   PressureBenchmark r;
@@ -703,46 +730,13 @@ StepReport Solver::step(double dt) {
   const double in = inflow();
   std::vector<IterationRecord>& hist = hist_;
   hist.clear(); // capacity reserved at construction: no allocation in the time loop
-  auto& work = work_;
   bool converged = false;
   for (int it = 1; it <= s.max_iterations; ++it) {
     double t0 = MPI_Wtime();
-    scatter_velocity();
-    to_local(grid_.cell_dm(), p_, p_loc_);
-    if (has_ergun_) {
-      update_ergun();
-      to_local(grid_.cell_dm(), beta_, beta_loc_);
-    }
     const double uscale = velocity_scale();
-    mref_ = in > 0 ? in
-                   : f_.density * uscale *
-                         std::max({grid_.area(0) * grid_.n(1) * grid_.n(2),
-                                   grid_.area(1) * grid_.n(0) * grid_.n(2),
-                                   grid_.area(2) * grid_.n(0) * grid_.n(1)});
-    double res_num = 0, res_den = 0;
-    int kits_m = 0;
-    for (int c = 0; c < 3; ++c) {
-      const double sum_ap = assemble_momentum(c, dt, s.relax_velocity);
-      PX_CHECK_PETSC(MatMult(A_[c], u_[c], work[c]));
-      PX_CHECK_PETSC(VecAYPX(work[c], -1.0, b_[c]));
-      PetscReal r;
-      PX_CHECK_PETSC(VecNorm(work[c], NORM_1, &r));
-      res_num += r;
-      res_den += sum_ap * uscale;
-      PX_CHECK_PETSC(KSPSetOperators(kspm_[c], A_[c], A_[c]));
-      PX_CHECK_PETSC(KSPSolve(kspm_[c], b_[c], u_[c]));
-      KSPConvergedReason why;
-      PX_CHECK_PETSC(KSPGetConvergedReason(kspm_[c], &why));
-      PetscInt its;
-      PX_CHECK_PETSC(KSPGetIterationNumber(kspm_[c], &its));
-      kits_m += int(its);
-      if (why < 0 && why != KSP_DIVERGED_ITS)
-        fail(fmt::format("the {}-momentum solve failed: KSP {} after {} iterations", "xyz"[c],
-                         KSPConvergedReasons[why], its),
-             hist, dt);
-    }
+    mref_ = in > 0 ? in : f_.density * uscale * max_cross_section_;
+    const auto [mom, kits_m] = momentum_predictor(dt, uscale);
     rep.momentum_ksp_its += kits_m;
-    const double mom = res_den > 0 ? res_num / res_den : 0.0;
     double t1 = MPI_Wtime();
     rep.momentum_seconds += t1 - t0;
 

@@ -146,7 +146,7 @@ px::config::Case ergun_case(double p_out, std::vector<std::string> more = {}) {
 
 // The mass tolerance 3e-8: at 1e5 Pa the pressure carries 15 significant digits of which the
 // bed's correction needs the last ones; the attainable normalised mass residual there is 8e-9
-// (measured), at 0 Pa 3e-11.
+// (measured), at 0 Pa 2e-11.
 TEST(Fluid, ErgunFixedBedPressureDropAndDatum) {
   FluidRun a(MPI_COMM_WORLD, ergun_case(0.0));
   FluidRun b(MPI_COMM_WORLD, ergun_case(1e5));

@@ -35,6 +35,12 @@ private:
 using CellView = GridView;
 using FaceView = GridView;
 
+/// Voidage of face q normal to `axis`: the mean of its two cells (q - e_axis and q), read from a
+/// ghosted local voidage view.
+inline double face_voidage(const GridView& eps, int axis, const Idx& q) {
+  return 0.5 * (eps(shift(q, axis, -1)) + eps(q));
+}
+
 /// Fill the domain-boundary ghost layers of a local cell vector with the nearest interior
 /// value (zero normal gradient), edges and corners included. Periodic ghosts are left alone.
 void fill_zero_gradient_ghosts(const grid::StaggeredGrid& g, Vec local);

@@ -18,6 +18,7 @@
 #include <array>
 #include <petscksp.h>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace px::fluid {
@@ -71,7 +72,6 @@ public:
   /// Multiplies the inlet velocity from the next step on (timeline events, tests).
   void set_inlet_factor(double f) { inlet_factor_ = f; }
   double time() const { return time_; }
-  std::int64_t steps_done() const { return nsteps_; }
   const grid::StaggeredGrid& grid() const { return grid_; }
 
   /// Owned fields (global vectors): pressure and voidage at cells, velocity component c on
@@ -87,8 +87,6 @@ public:
   Vec drag_coefficient();
   /// Mean pressure over the owned cells of layer k (collective) [Pa].
   double layer_mean_pressure(int k) const;
-  /// Reference mass flow for the normalised mass residual [kg/s].
-  double reference_mass_flow() const { return mref_; }
   /// Inflow mass rate at the current inlet factor [kg/s] (0 without an inlet).
   double inflow() const;
   /// KSP of the pressure correction (tests read its type and options).
@@ -101,6 +99,9 @@ private:
   void update_ergun();
   void fill_voidage_ghosts();
   void scatter_velocity();
+  /// One momentum pass of a SIMPLE iteration: returns the normalised residual (before the
+  /// solves) and the summed KSP iterations.
+  std::pair<double, int> momentum_predictor(double dt, double uscale);
   /// Assemble component c; returns the summed unrelaxed diagonal (residual normalisation).
   double assemble_momentum(int c, double dt, double relax);
   void assemble_pressure_correction(bool build_matrix, double dt);
@@ -134,6 +135,7 @@ private:
   std::vector<double> inlet_u_; // superficial inlet velocity of owned bottom faces, factor 1
   double inlet_factor_ = 1.0;
   double mref_ = 0;
+  double max_cross_section_ = 0; // largest cross-section of the column [m^2]
   double time_ = 0;
   std::int64_t nsteps_ = 0;
   bool has_ergun_ = false;
