@@ -66,6 +66,7 @@ add_library(px
   src/config/fluid_case.cpp
   src/config/timeline_case.cpp
   src/config/coupling.cpp
+  src/config/coupling_case.cpp
   src/timeline/timeline.cpp
   src/grid/decomposition.cpp
   src/grid/staggered.cpp
@@ -84,6 +85,8 @@ add_library(px
   src/coupling/drag.cpp
   src/coupling/voidage.cpp
   src/coupling/sampler.cpp
+  src/coupling/coupled.cpp
+  src/coupling/run.cpp
   src/io/frames.cpp
   src/io/checkpoint.cpp
   src/io/restart.cpp

@@ -5,6 +5,7 @@
 #include "px/core/log.hpp"
 #include "px/core/petsc_init.hpp"
 #include "px/core/signals.hpp"
+#include "px/coupling/coupled.hpp"
 #include "px/dem/engine.hpp"
 #include "px/dem/placement.hpp"
 #include "px/fluid/solver.hpp"
@@ -62,7 +63,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     MPI_Barrier(comm);
     log.info(px::about());
     for (const auto& w : timeline_warnings) log.warn(w);
-    if (c.fluid.enabled) {
+    if (c.fluid.enabled && !c.coupling.enabled) {
       const auto r = px::fluid::run_fluid_case(comm, c, restart);
       return r.stop_signal ? px::kExitStopped : px::kExitOk;
     }
@@ -74,6 +75,10 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       log.warnf("run.dt = {} s gives only {:.1f} steps per contact (t_c = {:.4g} s, set by {}); "
                 "20-50 are recommended",
                 c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter);
+    if (c.coupling.enabled) {
+      const auto r = px::coupling::run_coupled_case(comm, c, restart);
+      return r.stop_signal ? px::kExitStopped : px::kExitOk;
+    }
     px::dem::Engine engine(comm, c);
     if (restart.empty()) {
       engine.setup();

@@ -363,10 +363,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
 
   // ---- fluid ---------------------------------------------------------------------------------
   read_fluid(top, c, dir);
-  if (c.fluid.enabled && nt > 0)
-    top.fail("fluid", "and [[particles]] are both given: this version solves the fluid alone "
-                      "(prescribed voidage and sources) or the particles alone; the CFD-DEM "
-                      "coupling is not built yet");
+  read_coupling(top, c); // [coupling]: needs fluid, particles and run
   read_timeline(top, c); // [[timeline]]: needs run and fluid
 
   // ---- output & watchdog -----------------------------------------------------------------
@@ -589,6 +586,7 @@ std::string describe(const Case& c) {
            p.format == FileFormat::Csv ? "csv" : "lammps-data", p.tile[0], p.tile[1]);
   }
   o += describe_fluid(c);
+  o += describe_coupling(c);
   o += describe_timeline(c);
   if (nt > 0) {
     line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,

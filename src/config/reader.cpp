@@ -53,6 +53,10 @@ bool Table::has(const std::string& key) const {
   return t_ && t_->contains(key);
 }
 
+bool Table::is_array(const std::string& key) const {
+  return t_ && t_->get(key) && t_->get(key)->is_array();
+}
+
 std::string Table::where(const std::string& key) const {
   std::string full = path_.empty() ? key : path_ + "." + key;
   if (t_) {

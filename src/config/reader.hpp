@@ -41,6 +41,8 @@ public:
   Table(const toml::table* t, std::string path, std::string file);
 
   bool has(const std::string& key) const;
+  /// The key is present and holds an array.
+  bool is_array(const std::string& key) const;
   const std::string& path() const { return path_; }
 
   double real(const std::string& key, std::optional<double> def, Range r = Range::any());

@@ -15,4 +15,11 @@ void read_timeline(Table& top, Case& c);
 /// Lines for --check: one per event, inactive ones marked.
 std::string describe_timeline(const Case& c);
 
+/// Read `[coupling]` into c.coupling when the case has [fluid] and [[particles]] (refuses the
+/// section otherwise), and check the coupled case's consistency (run.steps a multiple of
+/// dtratio, no prescribed voidage). c.fluid, c.types and c.run must be read already.
+void read_coupling(Table& top, Case& c);
+/// Lines for --check.
+std::string describe_coupling(const Case& c);
+
 } // namespace px::config

@@ -18,6 +18,12 @@ const char* PhaseTimers::name(Phase p) {
     return "communication";
   case Phase::Diagnostics:
     return "diagnostics";
+  case Phase::Coupling:
+    return "fluid forces";
+  case Phase::Voidage:
+    return "voidage+exchange";
+  case Phase::Fluid:
+    return "fluid step";
   default:
     return "?";
   }
@@ -38,6 +44,7 @@ std::string PhaseTimers::report(MPI_Comm comm, double loop_seconds) const {
   std::string out = fmt::format("  {:<18} {:>10} {:>10} {:>9} {:>8}\n", "phase", "mean [s]",
                                 "max [s]", "max/mean", "% loop");
   for (int i = 0; i < kCount; ++i) {
+    if (i >= int(Phase::Coupling) && r.max[i] == 0) continue; // a run without a fluid
     const double imb = r.mean[i] > 0 ? r.max[i] / r.mean[i] : 1.0;
     out += fmt::format("  {:<18} {:>10.4f} {:>10.4f} {:>9.3f} {:>7.1f}%\n",
                        name(static_cast<Phase>(i)), r.mean[i], r.max[i], imb,

@@ -1,6 +1,7 @@
 #include "px/dem/engine.hpp"
 
 #include "px/core/error.hpp"
+#include "px/coupling/relaxation.hpp"
 #include "px/dem/placement.hpp"
 #include "px/io/diagnostics.hpp"
 #include "px/io/restart.hpp"
@@ -35,7 +36,8 @@ const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
 
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
-      p_(c.run.integrator == Integrator::AdamsBashforth2), laws_(c.contact, c.ntypes()) {
+      p_(c.run.integrator == Integrator::AdamsBashforth2, c.coupling.enabled),
+      laws_(c.contact, c.ntypes()) {
   MPI_Comm_rank(comm, &rank_);
   active_wall_[0] = active_wall_[1] = !c.domain.periodic[0];
   active_wall_[2] = active_wall_[3] = !c.domain.periodic[1];
@@ -247,6 +249,24 @@ void Engine::pre_force(double& disp2, double flags[2]) {
     bad += x.sum() + P.v[i].sum() + P.w[i].sum(); // NaN/Inf propagate into the sum
     out |= outside_axis(x, L, c_.domain.periodic) >= 0;
   };
+  if (forcing_) { // exponential velocity Verlet (coupling/relaxation.hpp), drag exact over dt
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 a0 = P.inv_mass[i] * P.f[i];
+      const coupling::Drift d = coupling::evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt);
+      P.fl_v0[i] = P.v[i], P.fl_a0[i] = a0;
+      P.x[i] += d.dx;
+      // contacts see the mean of v^n and the predicted v^{n+1}: velocity Verlet's half-step
+      // velocity v^n + a^n dt/2 when there is no drag; the drag law sees v_pred (vslip_)
+      P.v[i] = 0.5 * (P.v[i] + d.v_pred);
+      P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
+      watch(i);
+    }
+    disp2 = d2max;
+    flags[0] = std::isfinite(bad) ? 0.0 : 1.0;
+    flags[1] = out > 0 ? 1.0 : 0.0;
+    if (n == 0) ++counters_.empty_rank_steps;
+    return;
+  }
   switch (c_.run.integrator) {
   case Integrator::VelocityVerlet: // kick-drift; the second kick is in post_force()
     for (std::size_t i = 0; i < n; ++i) {
@@ -295,7 +315,20 @@ void Engine::pre_force(double& disp2, double flags[2]) {
 void Engine::post_force() {
   if (c_.run.integrator != Integrator::VelocityVerlet) return;
   ScopedPhase s(timers_, Phase::Integrate);
-  const double h = 0.5 * c_.run.dt;
+  const double dt = c_.run.dt, h = 0.5 * dt;
+  if (forcing_) {
+    auto& P = p_;
+    for (std::size_t i = 0; i < P.n_owned; ++i) {
+      const coupling::Kick kk =
+          coupling::evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
+                             {P.fl_k[i], P.fl_ku[i]}, {k1_[i], ku1_[i]}, dt);
+      P.v[i] = kk.v;
+      P.fl_j[i] += P.mass[i] * kk.dv_drag;
+      P.fl_k[i] = k1_[i], P.fl_ku[i] = ku1_[i];
+      P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
+    }
+    return;
+  }
   for (std::size_t i = 0; i < p_.n_owned; ++i) {
     p_.v[i] += (h * p_.inv_mass[i]) * p_.f[i];
     p_.w[i] += (h * p_.inv_inertia[i]) * p_.t[i];
@@ -382,6 +415,38 @@ void Engine::compute_forces() {
     pair_forces<true>(), wall_forces<true>();
   else
     pair_forces<false>(), wall_forces<false>();
+  if (forcing_) evaluate_fluid(false);
+}
+
+void Engine::evaluate_fluid(bool refresh) {
+  ScopedPhase s(timers_, Phase::Coupling);
+  auto& P = p_;
+  const std::size_t n = P.n_owned;
+  k1_.resize(n), ku1_.resize(n), vslip_.resize(n);
+  if (refresh) { // fixed positions: the slip velocity is v; f holds the old fluid force fp_
+    fp_.resize(n, Vec3::Zero());
+    for (std::size_t i = 0; i < n; ++i) vslip_[i] = P.v[i], P.f[i] -= fp_[i];
+    forcing_->evaluate(P, vslip_.data(), P.fl_k.data(), P.fl_ku.data(), fp_.data());
+    for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
+    return;
+  }
+  // after pre_force: v holds (v^n + v_pred)/2 and fl_v0 holds v^n, so v_pred = 2 v - v^n
+  for (std::size_t i = 0; i < n; ++i) vslip_[i] = 2.0 * P.v[i] - P.fl_v0[i];
+  fp_.resize(n);
+  forcing_->evaluate(P, vslip_.data(), k1_.data(), ku1_.data(), fp_.data());
+  for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
+}
+
+void Engine::attach_fluid(FluidForcing* forcing, bool evaluate_now) {
+  if (!p_.fluid())
+    throw std::logic_error("Engine::attach_fluid: the case is not coupled (no fluid state)");
+  forcing_ = forcing;
+  fp_.assign(p_.n_owned, Vec3::Zero()); // set-up: f holds no fluid force yet
+  if (evaluate_now) refresh_fluid();
+}
+
+void Engine::refresh_fluid() {
+  if (forcing_) evaluate_fluid(true);
 }
 
 void Engine::check_watchdogs(double disp2, double flags[3]) {

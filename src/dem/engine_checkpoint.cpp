@@ -39,6 +39,12 @@ void Engine::save(io::CheckpointWriter& w) const {
                                                                      {"w_prev", &p_.w_prev}};
     for (const auto& [name, v] : hist) w.block(fmt::format("dem/{}", name), flat(*v), n, 3);
   }
+  if (p_.fluid()) { // drag state of a coupled run
+    const std::pair<const char*, const std::vector<Vec3>*> fl[] = {
+        {"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}};
+    for (const auto& [name, v] : fl) w.block(fmt::format("dem/{}", name), flat(*v), n, 3);
+    w.block("dem/fl_k", p_.fl_k.data(), n);
+  }
   // lists of this layout, slot by slot
   w.block("dem/pair_i", pairs_.i);
   w.block("dem/pair_j", pairs_.j);
@@ -91,6 +97,10 @@ void Engine::save(io::CheckpointWriter& w) const {
 bool Engine::restore(const io::CheckpointReader& r) {
   dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, derived_.ghost_cutoff);
   ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, derived_.ghost_cutoff);
+  if (r.has("dem/fl_k") != p_.fluid())
+    throw InputError(fmt::format("restart file {}: it was written by a {} run, this case is {}",
+                                 r.path(), p_.fluid() ? "particle-only" : "coupled",
+                                 p_.fluid() ? "coupled" : "particle-only"));
   if (r.has("dem/a_prev") != p_.ab2())
     throw InputError(fmt::format("restart file {}: it was written with {} Adams-Bashforth "
                                  "history, this case's integrator is {}",
@@ -140,6 +150,12 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
                              {"v_prev", &p_.v_prev},
                              {"alpha_prev", &p_.alpha_prev},
                              {"w_prev", &p_.w_prev}});
+  if (p_.fluid()) {
+    vecs.insert(vecs.end(),
+                {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
+    r.read_block("dem/fl_k", me, 1, d);
+    std::copy(d.begin(), d.begin() + std::ptrdiff_t(n), p_.fl_k.begin());
+  }
   for (const auto& [name, v] : vecs) {
     r.read_block(fmt::format("dem/{}", name), me, 3, d);
     unflat(d, *v, 0, n);
@@ -206,10 +222,16 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
                              {"v_prev", &p_.v_prev},
                              {"alpha_prev", &p_.alpha_prev},
                              {"w_prev", &p_.w_prev}});
-  const std::pair<const char*, std::vector<double>*> scal[] = {{"radius", &p_.radius},
-                                                               {"mass", &p_.mass},
-                                                               {"inv_mass", &p_.inv_mass},
-                                                               {"inv_inertia", &p_.inv_inertia}};
+  std::vector<std::pair<const char*, std::vector<double>*>> scal = {
+      {"radius", &p_.radius},
+      {"mass", &p_.mass},
+      {"inv_mass", &p_.inv_mass},
+      {"inv_inertia", &p_.inv_inertia}};
+  if (p_.fluid()) {
+    vecs.insert(vecs.end(),
+                {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
+    scal.push_back({"fl_k", &p_.fl_k});
+  }
   for (std::int64_t a = 0; a < total; a += kChunk) {
     const std::int64_t m = std::min(kChunk, total - a);
     r.read("dem/x", a, m, 3, x);

@@ -9,6 +9,7 @@ void ParticleStore::resize(std::size_t n) {
   inv_inertia.resize(n), x.resize(n), v.resize(n), w.resize(n), f.resize(n), t.resize(n);
   x0.resize(n);
   if (ab2_) a_prev.resize(n), v_prev.resize(n), alpha_prev.resize(n), w_prev.resize(n);
+  if (fluid_) fl_v0.resize(n), fl_a0.resize(n), fl_k.resize(n), fl_ku.resize(n), fl_j.resize(n);
 }
 
 void ParticleStore::reserve(std::size_t n) {
@@ -16,25 +17,28 @@ void ParticleStore::reserve(std::size_t n) {
   inv_inertia.reserve(n), x.reserve(n), v.reserve(n), w.reserve(n), f.reserve(n), t.reserve(n);
   x0.reserve(n);
   if (ab2_) a_prev.reserve(n), v_prev.reserve(n), alpha_prev.reserve(n), w_prev.reserve(n);
+  if (fluid_)
+    fl_v0.reserve(n), fl_a0.reserve(n), fl_k.reserve(n), fl_ku.reserve(n), fl_j.reserve(n);
 }
 
 namespace {
-template <class F> void each_field(ParticleStore& p, bool ab2, F&& f) {
+template <class F> void each_field(ParticleStore& p, F&& f) {
   f(p.id), f(p.type), f(p.radius), f(p.mass), f(p.inv_mass), f(p.inv_inertia);
   f(p.x), f(p.v), f(p.w), f(p.f), f(p.t), f(p.x0);
-  if (ab2) f(p.a_prev), f(p.v_prev), f(p.alpha_prev), f(p.w_prev);
+  if (p.ab2()) f(p.a_prev), f(p.v_prev), f(p.alpha_prev), f(p.w_prev);
+  if (p.fluid()) f(p.fl_v0), f(p.fl_a0), f(p.fl_k), f(p.fl_ku), f(p.fl_j);
 }
 } // namespace
 
 void ParticleStore::ensure_capacity(std::size_t n) {
   if (n <= x.capacity()) return;
   const std::size_t cap = n + n / 20 + 16;
-  each_field(*this, ab2_, [&](auto& arr) { arr.reserve(cap); });
+  each_field(*this, [&](auto& arr) { arr.reserve(cap); });
 }
 
 void ParticleStore::compact() {
   const std::size_t n = size(), cap = n + n / 20 + 16;
-  each_field(*this, ab2_, [&](auto& arr) {
+  each_field(*this, [&](auto& arr) {
     if (arr.capacity() > cap) {
       std::remove_reference_t<decltype(arr)> fresh;
       fresh.reserve(cap);
@@ -60,6 +64,8 @@ std::size_t ParticleStore::add(std::int64_t gid, int ty, double r, double densit
   set_mass(i, r, density);
   x[i] = pos, v[i] = vel, w[i] = omega, f[i].setZero(), t[i].setZero(), x0[i] = pos;
   if (ab2_) a_prev[i].setZero(), v_prev[i] = vel, alpha_prev[i].setZero(), w_prev[i] = omega;
+  if (fluid_)
+    fl_v0[i] = vel, fl_a0[i].setZero(), fl_k[i] = 0, fl_ku[i].setZero(), fl_j[i].setZero();
   ++n_owned;
   return i;
 }
@@ -72,6 +78,10 @@ void ParticleStore::copy(std::size_t from, std::size_t to) {
   if (ab2_) {
     a_prev[to] = a_prev[from], v_prev[to] = v_prev[from];
     alpha_prev[to] = alpha_prev[from], w_prev[to] = w_prev[from];
+  }
+  if (fluid_) {
+    fl_v0[to] = fl_v0[from], fl_a0[to] = fl_a0[from], fl_k[to] = fl_k[from];
+    fl_ku[to] = fl_ku[from], fl_j[to] = fl_j[from];
   }
 }
 
@@ -95,6 +105,10 @@ void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm) {
   if (ab2_) {
     apply(a_prev, perm, tmp_v_), apply(v_prev, perm, tmp_v_);
     apply(alpha_prev, perm, tmp_v_), apply(w_prev, perm, tmp_v_);
+  }
+  if (fluid_) {
+    apply(fl_v0, perm, tmp_v_), apply(fl_a0, perm, tmp_v_), apply(fl_k, perm, tmp_d_);
+    apply(fl_ku, perm, tmp_v_), apply(fl_j, perm, tmp_v_);
   }
 }
 

@@ -52,7 +52,7 @@ void destroy(Vec& v) {
 } // namespace
 
 Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec)
-    : comm_(comm), case_(c), f_(c.fluid), grid_(dec) {
+    : comm_(comm), case_(c), f_(c.fluid), grid_(dec), coupled_(c.coupling.enabled) {
   DM cdm = grid_.cell_dm();
   p_ = create_global(cdm), p_loc_ = create_local(cdm);
   pc_ = create_global(cdm), pc_loc_ = create_local(cdm);
@@ -95,6 +95,7 @@ Solver::~Solver() {
   }
   destroy(p_), destroy(p_loc_), destroy(pc_), destroy(pc_loc_), destroy(eps_), destroy(eps_loc_);
   destroy(eps_old_), destroy(eps_old_loc_), destroy(beta_), destroy(beta_loc_), destroy(bp_);
+  destroy(eps_next_);
   if (Ap_) MatDestroy(&Ap_);
   if (kspp_) KSPDestroy(&kspp_);
   if (nullspace_) MatNullSpaceDestroy(&nullspace_);
@@ -518,7 +519,9 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
         if (beta) {
           const double bm = (*beta)(fm) / (e(fm) * e(fm));
           const double bp = outlet ? bm : (*beta)(f) / (e(f) * e(f));
-          ap += ef * ef * 0.5 * (bm + bp) * vol;
+          const double drag = ef * ef * 0.5 * (bm + bp) * vol;
+          ap += drag;
+          if (coupled_) b += drag * uold(f); // -beta (u - u^n): see force_density()
         }
         sum_ap += ap;
         // -- implicit under-relaxation (Patankar): ap/alpha, b += (1-alpha)/alpha ap u*
@@ -643,10 +646,30 @@ void Solver::apply_timeline(double t) {
   outlet_pressure_ = p_out;
 }
 
+void Solver::set_voidage_now(Vec eps) {
+  PX_CHECK_PETSC(VecCopy(eps, eps_));
+  PX_CHECK_PETSC(VecCopy(eps, eps_old_));
+  to_local(grid_.cell_dm(), eps_, eps_loc_);
+  to_local(grid_.cell_dm(), eps_old_, eps_old_loc_);
+  fill_voidage_ghosts();
+}
+
+void Solver::set_next_voidage(Vec eps) {
+  if (!eps_next_) eps_next_ = create_global(grid_.cell_dm());
+  PX_CHECK_PETSC(VecCopy(eps, eps_next_));
+}
+
 void Solver::begin_step(double t_new) {
   apply_timeline(t_new); // once per step, before set_boundary_values() sets the inlet velocity
   PX_CHECK_PETSC(VecCopy(eps_, eps_old_));
-  set_prescribed_voidage(t_new, eps_);
+  if (coupled_) {
+    if (eps_next_) PX_CHECK_PETSC(VecCopy(eps_next_, eps_));
+    for (int c = 0; c < 3; ++c)
+      if (force_[c]) to_local(grid_.cell_dm(), force_[c], force_loc_[c]);
+    if (beta_) to_local(grid_.cell_dm(), beta_, beta_loc_);
+  } else {
+    set_prescribed_voidage(t_new, eps_);
+  }
   to_local(grid_.cell_dm(), eps_, eps_loc_);
   to_local(grid_.cell_dm(), eps_old_, eps_old_loc_);
   fill_voidage_ghosts();

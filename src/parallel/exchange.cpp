@@ -124,6 +124,9 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
     pk.put(p.x[i]), pk.put(p.v[i]), pk.put(p.w[i]), pk.put(p.f[i]), pk.put(p.t[i]);
     if (p.ab2())
       pk.put(p.a_prev[i]), pk.put(p.v_prev[i]), pk.put(p.alpha_prev[i]), pk.put(p.w_prev[i]);
+    if (p.fluid())
+      pk.put(p.fl_v0[i]), pk.put(p.fl_a0[i]), pk.put(p.fl_k[i]), pk.put(p.fl_ku[i]),
+          pk.put(p.fl_j[i]);
     const std::int64_t hb = hist.offset[i], he = hist.offset[i + 1];
     pk.put(std::int64_t(he - hb));
     for (auto q = hb; q < he; ++q) pk.put(hist.partner[q]), pk.put(hist.shear[q]);
@@ -190,6 +193,9 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
       if (p.ab2())
         p.a_prev[i] = u.vec(), p.v_prev[i] = u.vec(), p.alpha_prev[i] = u.vec(),
         p.w_prev[i] = u.vec();
+      if (p.fluid())
+        p.fl_v0[i] = u.vec(), p.fl_a0[i] = u.vec(), p.fl_k[i] = u.get<double>(),
+        p.fl_ku[i] = u.vec(), p.fl_j[i] = u.vec();
       const auto nh = u.get<std::int64_t>();
       for (std::int64_t h = 0; h < nh; ++h) {
         hist.partner.push_back(u.get<std::int64_t>());

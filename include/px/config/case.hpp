@@ -2,6 +2,7 @@
 /// \file The validated case: typed, immutable parameter structs read from a TOML case file
 /// (docs/case-reference.md documents every key). Everything here is checked before any time
 /// stepping; a bad value throws px::InputError naming file, line, key, value and what is allowed.
+#include "px/config/coupling.hpp"
 #include "px/config/fluid.hpp"
 #include "px/config/timeline.hpp"
 #include "px/core/vec.hpp"
@@ -135,6 +136,8 @@ struct Case {
   Output output;
   Watchdog watchdog;
   Fluid fluid; ///< [fluid]; fluid.enabled is false when the section is absent
+  /// [coupling]; coupling.enabled when the case has both [fluid] and [[particles]]
+  Coupling coupling;
   /// [[timeline]] events in file order (inactive ones included)
   std::vector<Event> timeline;
 

@@ -1,12 +1,15 @@
 #pragma once
-/// \file The proposed `[coupling]` section of a case (voidage part, physics.md §7). Not read
-/// from case files yet: the case reader still refuses fluid + particles, and the coupled solver
-/// (a later issue) will read this table and pass the struct to coupling::VoidageMesh. Proposed
-/// keys, defaults and ranges (docs/design.md, "Coupling: voidage"):
-///   voidage_method = "cube" | "centre"   ("cube")  deposit of particle volume (§7.2 / §7.1)
-///   voidage_ratio  = n or [nx, ny, nz]   (1)       voidage cell edge / fluid cell edge (§7.3)
-///   voidage_floor  = 0.3                 (0, 1)    closures see max(eps, floor) (§7.5)
-///   voidage_abort  = 0.05                [0, floor) stop the run below this voidage
+/// \file The `[coupling]` section of a case (physics.md §1.2, §3, §7): read when a case has
+/// both [fluid] and [[particles]]. Keys, defaults and ranges (docs/case-reference.md):
+///   voidage_method   = "cube" | "centre"  ("cube")  deposit of particle volume (§7.2 / §7.1)
+///   voidage_ratio    = n or [nx, ny, nz]  (1)       voidage cell edge / fluid cell edge (§7.3)
+///   voidage_floor    = 0.3                (0, 1)    closures see max(eps, floor) (§7.5)
+///   voidage_abort    = 0.05               [0, floor) stop the run below this voidage
+///   drag             = "di-felice" | "ergun-wen-yu" | "gidaspow" | "beetstra"
+///   drag_min_voidage = 0.25               (0, 1)
+///   dtratio          = 1                  [1, 10000] particle steps per fluid step
+#include "px/config/drag.hpp"
+
 #include <array>
 #include <string>
 
@@ -20,12 +23,18 @@ inline const char* name(VoidageMethod m) {
 }
 
 struct Coupling {
+  /// true when the case has [fluid] and [[particles]] (the two-way coupled solver runs)
+  bool enabled = false;
   VoidageMethod voidage_method = VoidageMethod::Cube;
   /// Voidage cell edge over fluid cell edge per axis (thesis CELLRATIO, >= 1): a voidage cell
   /// holds ratio[0] x ratio[1] x ratio[2] fluid cells [-].
   std::array<int, 3> voidage_ratio{1, 1, 1};
   double voidage_floor = 0.3;  ///< fluid-cell voidage is clipped up to this for the closures [-]
   double voidage_abort = 0.05; ///< a fluid cell below this stops the run [-]
+  Drag drag;                   ///< drag law and its voidage clamp
+  /// Particle (DEM) steps per fluid step: the fluid step is dtratio * run.dt and the exchange
+  /// is averaged over the sub-steps (thesis DTRATIO) [-].
+  int dtratio = 1;
 };
 
 /// Throws InputError naming the key, its value and the allowed range (coupling.voidage_*).

@@ -7,7 +7,20 @@
 
 namespace px {
 
-enum class Phase : int { Neighbor = 0, Contacts, Walls, Integrate, Comm, Diagnostics, Count };
+/// Phases of the time loop. The last three are those of a coupled run: particle-side fluid
+/// forces (sampling, drag laws), voidage and exchange deposit, and the fluid step.
+enum class Phase : int {
+  Neighbor = 0,
+  Contacts,
+  Walls,
+  Integrate,
+  Comm,
+  Diagnostics,
+  Coupling,
+  Voidage,
+  Fluid,
+  Count
+};
 
 class PhaseTimers {
 public:

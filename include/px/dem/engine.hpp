@@ -24,6 +24,18 @@ class CheckpointReader;
 
 namespace px::dem {
 
+/// The fluid's forces on the particles of a coupled run (coupling::ParticleCoupling implements
+/// it). One virtual call per force evaluation, never per particle.
+class FluidForcing {
+public:
+  virtual ~FluidForcing() = default;
+  /// For the owned particles [0, p.n_owned) at their current positions: the non-drag fluid
+  /// force fp [N] (model A: -V grad P) and the drag state k = beta/m [1/s], ku = k u [m/s^2]
+  /// with beta from the slip u - v_slip[i] (u: fluid velocity at the particle).
+  virtual void evaluate(const ParticleStore& p, const Vec3* v_slip, double* k, Vec3* ku,
+                        Vec3* fp) = 0;
+};
+
 /// Global scalars of the particle state (collective to compute).
 struct Stats {
   std::int64_t n = 0;              ///< particles
@@ -77,6 +89,17 @@ public:
   void write_state_csv(const std::string& path) const;
   /// Force a neighbour rebuild (migration, ghosts, lists) before the next force evaluation.
   void rebuild();
+
+  /// Coupled runs (the store has the fluid state): attach the fluid forcing and, with
+  /// `evaluate_now` (set-up; a restart has it in its forces already), evaluate it at the
+  /// current state (refresh_fluid()). From then on every step integrates the particles with
+  /// the exponential velocity Verlet of coupling/relaxation.hpp: the drag is exact relaxation
+  /// over the step, so dt is not limited by the particle relaxation time.
+  void attach_fluid(FluidForcing* forcing, bool evaluate_now);
+  /// After the fluid changed (a fluid step) at fixed positions: re-evaluate the drag state and
+  /// replace the last non-drag fluid force in f by the new one, with the current v as the slip
+  /// velocity. Local to each rank.
+  void refresh_fluid();
 
   /// Write the particle state with everything that sets an order of summation (storage order,
   /// pair, wall and ghost lists, last forces, integrator history, counters) into `w`, and the
@@ -137,6 +160,13 @@ private:
   std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
   bool resumed_ = false;           ///< restored: run() continues the diagnostics file
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
+  /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force
+  /// evaluation to the next; never migrated) the new drag state, the slip velocity and the
+  /// last non-drag fluid force.
+  FluidForcing* forcing_ = nullptr;
+  std::vector<double> k1_;
+  std::vector<Vec3> ku1_, vslip_, fp_;
+  void evaluate_fluid(bool refresh);
   bool active_wall_[6] = {false, false, false, false, false, false};
   int rank_ = 0;
   /// Gravity events (physics.md §10). gravity_ is the g of the next force evaluation, set from

@@ -5,6 +5,7 @@
 ///   - refreshed each step: x, v, w of ghosts (forward communication)
 ///   - moved on migration : all owned fields, contact history, integrator history
 ///   - never communicated : f, t (newton off: a rank computes the forces on its own particles)
+///   - coupled runs only  : the fluid-drag state (fl_*), moved on migration like the AB2 history
 #include "px/core/vec.hpp"
 
 #include <cstdint>
@@ -23,8 +24,10 @@ struct HistoryRows {
 
 class ParticleStore {
 public:
-  /// `ab2_history`: allocate Adams-Bashforth history arrays (only when that integrator runs).
-  explicit ParticleStore(bool ab2_history = false) : ab2_(ab2_history) {}
+  /// `ab2_history`: allocate Adams-Bashforth history arrays (only when that integrator runs);
+  /// `fluid_state`: allocate the drag state of a coupled run (only with a fluid).
+  explicit ParticleStore(bool ab2_history = false, bool fluid_state = false)
+      : ab2_(ab2_history), fluid_(fluid_state) {}
 
   std::size_t n_owned = 0, n_ghost = 0;
   std::size_t size() const { return n_owned + n_ghost; }
@@ -36,6 +39,14 @@ public:
   std::vector<Vec3> x0; ///< position at the last neighbour rebuild (owned)
   std::vector<Vec3> a_prev, v_prev, alpha_prev, w_prev; ///< Adams-Bashforth 2 history (owned)
   bool ab2() const { return ab2_; }
+  /// Drag state of the exponential velocity Verlet of a coupled run (coupling/relaxation.hpp),
+  /// owned particles; it lives across a migration, so it moves with the particle:
+  std::vector<Vec3> fl_v0;  ///< v^n at the start of the step (pre_force to post_force) [m/s]
+  std::vector<Vec3> fl_a0;  ///< non-drag acceleration a^n of the start of the step [m/s^2]
+  std::vector<double> fl_k; ///< drag rate k = beta/m of the current time level [1/s]
+  std::vector<Vec3> fl_ku;  ///< k u (u: fluid velocity at the particle) [m/s^2]
+  std::vector<Vec3> fl_j;   ///< drag impulse received since the last fluid step [kg m/s]
+  bool fluid() const { return fluid_; }
 
   /// Resize every array to hold `n` particles (owned + ghost); keeps existing content.
   void resize(std::size_t n);
@@ -56,7 +67,7 @@ public:
   void permute_owned(const std::vector<std::uint32_t>& perm);
 
 private:
-  bool ab2_;
+  bool ab2_, fluid_;
   std::vector<std::int64_t> tmp_i64_;
   std::vector<double> tmp_d_;
   std::vector<Vec3> tmp_v_;

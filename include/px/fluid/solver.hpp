@@ -93,9 +93,20 @@ public:
   /// Owned cells' voidage, pressure and cell-centre velocity (mean of the two faces, 3 per
   /// cell), x fastest, for output. Collective (refreshes the face halos).
   void pack_cell_fields(std::vector<double>& eps, std::vector<double>& p, std::vector<double>& u);
-  /// Source fields a coupling (or a test) may fill; allocated on first request.
+  /// Source fields a coupling (or a test) may fill; allocated on first request. In a coupled
+  /// case (coupling.enabled) they are re-read at the start of every step, and the drag term is
+  /// -beta (u - u^n), u^n the velocity at the start of the step: an implicit estimate of how
+  /// the exchange changes with the fluid's change over the step (the coupling gives the same
+  /// momentum back to the particles), zero in a steady state.
   Vec force_density(int c);
   Vec drag_coefficient();
+  /// Coupled cases: the voidage from the particles. set_voidage_now() replaces eps and its
+  /// old-time copy (set-up); set_next_voidage() is eps at the end of the next step (the old
+  /// copy becomes the current eps). `eps` is a global vector of grid().cell_dm().
+  void set_voidage_now(Vec eps);
+  void set_next_voidage(Vec eps);
+  /// Face velocity component c at the start of the last step (global vector of face_dm(c)).
+  Vec velocity_old(int c) const { return u_old_[c]; }
   /// Mean pressure over the owned cells of layer k (collective) [Pa].
   double layer_mean_pressure(int k) const;
   /// Inflow mass rate at the current inlet factor [kg/s] (0 without an inlet).
@@ -161,6 +172,8 @@ private:
   double time_ = 0;
   std::int64_t nsteps_ = 0;
   bool has_ergun_ = false;
+  bool coupled_ = false;          // coupling.enabled: voidage and sources come from outside
+  Vec eps_next_ = nullptr;        // coupled: the voidage of the next step
   timeline::Timeline timeline_;
   Vec3 gravity_{0, 0, 0};      // run.gravity or its timeline value at the current step [m/s^2]
   double outlet_pressure_ = 0; // fluid outlet pressure or its timeline value [Pa]

@@ -1,0 +1,110 @@
+#pragma once
+/// \file The two-way coupled CFD-DEM solver (physics.md §1.2 "model A", §3, §7; docs/design.md,
+/// "Coupled time step"). One fluid step of size dtratio * dt:
+///   1. dtratio particle steps (dem::Engine) with the fluid fields of the start of the step.
+///      Every force evaluation samples voidage, velocity and pressure gradient at the particle
+///      centres (FieldSampler) and gives each particle -V grad P and its drag; the drag enters
+///      the exponential velocity Verlet (coupling/relaxation.hpp) as exact relaxation, so dt is
+///      not limited by the particle relaxation time. Each particle sums the drag impulse J_i it
+///      actually received.
+///   2. The voidage of the new positions (VoidageMesh, floor and watchdog).
+///   3. Exchange to the fluid cells by cloud-in-cell weights W (the transpose of trilinear
+///      interpolation from cell centres): the force density -sum W J_i / (dt_f V) (action =
+///      reaction for the exchange averaged over the sub-steps) and the implicit coefficient
+///      B = sum W m_i q_i / (dt_f V), q_i = 1 - exp(-k_i dt_f) (k = beta/m).
+///   4. The fluid step with the new voidage and the drag term -B (u - u^n) (fluid::Solver).
+///   5. Each particle gets q_i (u^{n+1} - u^n) at its centre: the momentum the implicit term
+///      took from the fluid, so the pair conserves momentum; then the particles' drag state and
+///      pressure force are re-evaluated with the new fields.
+/// In a 0-D model (one fluid, one particle cloud) the slip then decays by the factor
+/// (1 - q) M_f / (M_f + q M_p) per fluid step: monotone and stable for any dt_f beta / (eps
+/// rho_f), and the total momentum is conserved exactly.
+#include "px/config/case.hpp"
+#include "px/core/timers.hpp"
+#include "px/coupling/sampler.hpp"
+#include "px/coupling/voidage.hpp"
+#include "px/dem/engine.hpp"
+#include "px/fluid/solver.hpp"
+
+#include <array>
+#include <memory>
+#include <string>
+
+namespace px::io {
+class CheckpointReader;
+}
+
+namespace px::coupling {
+
+/// Momentum bookkeeping of the last fluid step, summed over ranks (collective to read).
+struct ExchangeReport {
+  Vec3 drag_impulse{0, 0, 0};      ///< sum of J_i over the step [kg m/s]
+  Vec3 implicit_impulse{0, 0, 0};  ///< sum of m q Δu given back to the particles [kg m/s]
+  VoidageReport voidage;           ///< floor and minimum of the fluid voidage
+  fluid::StepReport fluid;         ///< the fluid step
+};
+
+class CoupledSolver final : private dem::FluidForcing {
+public:
+  CoupledSolver(MPI_Comm comm, const config::Case& c, bool quiet = false);
+  ~CoupledSolver() override;
+  CoupledSolver(const CoupledSolver&) = delete;
+  CoupledSolver& operator=(const CoupledSolver&) = delete;
+
+  /// Place the particles, initialise the fluid (hydrostatic pressure, inlet), compute the
+  /// voidage of the bed and the initial particle forces. Collective.
+  void setup();
+  /// Instead of setup(): continue from a checkpoint of a coupled run. Returns true when the
+  /// particles continue on the layout that wrote it (bit for bit).
+  bool restore(const io::CheckpointReader& r);
+  /// Advance one particle step; every dtratio-th also advances the fluid (steps 2-5 above).
+  /// Returns true when it did. Collective.
+  bool step();
+  /// The fluid step after the particle sub-steps (steps 2-5); called by step().
+  void fluid_step();
+
+  dem::Engine& engine() { return engine_; }
+  const dem::Engine& engine() const { return engine_; }
+  fluid::Solver& fluid() { return *fluid_; }
+  const fluid::Solver& fluid() const { return *fluid_; }
+  const VoidageMesh& voidage_mesh() const { return *voidage_; }
+  const ExchangeReport& last_exchange() const { return report_; }
+  /// Fluid voidage (global vector of the fluid cell DM) as last computed from the particles.
+  Vec fluid_voidage() const { return eps_f_; }
+  /// Fluid momentum sum over faces of rho eps_f u vol, per component [kg m/s] (collective).
+  Vec3 fluid_momentum() const;
+  /// Seconds spent in the voidage and exchange, and in the fluid solver (this rank).
+  const PhaseTimers& timers() const { return timers_; }
+  std::int64_t fluid_steps() const { return fluid_->step_count(); }
+
+private:
+  void evaluate(const dem::ParticleStore& p, const Vec3* v_slip, double* k, Vec3* ku,
+                Vec3* fp) override;
+  void make_fluid();
+  void bind_fields();
+  void compute_voidage();
+  void deposit_exchange();
+  void kick_particles();
+
+  MPI_Comm comm_;
+  const config::Case& c_;
+  dem::Engine engine_;
+  std::unique_ptr<fluid::Solver> fluid_;
+  std::unique_ptr<VoidageMesh> voidage_;
+  std::unique_ptr<FieldSampler> sampler_, dsampler_;
+  DM xdm_ = nullptr; ///< dof 4 on the fluid cells: exchange force (3) and coefficient B
+  Vec x_glob_ = nullptr, x_loc_ = nullptr;
+  Vec eps_f_ = nullptr, eps_l_ = nullptr, p_l_ = nullptr;
+  std::array<Vec, 3> u_l_{}, du_g_{}, du_l_{};
+  std::array<Vec, 3> base_force_{}; ///< user [[fluid.sources]] force, if any
+  ExchangeReport report_;
+  PhaseTimers timers_;
+  int dtratio_ = 1;
+};
+
+/// A coupled run of a case: set up (or restore from `restart`, a path or "latest"), then step
+/// to run.steps with progress lines, diagnostics (particles and fluid), frames and checkpoints.
+fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
+                                   const std::string& restart = "");
+
+} // namespace px::coupling

@@ -1,0 +1,67 @@
+/// The [coupling] section: read, validate, describe (physics.md §1.2, §3, §7).
+#include "sections.hpp"
+
+#include <fmt/format.h>
+
+namespace px::config {
+
+void read_coupling(Table& top, Case& c) {
+  Coupling& k = c.coupling;
+  k.enabled = c.fluid.enabled && c.ntypes() > 0;
+  if (!k.enabled) {
+    if (top.has("coupling"))
+      top.fail("coupling", "is given but the case does not have both a [fluid] section and "
+                           "[[particles]]: the coupling joins the two");
+    return;
+  }
+  Table t = top.sub("coupling");
+  k.voidage_method =
+      t.choice("voidage_method", "cube", {"cube", "centre"}) == "cube" ? VoidageMethod::Cube
+                                                                       : VoidageMethod::Centre;
+  if (t.is_array("voidage_ratio")) {
+    const auto r = t.integers("voidage_ratio", 3, std::nullopt, Range{1, 64});
+    k.voidage_ratio = {int(r[0]), int(r[1]), int(r[2])};
+  } else {
+    const int r = int(t.integer("voidage_ratio", 1, Range{1, 64}));
+    k.voidage_ratio = {r, r, r};
+  }
+  k.voidage_floor = t.real("voidage_floor", 0.3, Range{0, 1, true, true});
+  k.voidage_abort = t.real("voidage_abort", 0.05, Range{0, 1, false, true});
+  if (k.voidage_abort >= k.voidage_floor)
+    t.fail("voidage_abort", fmt::format("= {} must lie below voidage_floor = {}: the run stops "
+                                        "below the abort threshold, the closures see the floor",
+                                        k.voidage_abort, k.voidage_floor));
+  std::vector<std::string> laws(kDragLawNames.begin(), kDragLawNames.end());
+  k.drag.law = *drag_law_from_name(t.choice("drag", "di-felice", laws));
+  k.drag.min_voidage = t.real("drag_min_voidage", 0.25, Range{0, 1, true, true});
+  k.dtratio = int(t.integer("dtratio", 1, Range{1, 10000}));
+  t.finish();
+  validate(k);
+  if (c.run.steps % k.dtratio != 0)
+    top.fail("run", fmt::format("steps = {} is not a multiple of coupling.dtratio = {}: the run "
+                                "ends on a fluid step",
+                                c.run.steps, k.dtratio));
+  const auto& v = c.fluid.voidage;
+  if (v.value != 1.0 || !v.regions.empty() || v.random || v.wave_amplitude > 0)
+    top.fail("fluid", "has a prescribed [fluid.voidage] but the case has particles: the voidage "
+                      "comes from the particles (remove [fluid.voidage])");
+  for (const auto& src : c.fluid.sources)
+    if (src.kind == Source::Kind::Ergun)
+      top.fail("fluid", "has an Ergun [[fluid.sources]] but the case has particles: their drag "
+                        "comes from coupling.drag (a force source is allowed)");
+}
+
+std::string describe_coupling(const Case& c) {
+  const Coupling& k = c.coupling;
+  if (!k.enabled) return "";
+  return fmt::format(
+      "[coupling] drag = {} (voidage clamped to >= {}), model A: -V grad P + drag on particles\n"
+      "           voidage {} method on cells of {} x {} x {} fluid cells, floor {}, abort below "
+      "{}\n"
+      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps\n",
+      name(k.drag.law), k.drag.min_voidage, name(k.voidage_method), k.voidage_ratio[0],
+      k.voidage_ratio[1], k.voidage_ratio[2], k.voidage_floor, k.voidage_abort, k.dtratio,
+      k.dtratio * c.run.dt, c.run.steps / k.dtratio);
+}
+
+} // namespace px::config

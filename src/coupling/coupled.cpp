@@ -1,0 +1,259 @@
+#include "px/coupling/coupled.hpp"
+
+#include "px/core/error.hpp"
+#include "px/coupling/drag.hpp"
+#include "px/fluid/access.hpp"
+#include "px/io/checkpoint.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <petscdmda.h>
+
+namespace px::coupling {
+
+namespace {
+Vec global_of(DM dm) {
+  Vec v;
+  PX_CHECK_PETSC(DMCreateGlobalVector(dm, &v));
+  return v;
+}
+Vec local_of(DM dm) {
+  Vec v;
+  PX_CHECK_PETSC(DMCreateLocalVector(dm, &v));
+  return v;
+}
+void destroy(Vec& v) {
+  if (v) VecDestroy(&v);
+  v = nullptr;
+}
+} // namespace
+
+CoupledSolver::CoupledSolver(MPI_Comm comm, const config::Case& c, bool quiet)
+    : comm_(comm), c_(c), engine_(comm, c, quiet), dtratio_(c.coupling.dtratio) {
+  if (!c.coupling.enabled)
+    throw std::logic_error("CoupledSolver: the case has no fluid or no particles");
+  if (c.run.integrator != config::Integrator::VelocityVerlet)
+    throw InputError(fmt::format("run.integrator = \"{}\": a coupled case integrates the drag by "
+                                 "the exponential velocity Verlet, so it needs \"{}\"",
+                                 config::name(c.run.integrator),
+                                 config::name(config::Integrator::VelocityVerlet)));
+}
+
+CoupledSolver::~CoupledSolver() {
+  sampler_.reset(), dsampler_.reset(); // unbind before the vectors go
+  destroy(x_glob_), destroy(x_loc_), destroy(eps_f_), destroy(eps_l_), destroy(p_l_);
+  for (int k = 0; k < 3; ++k)
+    destroy(u_l_[k]), destroy(du_g_[k]), destroy(du_l_[k]), destroy(base_force_[k]);
+  if (xdm_) DMDestroy(&xdm_);
+}
+
+void CoupledSolver::make_fluid() {
+  fluid_ = std::make_unique<fluid::Solver>(comm_, c_, engine_.decomposition());
+  fluid_->initialize();
+  voidage_ = std::make_unique<VoidageMesh>(engine_.decomposition(), c_.coupling,
+                                           c_.largest_diameter(), c_.skin);
+  const auto& g = fluid_->grid();
+  PX_CHECK_PETSC(DMDACreateCompatibleDMDA(g.cell_dm(), 4, &xdm_));
+  x_glob_ = global_of(xdm_), x_loc_ = local_of(xdm_);
+  eps_f_ = global_of(g.cell_dm()), eps_l_ = local_of(g.cell_dm()), p_l_ = local_of(g.cell_dm());
+  for (int k = 0; k < 3; ++k) {
+    u_l_[k] = local_of(g.face_dm(k)), du_l_[k] = local_of(g.face_dm(k));
+    du_g_[k] = global_of(g.face_dm(k));
+  }
+  // user force sources ([[fluid.sources]] kind "force") stay on top of the exchange
+  bool any_force = false;
+  for (const auto& s : c_.fluid.sources) any_force |= s.kind == config::Source::Kind::Force;
+  for (int k = 0; k < 3 && any_force; ++k) {
+    base_force_[k] = global_of(g.cell_dm());
+    PX_CHECK_PETSC(VecCopy(fluid_->force_density(k), base_force_[k]));
+  }
+  for (int k = 0; k < 3; ++k) fluid_->force_density(k); // the exchange fields, saved and
+  fluid_->drag_coefficient();                           // restored with the fluid
+  sampler_ = std::make_unique<FieldSampler>(g);
+  dsampler_ = std::make_unique<FieldSampler>(g);
+}
+
+void CoupledSolver::setup() {
+  engine_.setup();
+  make_fluid();
+  {
+    ScopedPhase s(timers_, Phase::Voidage);
+    compute_voidage();
+  }
+  fluid_->set_voidage_now(eps_f_);
+  bind_fields();
+  engine_.attach_fluid(this, true);
+}
+
+bool CoupledSolver::restore(const io::CheckpointReader& r) {
+  const bool exact = engine_.restore(r); // forces (pressure force included) and drag state
+  make_fluid();
+  fluid_->restore(r);
+  // the voidage the particles saw since the last fluid step is the fluid's current voidage
+  PX_CHECK_PETSC(VecCopy(fluid_->voidage(), eps_f_));
+  bind_fields();
+  engine_.attach_fluid(this, false);
+  return exact;
+}
+
+void CoupledSolver::compute_voidage() {
+  voidage_->compute(engine_.particles());
+  voidage_->interpolate_to_fluid(fluid_->grid().cell_dm(), eps_f_);
+  const auto& g = fluid_->grid();
+  report_.voidage =
+      watch_voidage(g.cell_dm(), eps_f_, c_.coupling, Vec3(g.h(0), g.h(1), g.h(2)));
+}
+
+void CoupledSolver::bind_fields() {
+  const auto& g = fluid_->grid();
+  sampler_->unbind();
+  fluid::to_local(g.cell_dm(), eps_f_, eps_l_);
+  fluid::to_local(g.cell_dm(), fluid_->pressure(), p_l_);
+  for (int k = 0; k < 3; ++k) fluid::to_local(g.face_dm(k), fluid_->velocity(k), u_l_[k]);
+  sampler_->bind(eps_l_, u_l_, p_l_);
+}
+
+void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, double* k, Vec3* ku,
+                             Vec3* fp) {
+  const double rho = c_.fluid.density, mu = c_.fluid.viscosity;
+  const double lo = c_.coupling.drag.min_voidage;
+  const FieldSampler& S = *sampler_;
+  const std::size_t n = p.n_owned;
+  with_drag_law(c_.coupling.drag.law, [&](auto L) {
+    using Law = decltype(L);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3& x = p.x[i];
+      const double d = 2.0 * p.radius[i];
+      const double eps = std::clamp(S.voidage(x), lo, 1.0);
+      const Vec3 u = S.velocity(x);
+      const double beta = Law::beta({eps, (u - v_slip[i]).norm(), d, rho, mu});
+      k[i] = beta * p.inv_mass[i];
+      ku[i] = k[i] * u;
+      fp[i] = pressure_gradient_force(d, S.pressure_gradient(x));
+    }
+    return 0;
+  });
+}
+
+void CoupledSolver::deposit_exchange() {
+  // Cloud-in-cell onto fluid-cell centres: the transpose of FieldSampler's trilinear
+  // interpolation of cell data, with the same clamping at walls and wrap at periodic sides.
+  const auto& g = fluid_->grid();
+  const auto& P = engine_.particles();
+  const double dtf = dtratio_ * c_.run.dt, vol = g.h(0) * g.h(1) * g.h(2);
+  PX_CHECK_PETSC(VecSet(x_loc_, 0.0));
+  PetscScalar**** a;
+  PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_loc_, &a));
+  double loc[6] = {0, 0, 0, 0, 0, 0};
+  for (std::size_t i = 0; i < P.n_owned; ++i) {
+    std::array<FieldSampler::Axis, 3> ax;
+    for (int k = 0; k < 3; ++k)
+      ax[k] = FieldSampler::axis(P.x[i][k], g.h(k), 0.5, 0, g.n(k) - 1, g.periodic(k));
+    const double q = -std::expm1(-P.fl_k[i] * dtf); // 1 - exp(-k dt_f)
+    const Vec3 f = P.fl_j[i] * (-1.0 / (dtf * vol)); // on the fluid
+    const double b = P.mass[i] * q / (dtf * vol);
+    for (int kk = 0; kk < 3; ++kk) loc[kk] += P.fl_j[i][kk];
+    for (int cz = 0; cz < 2; ++cz)
+      for (int cy = 0; cy < 2; ++cy)
+        for (int cx = 0; cx < 2; ++cx) {
+          const double w = (cx ? ax[0].t : 1 - ax[0].t) * (cy ? ax[1].t : 1 - ax[1].t) *
+                           (cz ? ax[2].t : 1 - ax[2].t);
+          if (w == 0) continue;
+          PetscScalar* cell = a[cz ? ax[2].i1 : ax[2].i0][cy ? ax[1].i1 : ax[1].i0]
+                               [cx ? ax[0].i1 : ax[0].i0];
+          cell[0] += w * f[0], cell[1] += w * f[1], cell[2] += w * f[2], cell[3] += w * b;
+        }
+  }
+  PX_CHECK_PETSC(DMDAVecRestoreArrayDOF(xdm_, x_loc_, &a));
+  PX_CHECK_PETSC(VecSet(x_glob_, 0.0));
+  PX_CHECK_PETSC(DMLocalToGlobalBegin(xdm_, x_loc_, ADD_VALUES, x_glob_));
+  PX_CHECK_PETSC(DMLocalToGlobalEnd(xdm_, x_loc_, ADD_VALUES, x_glob_));
+  for (int k = 0; k < 3; ++k) {
+    Vec fd = fluid_->force_density(k);
+    PX_CHECK_PETSC(VecStrideGather(x_glob_, k, fd, INSERT_VALUES));
+    if (base_force_[k]) PX_CHECK_PETSC(VecAXPY(fd, 1.0, base_force_[k]));
+  }
+  PX_CHECK_PETSC(VecStrideGather(x_glob_, 3, fluid_->drag_coefficient(), INSERT_VALUES));
+  double glob[3];
+  MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
+  report_.drag_impulse = Vec3(glob[0], glob[1], glob[2]);
+}
+
+void CoupledSolver::kick_particles() {
+  // The implicit part of the fluid's drag, -B (u^{n+1} - u^n), goes back to the particles:
+  // each gets m q (u^{n+1} - u^n) at its centre.
+  const auto& g = fluid_->grid();
+  auto& P = engine_.particles();
+  const double dtf = dtratio_ * c_.run.dt;
+  for (int k = 0; k < 3; ++k) {
+    PX_CHECK_PETSC(VecWAXPY(du_g_[k], -1.0, fluid_->velocity_old(k), fluid_->velocity(k)));
+    fluid::to_local(g.face_dm(k), du_g_[k], du_l_[k]);
+  }
+  dsampler_->bind(nullptr, du_l_, nullptr);
+  double loc[3] = {0, 0, 0};
+  for (std::size_t i = 0; i < P.n_owned; ++i) {
+    const double q = -std::expm1(-P.fl_k[i] * dtf);
+    const Vec3 dv = q * dsampler_->velocity(P.x[i]);
+    P.v[i] += dv;
+    for (int k = 0; k < 3; ++k) loc[k] += P.mass[i] * dv[k];
+    P.fl_j[i].setZero(); // the next fluid step's impulses start here
+  }
+  dsampler_->unbind();
+  double glob[3];
+  MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
+  report_.implicit_impulse = Vec3(glob[0], glob[1], glob[2]);
+}
+
+void CoupledSolver::fluid_step() {
+  {
+    ScopedPhase s(timers_, Phase::Voidage);
+    compute_voidage();
+    deposit_exchange();
+  }
+  {
+    ScopedPhase s(timers_, Phase::Fluid);
+    sampler_->unbind();
+    fluid_->set_next_voidage(eps_f_);
+    report_.fluid = fluid_->step(dtratio_ * c_.run.dt);
+  }
+  ScopedPhase s(timers_, Phase::Voidage);
+  kick_particles();
+  bind_fields();
+  engine_.refresh_fluid();
+}
+
+bool CoupledSolver::step() {
+  engine_.step();
+  if (engine_.step_index() % dtratio_ != 0) return false;
+  fluid_step();
+  return true;
+}
+
+Vec3 CoupledSolver::fluid_momentum() const {
+  const auto& g = fluid_->grid();
+  Vec el = local_of(g.cell_dm()); // eps_l_ is bound read-only to the sampler
+  fluid::to_local(g.cell_dm(), fluid_->voidage(), el);
+  fluid::fill_zero_gradient_ghosts(g, el);
+  double loc[3] = {0, 0, 0};
+  {
+  fluid::CellView e(g.cell_dm(), el, true);
+  const double vol = g.h(0) * g.h(1) * g.h(2), rho = c_.fluid.density;
+  for (int c = 0; c < 3; ++c) {
+    fluid::FaceView u(g.face_dm(c), fluid_->velocity(c), true);
+    const auto& b = g.faces(c);
+    for (int k = b.lo[2]; k < b.hi[2]; ++k)
+      for (int j = b.lo[1]; j < b.hi[1]; ++j)
+        for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+          const fluid::Idx q{i, j, k};
+          // a wall face carries no fluid (u = 0 there); half-volume faces are not on walls
+          loc[c] += rho * fluid::face_voidage(e, c, q) * u(q) * vol;
+        }
+  }
+  }
+  VecDestroy(&el);
+  double glob[3];
+  MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
+  return Vec3(glob[0], glob[1], glob[2]);
+}
+
+} // namespace px::coupling

@@ -1,0 +1,154 @@
+/// Coupled time loop of px-hpc: the particle loop of dem::Engine::run (progress, diagnostics.csv,
+/// profiles.csv) with the fluid step, fluid_diagnostics.csv, frames and checkpoints in its hook.
+#include "px/core/error.hpp"
+#include "px/core/log.hpp"
+#include "px/coupling/coupled.hpp"
+#include "px/io/diagnostics.hpp"
+#include "px/io/frames.hpp"
+#include "px/io/restart.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <fmt/format.h>
+#include <memory>
+
+namespace px::coupling {
+
+fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
+                                   const std::string& restart) {
+  Log log(comm);
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  CoupledSolver cs(comm, c);
+  if (restart.empty()) {
+    cs.setup();
+  } else {
+    const auto r = io::open_restart(comm, c, restart);
+    const bool exact = cs.restore(*r);
+    log.infof("restart: {} at step {} (t = {:.9g} s, fluid step {}), written by {} rank(s): {}",
+              r->path(), cs.engine().step_index(), cs.engine().time(), cs.fluid_steps(),
+              r->attr_int("ranks"),
+              exact ? "same layout (the run continues bit for bit)"
+                    : "other layout (the run continues to round-off)");
+  }
+  dem::Engine& engine = cs.engine();
+  fluid::Solver& s = cs.fluid();
+  const auto& g = s.grid();
+  const auto& k = c.coupling;
+  const double dtf = k.dtratio * c.run.dt;
+  log.infof("coupled: {} particles, fluid {} x {} x {} cells, voidage cells of {} x {} x {} fluid "
+            "cells ({}), drag {}, dt {:.4g} s, fluid dt {:.4g} s (dtratio {})",
+            engine.global_count(), g.n(0), g.n(1), g.n(2), k.voidage_ratio[0], k.voidage_ratio[1],
+            k.voidage_ratio[2], config::name(k.voidage_method), config::name(k.drag.law), c.run.dt,
+            dtf, k.dtratio);
+  const std::int64_t first = engine.step_index();
+  // fluid_diagnostics.csv: one row per fluid step that falls on a diagnostics step
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
+  if (rank == 0) {
+    const std::string path = c.output.directory + "/fluid_diagnostics.csv";
+    const bool resume = first > 0 && std::filesystem::exists(path);
+    if (resume) io::resume_csv(path, first);
+    csv.reset(std::fopen(path.c_str(), resume ? "a" : "w"));
+    if (!csv) throw InputError(fmt::format("cannot write {}", path));
+    if (!resume)
+      fmt::print(csv.get(),
+                 "step,time,fluid_step,simple_iterations,momentum_residual,mass_residual,"
+                 "continuity,pressure_ksp_its,p_bottom,p_top,p_inlet,inflow,pressure_drop,"
+                 "min_voidage,clipped_cells,drag_impulse_x,drag_impulse_y,drag_impulse_z,"
+                 "fluid_momentum_z\n");
+  }
+  const std::int64_t diag_every = c.output.diagnostics_every > 0
+                                      ? c.output.diagnostics_every
+                                      : std::max<std::int64_t>(1, c.run.steps / 100);
+  std::unique_ptr<io::FrameWriter> frames;
+  if (c.output.frames_every > 0) {
+    frames = std::make_unique<io::FrameWriter>(comm, c);
+    frames->resume(first > 0 ? first : -1);
+    if (first == 0) frames->write(0, 0.0, &engine.particles(), &s);
+  }
+  io::CheckpointClock clock(comm, c.output, first);
+  std::int64_t last_checkpoint = first;
+  auto checkpoint = [&] {
+    const auto info = io::write_checkpoint(comm, c, engine.decomposition(), engine.step_index(),
+                                           engine.time(), &engine, &s);
+    log.infof("checkpoint: {} ({:.3g} MB, {:.3f} s)", info.path, double(info.bytes) / 1e6,
+              info.seconds);
+    last_checkpoint = engine.step_index();
+    clock.reset();
+  };
+  int stopped = 0;
+  long simple_total = 0, fluid_steps = 0;
+  double fluid_seconds = 0;
+  const double t0 = MPI_Wtime();
+  engine.run(c.run.steps - first, [&] {
+    const std::int64_t q = engine.step_index();
+    bool fluid_now = q % k.dtratio == 0;
+    if (fluid_now) {
+      const double f0 = MPI_Wtime();
+      cs.fluid_step();
+      fluid_seconds += MPI_Wtime() - f0;
+      const auto& rep = cs.last_exchange();
+      simple_total += rep.fluid.iterations, ++fluid_steps;
+      if (q % diag_every == 0 || q == c.run.steps) {
+        const double pb = s.layer_mean_pressure(0), pt = s.layer_mean_pressure(g.n(2) - 1);
+        // the inlet-face pressure by linear extrapolation of the two lowest layers: the exchange
+        // force of the lowest half-cell acts below the first cell centre
+        const double p1 = g.n(2) > 1 ? s.layer_mean_pressure(1) : pb;
+        const double pin = pb + 0.5 * (pb - p1);
+        const Vec3 mom = cs.fluid_momentum();
+        if (csv)
+          fmt::print(csv.get(),
+                     "{},{:.9g},{},{},{:.6e},{:.6e},{:.6e},{},{:.10g},{:.10g},{:.10g},{:.6e},"
+                     "{:.10g},{:.6g},{},{:.9e},{:.9e},{:.9e},{:.9e}\n",
+                     q, engine.time(), s.step_count(), rep.fluid.iterations,
+                     rep.fluid.momentum_residual, rep.fluid.mass_residual, rep.fluid.continuity,
+                     rep.fluid.pressure_ksp_its, pb, pt, pin, s.inflow(),
+                     pin - (g.n(2) > 0 ? s.outlet_pressure() : pt), rep.voidage.min_eps,
+                     rep.voidage.clipped, rep.drag_impulse[0], rep.drag_impulse[1],
+                     rep.drag_impulse[2], mom[2]);
+      }
+    }
+    if (frames && q % c.output.frames_every == 0)
+      frames->write(q, engine.time(), &engine.particles(), &s);
+    const auto due = clock.poll(q);
+    if (due.write) checkpoint();
+    if (due.stop) stopped = due.signal;
+    return !due.stop;
+  });
+  fluid::RunOutcome out;
+  out.stop_signal = stopped;
+  out.loop_seconds = MPI_Wtime() - t0;
+  if (stopped) {
+    log.warnf("stopped on signal {} after step {}: continue with --restart {}", stopped,
+              engine.step_index(),
+              io::checkpoint_path(c.output.directory + "/checkpoints", engine.step_index()));
+    return out;
+  }
+  if (c.output.checkpoint_at_end && last_checkpoint != engine.step_index()) checkpoint();
+  const double steps = double(c.run.steps - first);
+  const double dem_loop = engine.loop_seconds(); // particle steps only (the hook excluded)
+  const auto ct = cs.timers().reduce(comm);
+  log.infof("done: {} particle steps and {} fluid steps of {} particles in {:.3f} s: {:.4g} "
+            "particle-steps/s, {:.2f} SIMPLE iterations per fluid step",
+            c.run.steps - first, fluid_steps, engine.global_count(), out.loop_seconds,
+            out.loop_seconds > 0 ? steps * double(engine.global_count()) / out.loop_seconds : 0.0,
+            fluid_steps ? double(simple_total) / double(fluid_steps) : 0.0);
+  log.infof("cost split (max over ranks): particles (DEM + fluid forces) {:.3f} s, voidage and "
+            "exchange {:.3f} s, fluid {:.3f} s, other (output, diagnostics) {:.3f} s",
+            dem_loop, ct.max[int(Phase::Voidage)], ct.max[int(Phase::Fluid)],
+            out.loop_seconds - dem_loop - ct.max[int(Phase::Voidage)] -
+                ct.max[int(Phase::Fluid)]);
+  log.info("time per particle phase (max/mean over ranks shows load imbalance):\n" +
+           engine.timers().report(comm, dem_loop));
+  if (frames)
+    log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s), index {}.xdmf", frames->frames(),
+              c.output.directory, frames->seconds(), c.name);
+  if (c.output.final_state) engine.write_state_csv(c.output.directory + "/final_particles.csv");
+  log.infof("output written to {}/ (diagnostics.csv, fluid_diagnostics.csv{})",
+            std::filesystem::absolute(c.output.directory).string(),
+            c.output.final_state ? ", final_particles.csv" : "");
+  static_cast<void>(fluid_seconds);
+  return out;
+}
+
+} // namespace px::coupling
