@@ -122,6 +122,8 @@ px_cli_test(restart_latest_none "--restart latest: no checkpoint_.*h5 in"
 
 # ---- coupling: voidage mesh, deposit, interpolation, floor (issue 4) -------------------------
 px_mpi_test(px_coupling_tests SOURCES mpi/test_coupling.cpp RANKS 1 2 3 TIMEOUT 300 LABEL mpi)
+# ---- two-way coupled solver: conservation, stiff and extreme cases (issue 4) ------------------
+px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 LABEL coupling)
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)

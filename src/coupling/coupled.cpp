@@ -40,10 +40,12 @@ CoupledSolver::CoupledSolver(MPI_Comm comm, const config::Case& c, bool quiet)
 }
 
 CoupledSolver::~CoupledSolver() {
-  sampler_.reset(), dsampler_.reset(); // unbind before the vectors go
+  sampler_.reset(); // unbind before the vectors go
   destroy(x_glob_), destroy(x_loc_), destroy(eps_f_), destroy(eps_l_), destroy(p_l_);
+  destroy(eps_l_kick_);
   for (int k = 0; k < 3; ++k)
-    destroy(u_l_[k]), destroy(du_g_[k]), destroy(du_l_[k]), destroy(base_force_[k]);
+    destroy(u_l_[k]), destroy(du_g_[k]), destroy(du_l_[k]), destroy(base_force_[k]),
+        destroy(gv_[k]), destroy(gv_loc_[k]);
   if (xdm_) DMDestroy(&xdm_);
 }
 
@@ -56,6 +58,7 @@ void CoupledSolver::make_fluid() {
   PX_CHECK_PETSC(DMDACreateCompatibleDMDA(g.cell_dm(), 4, &xdm_));
   x_glob_ = global_of(xdm_), x_loc_ = local_of(xdm_);
   eps_f_ = global_of(g.cell_dm()), eps_l_ = local_of(g.cell_dm()), p_l_ = local_of(g.cell_dm());
+  eps_l_kick_ = local_of(g.cell_dm());
   for (int k = 0; k < 3; ++k) {
     u_l_[k] = local_of(g.face_dm(k)), du_l_[k] = local_of(g.face_dm(k));
     du_g_[k] = global_of(g.face_dm(k));
@@ -70,7 +73,8 @@ void CoupledSolver::make_fluid() {
   for (int k = 0; k < 3; ++k) fluid_->force_density(k); // the exchange fields, saved and
   fluid_->drag_coefficient();                           // restored with the fluid
   sampler_ = std::make_unique<FieldSampler>(g);
-  dsampler_ = std::make_unique<FieldSampler>(g);
+  for (int k = 0; k < 3; ++k)
+    gv_[k] = global_of(voidage_->dm()), gv_loc_[k] = local_of(voidage_->dm());
 }
 
 void CoupledSolver::setup() {
@@ -111,6 +115,48 @@ void CoupledSolver::bind_fields() {
   fluid::to_local(g.cell_dm(), fluid_->pressure(), p_l_);
   for (int k = 0; k < 3; ++k) fluid::to_local(g.face_dm(k), fluid_->velocity(k), u_l_[k]);
   sampler_->bind(eps_l_, u_l_, p_l_);
+  pressure_gradient_on_voidage_cells();
+}
+
+void CoupledSolver::pressure_gradient_on_voidage_cells() {
+  // Fluid cell c gets the mean of its two face gradients (P_{c+1} - P_{c-1}) / 2h: the fluid
+  // weights face f's pressure force by eps_f = 1 - (phi_{c-1} + phi_c) / 2, so cell c's solid
+  // fraction misses half of each of its two faces. At a wall (or the outlet) the cell takes
+  // its one interior face, (P_1 - P_0) / h: the fluid has no pressure force on a boundary face,
+  // and the particle gets its full buoyancy (the wall carries the difference). A voidage cell
+  // of ratio r takes the mean over its r^3 fluid cells.
+  const auto& g = fluid_->grid();
+  const auto& r = voidage_->ratio();
+  const auto& vb = voidage_->cells();
+  fluid::GridView P(g.cell_dm(), p_l_, true);
+  std::array<fluid::GridView, 3> G{fluid::GridView(voidage_->dm(), gv_[0]),
+                                   fluid::GridView(voidage_->dm(), gv_[1]),
+                                   fluid::GridView(voidage_->dm(), gv_[2])};
+  const double inv_r3 = 1.0 / (r[0] * r[1] * r[2]);
+  for (int K = vb.lo[2]; K < vb.hi[2]; ++K)
+    for (int J = vb.lo[1]; J < vb.hi[1]; ++J)
+      for (int I = vb.lo[0]; I < vb.hi[0]; ++I) {
+        Vec3 s = Vec3::Zero();
+        for (int k = K * r[2]; k < (K + 1) * r[2]; ++k)
+          for (int j = J * r[1]; j < (J + 1) * r[1]; ++j)
+            for (int i = I * r[0]; i < (I + 1) * r[0]; ++i) {
+              const fluid::Idx q{i, j, k};
+              for (int a = 0; a < 3; ++a) {
+                const int n = g.n(a);
+                if (n == 1 && !g.periodic(a)) continue;
+                fluid::Idx lo = fluid::shift(q, a, -1), hi = fluid::shift(q, a, 1);
+                double span = 2 * g.h(a);
+                if (!g.periodic(a) && q[a] == 0) lo = q, span = g.h(a);
+                if (!g.periodic(a) && q[a] == n - 1) hi = q, span = g.h(a);
+                s[a] += (P(hi) - P(lo)) / span;
+              }
+            }
+        for (int a = 0; a < 3; ++a) G[a](I, J, K) = s[a] * inv_r3;
+      }
+  for (int a = 0; a < 3; ++a) {
+    PX_CHECK_PETSC(DMGlobalToLocalBegin(voidage_->dm(), gv_[a], INSERT_VALUES, gv_loc_[a]));
+    PX_CHECK_PETSC(DMGlobalToLocalEnd(voidage_->dm(), gv_[a], INSERT_VALUES, gv_loc_[a]));
+  }
 }
 
 void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, double* k, Vec3* ku,
@@ -119,6 +165,8 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
   const double lo = c_.coupling.drag.min_voidage;
   const FieldSampler& S = *sampler_;
   const std::size_t n = p.n_owned;
+  grad_p_.resize(n);
+  voidage_->gather(p, gv_loc_, grad_p_.data());
   with_drag_law(c_.coupling.drag.law, [&](auto L) {
     using Law = decltype(L);
     for (std::size_t i = 0; i < n; ++i) {
@@ -129,7 +177,7 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
       const double beta = Law::beta({eps, (u - v_slip[i]).norm(), d, rho, mu});
       k[i] = beta * p.inv_mass[i];
       ku[i] = k[i] * u;
-      fp[i] = pressure_gradient_force(d, S.pressure_gradient(x));
+      fp[i] = pressure_gradient_force(d, grad_p_[i]);
     }
     return 0;
   });
@@ -180,8 +228,11 @@ void CoupledSolver::deposit_exchange() {
 }
 
 void CoupledSolver::kick_particles() {
-  // The implicit part of the fluid's drag, -B (u^{n+1} - u^n), goes back to the particles:
-  // each gets m q (u^{n+1} - u^n) at its centre.
+  // The implicit part of the fluid's drag, -B (u^{n+1} - u^n), goes back to the particles, each
+  // its share of it: particle i put m q W_ic / (dt_f V) into cell c's B, and the fluid applies
+  // B to face f as eps_f^2 mean over the two cells of B / eps^2. So cell c carries
+  // du_c = sum over its two faces f along each axis of (eps_f / eps_c)^2 du_f / 2, and particle
+  // i gets q sum_c W_ic du_c with the deposit's cloud-in-cell weights W: what the fluid lost.
   const auto& g = fluid_->grid();
   auto& P = engine_.particles();
   const double dtf = dtratio_ * c_.run.dt;
@@ -189,16 +240,59 @@ void CoupledSolver::kick_particles() {
     PX_CHECK_PETSC(VecWAXPY(du_g_[k], -1.0, fluid_->velocity_old(k), fluid_->velocity(k)));
     fluid::to_local(g.face_dm(k), du_g_[k], du_l_[k]);
   }
-  dsampler_->bind(nullptr, du_l_, nullptr);
+  {
+    // cell values (owned cells, then the halo) into x_glob_ components 0-2
+    fluid::to_local(g.cell_dm(), fluid_->voidage(), eps_l_kick_);
+    fluid::fill_zero_gradient_ghosts(g, eps_l_kick_);
+    fluid::CellView e(g.cell_dm(), eps_l_kick_, true);
+    std::array<fluid::FaceView, 3> du{fluid::FaceView(g.face_dm(0), du_l_[0], true),
+                                      fluid::FaceView(g.face_dm(1), du_l_[1], true),
+                                      fluid::FaceView(g.face_dm(2), du_l_[2], true)};
+    PetscScalar**** a;
+    PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_glob_, &a));
+    const auto& b = g.cells();
+    for (int k = b.lo[2]; k < b.hi[2]; ++k)
+      for (int j = b.lo[1]; j < b.hi[1]; ++j)
+        for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+          const fluid::Idx q{i, j, k};
+          const double ec = e(q);
+          for (int c = 0; c < 3; ++c) {
+            const fluid::Idx hi = fluid::shift(q, c, 1);
+            const double rl = fluid::face_voidage(e, c, q) / ec,
+                         rh = fluid::face_voidage(e, c, hi) / ec;
+            a[k][j][i][c] = 0.5 * (rl * rl * du[c](q) + rh * rh * du[c](hi));
+          }
+          a[k][j][i][3] = 0;
+        }
+    PX_CHECK_PETSC(DMDAVecRestoreArrayDOF(xdm_, x_glob_, &a));
+    PX_CHECK_PETSC(DMGlobalToLocalBegin(xdm_, x_glob_, INSERT_VALUES, x_loc_));
+    PX_CHECK_PETSC(DMGlobalToLocalEnd(xdm_, x_glob_, INSERT_VALUES, x_loc_));
+  }
+  PetscScalar**** a;
+  PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_loc_, &a));
   double loc[3] = {0, 0, 0};
   for (std::size_t i = 0; i < P.n_owned; ++i) {
+    std::array<FieldSampler::Axis, 3> ax;
+    for (int k = 0; k < 3; ++k)
+      ax[k] = FieldSampler::axis(P.x[i][k], g.h(k), 0.5, 0, g.n(k) - 1, g.periodic(k));
+    Vec3 du = Vec3::Zero();
+    for (int cz = 0; cz < 2; ++cz)
+      for (int cy = 0; cy < 2; ++cy)
+        for (int cx = 0; cx < 2; ++cx) {
+          const double w = (cx ? ax[0].t : 1 - ax[0].t) * (cy ? ax[1].t : 1 - ax[1].t) *
+                           (cz ? ax[2].t : 1 - ax[2].t);
+          if (w == 0) continue;
+          const PetscScalar* cell = a[cz ? ax[2].i1 : ax[2].i0][cy ? ax[1].i1 : ax[1].i0]
+                                     [cx ? ax[0].i1 : ax[0].i0];
+          du += w * Vec3(cell[0], cell[1], cell[2]);
+        }
     const double q = -std::expm1(-P.fl_k[i] * dtf);
-    const Vec3 dv = q * dsampler_->velocity(P.x[i]);
+    const Vec3 dv = q * du;
     P.v[i] += dv;
     for (int k = 0; k < 3; ++k) loc[k] += P.mass[i] * dv[k];
     P.fl_j[i].setZero(); // the next fluid step's impulses start here
   }
-  dsampler_->unbind();
+  PX_CHECK_PETSC(DMDAVecRestoreArrayDOF(xdm_, x_loc_, &a));
   double glob[3];
   MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
   report_.implicit_impulse = Vec3(glob[0], glob[1], glob[2]);

@@ -256,6 +256,56 @@ void VoidageMesh::compute(const Vec3* x, const double* radius, const std::int64_
   }
 }
 
+template <class Split>
+void VoidageMesh::gather_with(const dem::ParticleStore& p, const std::array<Vec, 3>& g, Vec3* out,
+                              Split&& f) const {
+  std::array<fluid::GridView, 3> G{fluid::GridView(dm_, g[0], true),
+                                   fluid::GridView(dm_, g[1], true),
+                                   fluid::GridView(dm_, g[2], true)};
+  std::array<AxisSplit, 3> sp;
+  for (std::size_t i = 0; i < p.n_owned; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      f(p.x[i][k], 2 * p.radius[i], k, sp[k]);
+      const int lo = gs_[k], hi = gs_[k] + gm_[k];
+      if (periodic_[k]) {
+        if (sp[k].first < lo) sp[k].first += n_[k];
+        if (sp[k].first + sp[k].count > hi) sp[k].first -= n_[k];
+      }
+      assert(sp[k].first >= lo && sp[k].first + sp[k].count <= hi);
+    }
+    Vec3 s = Vec3::Zero();
+    for (int c = 0; c < sp[2].count; ++c)
+      for (int b = 0; b < sp[1].count; ++b) {
+        const double wyz = sp[2].w[c] * sp[1].w[b];
+        const int J = sp[1].first + b, K = sp[2].first + c;
+        for (int q = 0; q < sp[0].count; ++q) {
+          const double w = wyz * sp[0].w[q];
+          const int I = sp[0].first + q;
+          s += w * Vec3(G[0](I, J, K), G[1](I, J, K), G[2](I, J, K));
+        }
+      }
+    out[i] = s;
+  }
+}
+
+void VoidageMesh::gather(const dem::ParticleStore& p, const std::array<Vec, 3>& g,
+                         Vec3* out) const {
+  switch (cfg_.voidage_method) { // the same splits as compute()
+  case config::VoidageMethod::Cube:
+    gather_with(p, g, out, [this](double xk, double d, int k, AxisSplit& s) {
+      cube_split(xk, cube_edge(d), h_[k], n_[k], periodic_[k], s);
+    });
+    break;
+  case config::VoidageMethod::Centre:
+    gather_with(p, g, out, [this](double xk, double, int k, AxisSplit& s) {
+      int I = int(std::floor(xk / h_[k]));
+      if (!periodic_[k]) I = std::clamp(I, 0, n_[k] - 1);
+      s.first = I, s.count = 1, s.w[0] = 1.0;
+    });
+    break;
+  }
+}
+
 void VoidageMesh::interpolate_to_fluid(DM fluid_dm, Vec eps_fluid) const {
   PetscInt M[3], P[3];
   PX_CHECK_PETSC(DMDAGetInfo(fluid_dm, nullptr, &M[0], &M[1], &M[2], &P[0], &P[1], &P[2], nullptr,

@@ -301,10 +301,14 @@ void Solver::initialize() {
     const Vec3 ref(0.5 * grid_.n(0) * grid_.h(0), 0.5 * grid_.n(1) * grid_.h(1),
                    f_.closed() ? 0.5 * grid_.n(2) * grid_.h(2) : grid_.n(2) * grid_.h(2));
     const double p0 = f_.closed() ? 0.0 : outlet_pressure_;
+    // along a periodic axis no hydrostatic gradient can stand (gravity accelerates the fluid)
+    Vec3 g = gravity_;
+    for (int a = 0; a < 3; ++a)
+      if (grid_.periodic(a)) g[a] = 0;
     for (int k = b.lo[2]; k < b.hi[2]; ++k)
       for (int j = b.lo[1]; j < b.hi[1]; ++j)
         for (int i = b.lo[0]; i < b.hi[0]; ++i)
-          p(i, j, k) = p0 + f_.density * gravity_.dot(grid_.centre(i, j, k) - ref);
+          p(i, j, k) = p0 + f_.density * g.dot(grid_.centre(i, j, k) - ref);
   }
   for (int c = 0; c < 3; ++c) PX_CHECK_PETSC(VecSet(u_[c], f_.initial_velocity[c]));
   set_boundary_values();

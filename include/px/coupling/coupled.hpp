@@ -2,8 +2,12 @@
 /// \file The two-way coupled CFD-DEM solver (physics.md §1.2 "model A", §3, §7; docs/design.md,
 /// "Coupled time step"). One fluid step of size dtratio * dt:
 ///   1. dtratio particle steps (dem::Engine) with the fluid fields of the start of the step.
-///      Every force evaluation samples voidage, velocity and pressure gradient at the particle
-///      centres (FieldSampler) and gives each particle -V grad P and its drag; the drag enters
+///      Every force evaluation samples voidage and velocity at the particle centres
+///      (FieldSampler, trilinear) for the drag, and gathers the cell pressure gradient with
+///      the voidage deposit's weights (VoidageMesh::gather) for -V grad P: the transpose of
+///      the solid fraction the fluid's eps grad P leaves out, so the pressure forces on fluid
+///      and particles sum to the mixture's -grad P exactly (ratio 1; interior and periodic
+///      faces); the drag enters
 ///      the exponential velocity Verlet (coupling/relaxation.hpp) as exact relaxation, so dt is
 ///      not limited by the particle relaxation time. Each particle sums the drag impulse J_i it
 ///      actually received.
@@ -69,6 +73,9 @@ public:
   const fluid::Solver& fluid() const { return *fluid_; }
   const VoidageMesh& voidage_mesh() const { return *voidage_; }
   const ExchangeReport& last_exchange() const { return report_; }
+  /// The fluid fields the particles see (bound between fluid steps; positions near this
+  /// rank's block only).
+  const FieldSampler& sampler() const { return *sampler_; }
   /// Fluid voidage (global vector of the fluid cell DM) as last computed from the particles.
   Vec fluid_voidage() const { return eps_f_; }
   /// Fluid momentum sum over faces of rho eps_f u vol, per component [kg m/s] (collective).
@@ -85,18 +92,23 @@ private:
   void compute_voidage();
   void deposit_exchange();
   void kick_particles();
+  void pressure_gradient_on_voidage_cells();
 
   MPI_Comm comm_;
   const config::Case& c_;
   dem::Engine engine_;
   std::unique_ptr<fluid::Solver> fluid_;
   std::unique_ptr<VoidageMesh> voidage_;
-  std::unique_ptr<FieldSampler> sampler_, dsampler_;
+  std::unique_ptr<FieldSampler> sampler_;
   DM xdm_ = nullptr; ///< dof 4 on the fluid cells: exchange force (3) and coefficient B
   Vec x_glob_ = nullptr, x_loc_ = nullptr;
-  Vec eps_f_ = nullptr, eps_l_ = nullptr, p_l_ = nullptr;
+  Vec eps_f_ = nullptr, eps_l_ = nullptr, p_l_ = nullptr, eps_l_kick_ = nullptr;
   std::array<Vec, 3> u_l_{}, du_g_{}, du_l_{};
   std::array<Vec, 3> base_force_{}; ///< user [[fluid.sources]] force, if any
+  /// Cell pressure gradient on the voidage cells (global, ghosted local), gathered at the
+  /// particles with the deposit weights; per-particle scratch of the gather.
+  std::array<Vec, 3> gv_{}, gv_loc_{};
+  std::vector<Vec3> grad_p_;
   ExchangeReport report_;
   PhaseTimers timers_;
   int dtratio_ = 1;

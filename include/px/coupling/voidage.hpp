@@ -79,6 +79,14 @@ public:
   /// may be null).
   void compute(const Vec3* x, const double* radius, const std::int64_t* id, std::size_t n);
 
+  /// The transpose of the deposit: out[i] = sum over voidage cells c of w_ic g_c for the owned
+  /// particles [0, p.n_owned), w_ic the weights compute() gives particle i's volume (g: one
+  /// ghosted local vector of dm() per component). So sum_i V_i out_i = sum_c solid_c g_c
+  /// exactly: the coupled solver gathers the fluid's cell pressure gradient this way, so the
+  /// particles get the pressure force the fluid's eps grad P leaves out (model A conserves
+  /// momentum to round-off). Positions as for compute() (checked there, asserted here).
+  void gather(const dem::ParticleStore& p, const std::array<Vec, 3>& g, Vec3* out) const;
+
   /// Solid volume per voidage cell [m^3] and voidage [-] (global vectors of dm(), valid after
   /// compute()).
   Vec solid() const { return solid_; }
@@ -91,6 +99,9 @@ public:
   void interpolate_to_fluid(DM fluid_dm, Vec eps_fluid) const;
 
 private:
+  template <class Split>
+  void gather_with(const dem::ParticleStore& p, const std::array<Vec, 3>& g, Vec3* out,
+                   Split&& f) const;
   template <class Deposit>
   void deposit(const Vec3* x, const double* radius, const std::int64_t* id, std::size_t n,
                Deposit&& f);
