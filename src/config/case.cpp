@@ -214,6 +214,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     if (has_end) {
       const double end = t.real("end_time", std::nullopt, Range::positive());
       c.run.steps = std::int64_t(std::llround(end / c.run.dt));
+      c.run.from_end_time = true;
     } else {
       c.run.steps = t.integer("steps", std::nullopt, Range::nonnegative());
     }

@@ -37,6 +37,8 @@ void read_coupling(Table& top, Case& c) {
   k.dtratio = int(t.integer("dtratio", 1, Range{1, 10000}));
   t.finish();
   validate(k);
+  if (c.run.from_end_time) // end on a fluid step: round up to a multiple of dtratio
+    c.run.steps = (c.run.steps + k.dtratio - 1) / k.dtratio * k.dtratio;
   if (c.run.steps % k.dtratio != 0)
     top.fail("run", fmt::format("steps = {} is not a multiple of coupling.dtratio = {}: the run "
                                 "ends on a fluid step",

@@ -323,6 +323,35 @@ bool CoupledSolver::step() {
   return true;
 }
 
+std::vector<double> CoupledSolver::layer_voidage() const {
+  const auto& g = fluid_->grid();
+  const auto& b = g.cells();
+  std::vector<double> loc(std::size_t(g.n(2)), 0.0), out(loc.size());
+  fluid::CellView e(g.cell_dm(), fluid_->voidage(), true);
+  for (int k = b.lo[2]; k < b.hi[2]; ++k)
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) loc[std::size_t(k)] += e(i, j, k);
+  MPI_Allreduce(loc.data(), out.data(), int(loc.size()), MPI_DOUBLE, MPI_SUM, comm_);
+  for (double& x : out) x /= double(g.n(0)) * g.n(1);
+  return out;
+}
+
+double CoupledSolver::inlet_pressure() const {
+  const auto& g = fluid_->grid();
+  const auto& b = g.cells();
+  double loc = 0, glob = 0;
+  if (b.lo[2] == 0) {
+    fluid::CellView e(g.cell_dm(), fluid_->voidage(), true);
+    fluid::CellView f(g.cell_dm(), fluid_->force_density(2), true);
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) loc += f(i, j, 0) / e(i, j, 0);
+  }
+  MPI_Allreduce(&loc, &glob, 1, MPI_DOUBLE, MPI_SUM, comm_);
+  const double f_over_eps = glob / (double(g.n(0)) * g.n(1));
+  return fluid_->layer_mean_pressure(0) -
+         0.5 * g.h(2) * (c_.fluid.density * fluid_->gravity()[2] + f_over_eps);
+}
+
 Vec3 CoupledSolver::fluid_momentum() const {
   const auto& g = fluid_->grid();
   Vec el = local_of(g.cell_dm()); // eps_l_ is bound read-only to the sampler

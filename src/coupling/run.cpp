@@ -57,6 +57,21 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
                  "min_voidage,clipped_cells,drag_impulse_x,drag_impulse_y,drag_impulse_z,"
                  "fluid_momentum_z\n");
   }
+  // voidage_layers.csv: the mean fluid voidage of each cell layer, at the same rows
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> vcsv(nullptr, &std::fclose);
+  if (rank == 0) {
+    const std::string path = c.output.directory + "/voidage_layers.csv";
+    const bool resume = first > 0 && std::filesystem::exists(path);
+    if (resume) io::resume_csv(path, first);
+    vcsv.reset(std::fopen(path.c_str(), resume ? "a" : "w"));
+    if (!vcsv) throw InputError(fmt::format("cannot write {}", path));
+    if (!resume) {
+      fmt::print(vcsv.get(), "step,time");
+      for (int layer = 0; layer < g.n(2); ++layer)
+        fmt::print(vcsv.get(), ",z{:.6g}", (layer + 0.5) * g.h(2));
+      fmt::print(vcsv.get(), "\n");
+    }
+  }
   const std::int64_t diag_every = c.output.diagnostics_every > 0
                                       ? c.output.diagnostics_every
                                       : std::max<std::int64_t>(1, c.run.steps / 100);
@@ -91,18 +106,22 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
       simple_total += rep.fluid.iterations, ++fluid_steps;
       if (q % diag_every == 0 || q == c.run.steps) {
         const double pb = s.layer_mean_pressure(0), pt = s.layer_mean_pressure(g.n(2) - 1);
-        // the inlet-face pressure by linear extrapolation of the two lowest layers: the exchange
-        // force of the lowest half-cell acts below the first cell centre
-        const double p1 = g.n(2) > 1 ? s.layer_mean_pressure(1) : pb;
-        const double pin = pb + 0.5 * (pb - p1);
+        const double pin = cs.inlet_pressure();
+        const std::vector<double> eps = cs.layer_voidage();
+        if (vcsv) {
+          fmt::print(vcsv.get(), "{},{:.9g}", q, engine.time());
+          for (double e : eps) fmt::print(vcsv.get(), ",{:.8g}", e);
+          fmt::print(vcsv.get(), "\n");
+        }
         const Vec3 mom = cs.fluid_momentum();
+        const double inflow = s.inflow(); // collective: not inside the rank-0 print
         if (csv)
           fmt::print(csv.get(),
                      "{},{:.9g},{},{},{:.6e},{:.6e},{:.6e},{},{:.10g},{:.10g},{:.10g},{:.6e},"
                      "{:.10g},{:.6g},{},{:.9e},{:.9e},{:.9e},{:.9e}\n",
                      q, engine.time(), s.step_count(), rep.fluid.iterations,
                      rep.fluid.momentum_residual, rep.fluid.mass_residual, rep.fluid.continuity,
-                     rep.fluid.pressure_ksp_its, pb, pt, pin, s.inflow(),
+                     rep.fluid.pressure_ksp_its, pb, pt, pin, inflow,
                      pin - (g.n(2) > 0 ? s.outlet_pressure() : pt), rep.voidage.min_eps,
                      rep.voidage.clipped, rep.drag_impulse[0], rep.drag_impulse[1],
                      rep.drag_impulse[2], mom[2]);

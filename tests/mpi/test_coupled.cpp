@@ -306,3 +306,226 @@ directory = "{}"
   // cells of 5 d in Stokes flow, 3 %).
   EXPECT_NEAR(stiff.slip, vt, 1e-3 * vt);
 }
+
+namespace {
+/// Mean particle and fluid x velocity, and the total x momentum (collective).
+struct Mix {
+  double vp = 0, uf = 0, momentum = 0;
+};
+Mix mix_x(CoupledSolver& cs, double fluid_mass) {
+  const Totals t = particle_totals(cs.engine());
+  const double pf = cs.fluid_momentum()[0];
+  return {t.momentum[0] / t.mass, pf / fluid_mass, t.momentum[0] + pf};
+}
+} // namespace
+
+// Gas-solid: 100 um glass in air at solid fraction 0.3, a fluid step of 1 ms, particles moving
+// through still air. The drag per fluid volume makes dt_f B / (eps rho_f) ~ 40: an explicit
+// exchange multiplies the slip by about -M_p/M_f ~ -600 per step. The scheme's 0-D factor is
+// (1 - q) M_f / (M_f + q M_p) in [0, 1): the air is carried along within the first step and
+// stays with the particles; momentum is conserved.
+TEST(Coupled, GasSolidStiffExchangeIsStableAndConservative) {
+  const std::string text = R"(
+[run]
+dt = 5.0e-6
+steps = 4000
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [0.0012, 0.0012, 0.0012]
+cells = [4, 4, 4]
+periodic = [true, true]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "g"
+density = 2500.0
+diameter = 1.0e-4
+[contact.particle]
+kn = 1.0
+restitution = 0.8
+friction = 0.3
+[contact.wall]
+friction = 0.0
+[[placement]]
+method = "lattice"
+count = 1000
+spacing = 1.1
+jitter = 0.2
+velocity = [0.05, 0.0, 0.0]
+[fluid]
+density = 1.2
+viscosity = 1.8e-5
+[fluid.boundary]
+bottom = "free-slip"
+top = "free-slip"
+[coupling]
+dtratio = 200
+)";
+  const auto c = px::config::load_case_text(text, "gas.toml");
+  CoupledSolver cs(MPI_COMM_WORLD, c, true);
+  cs.setup();
+  const Totals t0 = particle_totals(cs.engine());
+  const double V = std::pow(0.0012, 3), phi = t0.volume / V, eps = 1 - phi;
+  const double Mf = 1.2 * (V - t0.volume);
+  // stiffness of the fluid side: dt_f B / (eps rho_f) with B = phi / V_p * beta (Di Felice)
+  const double d = 1e-4, vp = kPi / 6 * d * d * d;
+  const double beta = px::coupling::beta(px::config::DragLaw::DiFelice,
+                                         {eps, 0.5, d, 1.2, 1.8e-5});
+  const double stiff = 200 * 5e-6 * (phi / vp * beta) / (eps * 1.2);
+  const Mix m0 = mix_x(cs, Mf);
+  double worst_slip = 0, worst = 0;
+  for (int k = 1; k <= 4000; ++k) {
+    if (!cs.step()) continue;
+    const Mix m = mix_x(cs, Mf);
+    worst_slip = std::max(worst_slip, std::abs(m.vp - m.uf)); // mean slip after each step
+    worst = std::max(worst, std::abs(m.momentum - m0.momentum));
+  }
+  const Mix m = mix_x(cs, Mf);
+  PRINT0("  %d particles, solid fraction %.3f: dt_f B/(eps rho_f) = %.1f; mean slip %.3e at "
+         "the start, at most %.3e after a fluid step; particles %.6f, air %.6f m/s; largest "
+         "change of the total momentum %.3e of %.3e\n",
+         int(cs.engine().global_count()), phi, stiff, std::abs(m0.vp - m0.uf), worst_slip, m.vp,
+         m.uf, worst, std::abs(m0.momentum));
+  EXPECT_GT(stiff, 20.0); // the case is stiff
+  // Stable: after every fluid step the air's mean velocity is within 5 % of the particles'
+  // (it follows the local particle velocities, which contacts spread, so the means differ;
+  // measured 3.7 % at most). An explicit exchange diverges in two steps.
+  EXPECT_LT(worst_slip, 0.05 * std::abs(m0.vp));
+  // Conservative: the total changes by less than 2e-3 of itself. The implicit part returned
+  // to the particles is 4 % of the total in the first step, so a scheme that drops it fails;
+  // the residue is the fluid's momentum form (closed-box test), here 1.2e-3.
+  EXPECT_LT(worst, 2e-3 * std::abs(m0.momentum));
+}
+
+// A packed lattice (solid fraction up to 0.52) against a voidage floor of 0.6: cells are
+// clipped and counted and the run goes on; an abort threshold above the packed voidage stops it
+// with a message that names the cell.
+TEST(Coupled, VoidageFloorClipsAndAbortStops) {
+  auto text = [](double floor, double abort) {
+    return fmt::format(R"(
+[run]
+dt = 5.0e-6
+steps = 20
+[domain]
+size = [0.006, 0.006, 0.012]
+cells = [2, 2, 4]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "p"
+density = 2500.0
+diameter = 1.0e-3
+[contact.particle]
+kn = 1000.0
+restitution = 0.5
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 200
+spacing = 1.0
+region_hi = [0.006, 0.006, 0.006]
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+[fluid.boundary]
+bottom = "no-slip"
+[coupling]
+voidage_floor = {}
+voidage_abort = {}
+)",
+                       floor, abort);
+  };
+  {
+    const auto c = px::config::load_case_text(text(0.6, 0.05), "floor.toml");
+    CoupledSolver cs(MPI_COMM_WORLD, c, true);
+    cs.setup();
+    for (int k = 0; k < 20; ++k) cs.step();
+    const auto& r = cs.last_exchange().voidage;
+    PRINT0("  floor 0.6: %ld cells clipped, smallest voidage %.4f\n", r.clipped, r.min_eps);
+    EXPECT_GT(r.clipped, 0);
+    EXPECT_LT(r.min_eps, 0.6);
+  }
+  const auto c = px::config::load_case_text(text(0.7, 0.6), "abort.toml");
+  CoupledSolver cs(MPI_COMM_WORLD, c, true);
+  try {
+    cs.setup();
+    ADD_FAILURE() << "no abort below voidage_abort = 0.6";
+  } catch (const px::RuntimeFailure& e) {
+    PRINT0("  message: %s\n", e.what());
+    EXPECT_NE(std::string(e.what()).find("voidage"), std::string::npos);
+  }
+}
+
+// A liquid-fluidized bed whose inlet steps to zero (timeline) at t = 0.2 s: the inflow stops at
+// once (the column's water decelerates in one fluid step, a pressure impulse of about
+// rho L U / dt_f), the bed settles onto the bottom and nothing blows up. Expanded while
+// fluidized, it ends packed and at rest with its weight on the wall: the pressure drop over
+// the column returns to the hydrostatic one.
+TEST(Coupled, InletStepToZeroLetsTheBedSettle) {
+  const std::string text = R"(
+[run]
+dt = 5.0e-5
+steps = 14000
+[domain]
+size = [0.02, 0.01, 0.06]
+cells = [4, 2, 12]
+periodic = [true, true]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "p"
+density = 1300.0
+diameter = 2.5e-3
+[contact.particle]
+kn = 100.0
+restitution = 0.5
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 120
+spacing = 1.1
+region_hi = [0.02, 0.01, 0.03]
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+[fluid.inlet]
+velocity = 0.02
+[coupling]
+dtratio = 10
+[[timeline]]
+parameter = "inlet_factor"
+type = "constant"
+start = 0.2
+end = 1.0
+parameters = [0.0]
+)";
+  const auto c = px::config::load_case_text(text, "step.toml");
+  CoupledSolver cs(MPI_COMM_WORLD, c, true);
+  cs.setup();
+  const Totals t0 = particle_totals(cs.engine());
+  const double A = 0.02 * 0.01;
+  const double w = (1300.0 - 1000.0) * t0.volume * 9.81 / A; // buoyant weight per area [Pa]
+  auto excess = [&] {
+    const auto& s = cs.fluid();
+    const double pb = s.layer_mean_pressure(0), p1 = s.layer_mean_pressure(1);
+    return pb + 0.5 * (pb - p1) - s.outlet_pressure() - 1000.0 * 9.81 * 0.06;
+  };
+  double fluidized = 0, min_impulse = 0;
+  for (int k = 1; k <= 14000; ++k) {
+    if (!cs.step()) continue;
+    if (k == 3800) fluidized = cs.engine().stats().top;
+    if (k > 3900 && k < 4200) min_impulse = std::min(min_impulse, excess());
+  }
+  const auto s = cs.engine().stats();
+  const double after = excess();
+  PRINT0("  buoyant weight %.2f Pa; bed top %.4f m fluidized, %.4f m settled; pressure impulse "
+         "at the step %.1f Pa (rho L U / dt_f = %.1f Pa); excess pressure drop at the end %.2e "
+         "Pa; KE %.3e J\n",
+         w, fluidized, s.top, min_impulse, 1000.0 * 0.06 * 0.02 / 5e-4, after, s.ke_trans);
+  EXPECT_EQ(cs.fluid().inflow(), 0.0);
+  EXPECT_GT(fluidized, 1.1 * s.top);           // it was expanded, it is packed now
+  EXPECT_LT(min_impulse, -0.5 * 1000 * 0.06 * 0.02 / 5e-4); // the water column stopped at once
+  // Settled: the fluid carries no weight (5 %; measured 1e-5) and the bed is at rest.
+  EXPECT_LT(std::abs(after), 0.05 * w);
+  EXPECT_LT(s.ke_trans, 1e-9);
+}

@@ -80,6 +80,14 @@ public:
   Vec fluid_voidage() const { return eps_f_; }
   /// Fluid momentum sum over faces of rho eps_f u vol, per component [kg m/s] (collective).
   Vec3 fluid_momentum() const;
+  /// Mean fluid voidage of each cell layer k = 0 .. nz-1 (collective).
+  std::vector<double> layer_voidage() const;
+  /// Pressure at the inlet face [Pa], area mean (collective): the bottom layer's pressure
+  /// continued over the lower half-cell with that layer's own momentum balance,
+  /// P_in = P_0 - h/2 (rho_f g_z + f_z / eps). The fluid applies the exchange force of cell 0
+  /// half to the face above it and half to the inlet face, which has no momentum equation, so
+  /// this is the pressure the bed's full weight implies (docs/validation.md, 6b).
+  double inlet_pressure() const;
   /// Seconds spent in the voidage and exchange, and in the fluid solver (this rank).
   const PhaseTimers& timers() const { return timers_; }
   std::int64_t fluid_steps() const { return fluid_->step_count(); }
