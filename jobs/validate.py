@@ -92,9 +92,9 @@ def read_csv(path):
         return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
 
 
-def run_case(exe, case, np_, out, sets):
+def run_case(exe, case, np_, out, sets, mpiexec="mpiexec"):
     os.makedirs(out, exist_ok=True)
-    cmd = ([] if np_ == 1 else ["mpiexec", "-n", str(np_)]) + [exe, case, "--output", out]
+    cmd = ([] if np_ == 1 else [mpiexec, "-n", str(np_)]) + [exe, case, "--output", out]
     for s in sets:
         cmd += ["--set", s]
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
@@ -274,7 +274,7 @@ def cmd_run(a):
     path, evaluate = CASES[a.case]
     case = os.path.join(ROOT, path)
     out = a.out or os.path.join("validation", a.case)
-    info = run_case(a.exe, case, a.np, out, a.set)
+    info = run_case(a.exe, case, a.np, out, a.set, a.mpiexec)
     c = case_params(case)
     metrics, series = evaluate(c, out)
     rec = {"case": a.case, "file": path, **info, "metrics": metrics, "series": series}
@@ -301,6 +301,7 @@ def main():
     r.add_argument("--out")
     r.add_argument("--exe", default=os.path.join(ROOT, "build", "px-hpc"))
     r.add_argument("--set", action="append", default=[])
+    r.add_argument("--mpiexec", default="mpiexec")
     r.add_argument("--check", action="store_true")
     a = ap.parse_args()
     if a.cmd == "run":

@@ -124,6 +124,17 @@ px_cli_test(restart_latest_none "--restart latest: no checkpoint_.*h5 in"
 px_mpi_test(px_coupling_tests SOURCES mpi/test_coupling.cpp RANKS 1 2 3 TIMEOUT 300 LABEL mpi)
 # ---- two-way coupled solver: conservation, stiff and extreme cases (issue 4) ------------------
 px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 LABEL coupling)
+# validation cases 6a-6c of issue 4 at 2 ranks: jobs/validate.py runs px-hpc on the case file and
+# fails when an error exceeds its tolerance (docs/validation.md); the records land in the build
+foreach(v 6a 6b 6c)
+  add_test(NAME validation_${v}
+           COMMAND ${PX_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/jobs/validate.py run ${v} --np 2
+                   --check --exe $<TARGET_FILE:px-hpc> --mpiexec ${MPIEXEC_EXECUTABLE}
+                   --out ${CMAKE_BINARY_DIR}/validation/${v})
+  set_tests_properties(validation_${v} PROPERTIES PROCESSORS 2 TIMEOUT 600
+                       LABELS "validation;np2" ENVIRONMENT "${PX_TEST_ENV}"
+                       FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+endforeach()
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)

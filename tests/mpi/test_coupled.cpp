@@ -410,7 +410,7 @@ steps = 20
 size = [0.006, 0.006, 0.012]
 cells = [2, 2, 4]
 [parallel]
-ranks = [0, 1, 1]
+ranks = [1, 1, 0]
 [[particles]]
 name = "p"
 density = 2500.0

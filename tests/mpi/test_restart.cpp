@@ -8,6 +8,7 @@
 #include "../support.hpp"
 #include "../test_util.hpp"
 #include "px/core/error.hpp"
+#include "px/coupling/coupled.hpp"
 #include "px/dem/engine.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/io/checkpoint.hpp"
@@ -91,6 +92,10 @@ std::vector<std::string> dem_differences(const std::string& fa, const std::strin
                                                  {"max_overlap", 1}};
   if (ab2)
     for (const char* n : {"a_prev", "v_prev", "alpha_prev", "w_prev"}) d3.push_back({n, 3});
+  if (a.has("dem/fl_k")) { // coupled run: the drag state
+    for (const char* n : {"fl_v0", "fl_a0", "fl_ku", "fl_j"}) d3.push_back({n, 3});
+    d3.push_back({"fl_k", 1});
+  }
   std::vector<std::string> diff;
   auto check = [&](const std::string& name, bool ok) {
     int l = ok, g = 0;
@@ -293,6 +298,92 @@ TEST(Restart, FluidContinuesBitForBit) {
   const auto pb = pxtest::gather_natural(b.grid().cell_dm(), b.pressure());
   bad += std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(double)) != 0;
   EXPECT_EQ(bad, 0) << "fluid fields at 2T differ after a restart at T = " << T;
+}
+
+// A coupled run (fluid + particles, dtratio 5) stopped at T, a fluid-step boundary and a
+// multiple of the pressure preconditioner refresh, continues bit for bit: every particle array
+// (drag state included) and every fluid field of the straight run at 2T.
+TEST(Restart, CoupledContinuesBitForBit) {
+  const std::string d = scratch("coupled");
+  auto make = [&](const std::string& dir) {
+    return load(fmt::format(R"(
+[run]
+dt = 5.0e-5
+steps = 800
+[domain]
+size = [0.02, 0.01, 0.04]
+cells = [4, 2, 8]
+periodic = [true, true]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "p"
+density = 1300.0
+diameter = 2.5e-3
+[contact.particle]
+kn = 100.0
+restitution = 0.5
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 100
+spacing = 1.1
+jitter = 0.3
+region_hi = [0.02, 0.01, 0.02]
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+[fluid.inlet]
+velocity = 0.02
+[coupling]
+dtratio = 5
+[output]
+directory = "{}"
+)",
+                            dir));
+  };
+  const auto ca = make(d + "/straight"), cb = make(d + "/restarted");
+  const int T = 400; // 80 fluid steps: a multiple of interpolation_refresh = 10
+  auto save = [](const px::config::Case& c, px::coupling::CoupledSolver& s) {
+    return px::io::write_checkpoint(MPI_COMM_WORLD, c, s.engine().decomposition(),
+                                    s.engine().step_index(), s.engine().time(), &s.engine(),
+                                    &s.fluid())
+        .path;
+  };
+  px::coupling::CoupledSolver a(MPI_COMM_WORLD, ca, true);
+  a.setup();
+  for (int n = 0; n < 2 * T; ++n) a.step();
+  const std::string fa = save(ca, a);
+  std::string ft;
+  {
+    px::coupling::CoupledSolver b(MPI_COMM_WORLD, cb, true);
+    b.setup();
+    for (int n = 0; n < T; ++n) b.step();
+    ft = save(cb, b);
+  }
+  px::coupling::CoupledSolver r(MPI_COMM_WORLD, cb, true);
+  EXPECT_TRUE(r.restore(*px::io::open_restart(MPI_COMM_WORLD, cb, ft)));
+  EXPECT_EQ(r.engine().step_index(), T);
+  for (int n = 0; n < T; ++n) r.step();
+  const std::string fr = save(cb, r);
+  const auto diff = dem_differences(fa, fr, false);
+  EXPECT_TRUE(diff.empty()) << "differ at 2T: " << fmt::format("{}", fmt::join(diff, ", "));
+  long bad = 0;
+  for (int comp = 0; comp < 3; ++comp) {
+    const auto ua = pxtest::gather_natural(a.fluid().grid().face_dm(comp), a.fluid().velocity(comp));
+    const auto ub = pxtest::gather_natural(r.fluid().grid().face_dm(comp), r.fluid().velocity(comp));
+    bad += ua.size() != ub.size() || std::memcmp(ua.data(), ub.data(), ua.size() * sizeof(double));
+  }
+  const auto pa = pxtest::gather_natural(a.fluid().grid().cell_dm(), a.fluid().pressure());
+  const auto pr = pxtest::gather_natural(r.fluid().grid().cell_dm(), r.fluid().pressure());
+  bad += std::memcmp(pa.data(), pr.data(), pa.size() * sizeof(double)) != 0;
+  EXPECT_EQ(bad, 0) << "fluid fields at 2T differ after a restart at T = " << T;
+  const auto s = r.engine().stats();
+  const auto k = r.engine().counters();
+  PRINT0("coupled: %lld particles, KE %.4e J at 2T; %lld rebuilds, %lld migrations\n",
+         static_cast<long long>(s.n), s.ke_trans, static_cast<long long>(k.rebuilds),
+         static_cast<long long>(k.migrations));
+  EXPECT_GT(k.rebuilds, 0); // the lists were rebuilt between T and 2T
 }
 
 // Damaged, foreign and mismatched restart files: one clear message each, before any stepping.
