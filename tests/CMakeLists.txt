@@ -122,6 +122,10 @@ px_cli_test(restart_latest_none "--restart latest: no checkpoint_.*h5 in"
 
 # ---- coupling: voidage mesh, deposit, interpolation, floor (issue 4) -------------------------
 px_mpi_test(px_coupling_tests SOURCES mpi/test_coupling.cpp RANKS 1 2 3 TIMEOUT 300 LABEL mpi)
+px_cli_test(coupled_check "\\[coupling\\] drag = di-felice.*voidage cube method.*OK"
+            ${PROJECT_SOURCE_DIR}/cases/verification/homogeneous-bed.toml --check)
+px_cli_test(coupling_without_fluid "coupling is given but the case does not have both"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --set coupling.dtratio=2)
 # ---- two-way coupled solver: conservation, stiff and extreme cases (issue 4) ------------------
 px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 LABEL coupling)
 # validation cases 6a-6c of issue 4 at 2 ranks: jobs/validate.py runs px-hpc on the case file and

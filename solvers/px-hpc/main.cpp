@@ -49,6 +49,8 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
         log.infof("placement  {} particles in all", n);
       }
       if (c.fluid.enabled) px::grid::StaggeredGrid grid(dec); // checks the fluid block widths
+      if (c.coupling.enabled) // the voidage mesh: ratio against the blocks, ghost width
+        px::coupling::VoidageMesh mesh(dec, c.coupling, c.largest_diameter(), c.skin);
       if (!restart.empty()) { // the restart file against this case (integrity, identity, step)
         const auto r = px::io::open_restart(comm, c, restart);
         log.infof("restart    {}: step {}, t = {:.9g} s, written by {} rank(s)", r->path(),

@@ -15,9 +15,9 @@ void read_coupling(Table& top, Case& c) {
     return;
   }
   Table t = top.sub("coupling");
-  k.voidage_method =
-      t.choice("voidage_method", "cube", {"cube", "centre"}) == "cube" ? VoidageMethod::Cube
-                                                                       : VoidageMethod::Centre;
+  k.voidage_method = t.choice("voidage_method", "cube", {"cube", "centre"}) == "cube"
+                         ? VoidageMethod::Cube
+                         : VoidageMethod::Centre;
   if (t.is_array("voidage_ratio")) {
     const auto r = t.integers("voidage_ratio", 3, std::nullopt, Range{1, 64});
     k.voidage_ratio = {int(r[0]), int(r[1]), int(r[2])};

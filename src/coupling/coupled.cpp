@@ -26,6 +26,22 @@ void destroy(Vec& v) {
   if (v) VecDestroy(&v);
   v = nullptr;
 }
+/// Cloud-in-cell at fluid-cell centres: the transpose of FieldSampler's trilinear interpolation
+/// of cell data, with its clamping at walls and its wrap at periodic sides. Calls
+/// f(i, j, k, w) for each of the 8 nodes of x with a weight w > 0.
+template <class F> void cic_nodes(const grid::StaggeredGrid& g, const Vec3& x, F&& f) {
+  std::array<FieldSampler::Axis, 3> ax;
+  for (int k = 0; k < 3; ++k)
+    ax[k] = FieldSampler::axis(x[k], g.h(k), 0.5, 0, g.n(k) - 1, g.periodic(k));
+  for (int cz = 0; cz < 2; ++cz)
+    for (int cy = 0; cy < 2; ++cy)
+      for (int cx = 0; cx < 2; ++cx) {
+        const double w = (cx ? ax[0].t : 1 - ax[0].t) * (cy ? ax[1].t : 1 - ax[1].t) *
+                         (cz ? ax[2].t : 1 - ax[2].t);
+        if (w != 0)
+          f(cx ? ax[0].i1 : ax[0].i0, cy ? ax[1].i1 : ax[1].i0, cz ? ax[2].i1 : ax[2].i0, w);
+      }
+}
 } // namespace
 
 CoupledSolver::CoupledSolver(MPI_Comm comm, const config::Case& c, bool quiet)
@@ -104,8 +120,7 @@ void CoupledSolver::compute_voidage() {
   voidage_->compute(engine_.particles());
   voidage_->interpolate_to_fluid(fluid_->grid().cell_dm(), eps_f_);
   const auto& g = fluid_->grid();
-  report_.voidage =
-      watch_voidage(g.cell_dm(), eps_f_, c_.coupling, Vec3(g.h(0), g.h(1), g.h(2)));
+  report_.voidage = watch_voidage(g.cell_dm(), eps_f_, c_.coupling, Vec3(g.h(0), g.h(1), g.h(2)));
 }
 
 void CoupledSolver::bind_fields() {
@@ -184,8 +199,7 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
 }
 
 void CoupledSolver::deposit_exchange() {
-  // Cloud-in-cell onto fluid-cell centres: the transpose of FieldSampler's trilinear
-  // interpolation of cell data, with the same clamping at walls and wrap at periodic sides.
+  // Cloud-in-cell onto fluid-cell centres (cic_nodes).
   const auto& g = fluid_->grid();
   const auto& P = engine_.particles();
   const double dtf = dtratio_ * c_.run.dt, vol = g.h(0) * g.h(1) * g.h(2);
@@ -194,23 +208,14 @@ void CoupledSolver::deposit_exchange() {
   PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_loc_, &a));
   double loc[6] = {0, 0, 0, 0, 0, 0};
   for (std::size_t i = 0; i < P.n_owned; ++i) {
-    std::array<FieldSampler::Axis, 3> ax;
-    for (int k = 0; k < 3; ++k)
-      ax[k] = FieldSampler::axis(P.x[i][k], g.h(k), 0.5, 0, g.n(k) - 1, g.periodic(k));
-    const double q = -std::expm1(-P.fl_k[i] * dtf); // 1 - exp(-k dt_f)
+    const double q = -std::expm1(-P.fl_k[i] * dtf);  // 1 - exp(-k dt_f)
     const Vec3 f = P.fl_j[i] * (-1.0 / (dtf * vol)); // on the fluid
     const double b = P.mass[i] * q / (dtf * vol);
     for (int kk = 0; kk < 3; ++kk) loc[kk] += P.fl_j[i][kk];
-    for (int cz = 0; cz < 2; ++cz)
-      for (int cy = 0; cy < 2; ++cy)
-        for (int cx = 0; cx < 2; ++cx) {
-          const double w = (cx ? ax[0].t : 1 - ax[0].t) * (cy ? ax[1].t : 1 - ax[1].t) *
-                           (cz ? ax[2].t : 1 - ax[2].t);
-          if (w == 0) continue;
-          PetscScalar* cell = a[cz ? ax[2].i1 : ax[2].i0][cy ? ax[1].i1 : ax[1].i0]
-                               [cx ? ax[0].i1 : ax[0].i0];
-          cell[0] += w * f[0], cell[1] += w * f[1], cell[2] += w * f[2], cell[3] += w * b;
-        }
+    cic_nodes(g, P.x[i], [&](int ci, int cj, int ck, double w) {
+      PetscScalar* cell = a[ck][cj][ci];
+      cell[0] += w * f[0], cell[1] += w * f[1], cell[2] += w * f[2], cell[3] += w * b;
+    });
   }
   PX_CHECK_PETSC(DMDAVecRestoreArrayDOF(xdm_, x_loc_, &a));
   PX_CHECK_PETSC(VecSet(x_glob_, 0.0));
@@ -272,20 +277,11 @@ void CoupledSolver::kick_particles() {
   PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_loc_, &a));
   double loc[3] = {0, 0, 0};
   for (std::size_t i = 0; i < P.n_owned; ++i) {
-    std::array<FieldSampler::Axis, 3> ax;
-    for (int k = 0; k < 3; ++k)
-      ax[k] = FieldSampler::axis(P.x[i][k], g.h(k), 0.5, 0, g.n(k) - 1, g.periodic(k));
     Vec3 du = Vec3::Zero();
-    for (int cz = 0; cz < 2; ++cz)
-      for (int cy = 0; cy < 2; ++cy)
-        for (int cx = 0; cx < 2; ++cx) {
-          const double w = (cx ? ax[0].t : 1 - ax[0].t) * (cy ? ax[1].t : 1 - ax[1].t) *
-                           (cz ? ax[2].t : 1 - ax[2].t);
-          if (w == 0) continue;
-          const PetscScalar* cell = a[cz ? ax[2].i1 : ax[2].i0][cy ? ax[1].i1 : ax[1].i0]
-                                     [cx ? ax[0].i1 : ax[0].i0];
-          du += w * Vec3(cell[0], cell[1], cell[2]);
-        }
+    cic_nodes(g, P.x[i], [&](int ci, int cj, int ck, double w) {
+      const PetscScalar* cell = a[ck][cj][ci];
+      du += w * Vec3(cell[0], cell[1], cell[2]);
+    });
     const double q = -std::expm1(-P.fl_k[i] * dtf);
     const Vec3 dv = q * du;
     P.v[i] += dv;
@@ -359,19 +355,19 @@ Vec3 CoupledSolver::fluid_momentum() const {
   fluid::fill_zero_gradient_ghosts(g, el);
   double loc[3] = {0, 0, 0};
   {
-  fluid::CellView e(g.cell_dm(), el, true);
-  const double vol = g.h(0) * g.h(1) * g.h(2), rho = c_.fluid.density;
-  for (int c = 0; c < 3; ++c) {
-    fluid::FaceView u(g.face_dm(c), fluid_->velocity(c), true);
-    const auto& b = g.faces(c);
-    for (int k = b.lo[2]; k < b.hi[2]; ++k)
-      for (int j = b.lo[1]; j < b.hi[1]; ++j)
-        for (int i = b.lo[0]; i < b.hi[0]; ++i) {
-          const fluid::Idx q{i, j, k};
-          // a wall face carries no fluid (u = 0 there); half-volume faces are not on walls
-          loc[c] += rho * fluid::face_voidage(e, c, q) * u(q) * vol;
-        }
-  }
+    fluid::CellView e(g.cell_dm(), el, true);
+    const double vol = g.h(0) * g.h(1) * g.h(2), rho = c_.fluid.density;
+    for (int c = 0; c < 3; ++c) {
+      fluid::FaceView u(g.face_dm(c), fluid_->velocity(c), true);
+      const auto& b = g.faces(c);
+      for (int k = b.lo[2]; k < b.hi[2]; ++k)
+        for (int j = b.lo[1]; j < b.hi[1]; ++j)
+          for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+            const fluid::Idx q{i, j, k};
+            // a wall face carries no fluid (u = 0 there); half-volume faces are not on walls
+            loc[c] += rho * fluid::face_voidage(e, c, q) * u(q) * vol;
+          }
+    }
   }
   VecDestroy(&el);
   double glob[3];

@@ -42,35 +42,19 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
             k.voidage_ratio[2], config::name(k.voidage_method), config::name(k.drag.law), c.run.dt,
             dtf, k.dtratio);
   const std::int64_t first = engine.step_index();
-  // fluid_diagnostics.csv: one row per fluid step that falls on a diagnostics step
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
-  if (rank == 0) {
-    const std::string path = c.output.directory + "/fluid_diagnostics.csv";
-    const bool resume = first > 0 && std::filesystem::exists(path);
-    if (resume) io::resume_csv(path, first);
-    csv.reset(std::fopen(path.c_str(), resume ? "a" : "w"));
-    if (!csv) throw InputError(fmt::format("cannot write {}", path));
-    if (!resume)
-      fmt::print(csv.get(),
-                 "step,time,fluid_step,simple_iterations,momentum_residual,mass_residual,"
-                 "continuity,pressure_ksp_its,p_bottom,p_top,p_inlet,inflow,pressure_drop,"
-                 "min_voidage,clipped_cells,drag_impulse_x,drag_impulse_y,drag_impulse_z,"
-                 "fluid_momentum_z\n");
-  }
+  // fluid_diagnostics.csv: one row per fluid step that falls on a diagnostics step;
   // voidage_layers.csv: the mean fluid voidage of each cell layer, at the same rows
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> vcsv(nullptr, &std::fclose);
+  io::CsvFile csv(nullptr, &std::fclose), vcsv(nullptr, &std::fclose);
   if (rank == 0) {
-    const std::string path = c.output.directory + "/voidage_layers.csv";
-    const bool resume = first > 0 && std::filesystem::exists(path);
-    if (resume) io::resume_csv(path, first);
-    vcsv.reset(std::fopen(path.c_str(), resume ? "a" : "w"));
-    if (!vcsv) throw InputError(fmt::format("cannot write {}", path));
-    if (!resume) {
-      fmt::print(vcsv.get(), "step,time");
-      for (int layer = 0; layer < g.n(2); ++layer)
-        fmt::print(vcsv.get(), ",z{:.6g}", (layer + 0.5) * g.h(2));
-      fmt::print(vcsv.get(), "\n");
-    }
+    csv = io::open_series(c.output.directory + "/fluid_diagnostics.csv", first,
+                          "step,time,fluid_step,simple_iterations,momentum_residual,"
+                          "mass_residual,continuity,pressure_ksp_its,p_bottom,p_top,p_inlet,"
+                          "inflow,pressure_drop,min_voidage,clipped_cells,drag_impulse_x,"
+                          "drag_impulse_y,drag_impulse_z,fluid_momentum_z");
+    std::string header = "step,time";
+    for (int layer = 0; layer < g.n(2); ++layer)
+      header += fmt::format(",z{:.6g}", (layer + 0.5) * g.h(2));
+    vcsv = io::open_series(c.output.directory + "/voidage_layers.csv", first, header);
   }
   const std::int64_t diag_every = c.output.diagnostics_every > 0
                                       ? c.output.diagnostics_every
@@ -93,15 +77,12 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   };
   int stopped = 0;
   long simple_total = 0, fluid_steps = 0;
-  double fluid_seconds = 0;
   const double t0 = MPI_Wtime();
   engine.run(c.run.steps - first, [&] {
     const std::int64_t q = engine.step_index();
     bool fluid_now = q % k.dtratio == 0;
     if (fluid_now) {
-      const double f0 = MPI_Wtime();
       cs.fluid_step();
-      fluid_seconds += MPI_Wtime() - f0;
       const auto& rep = cs.last_exchange();
       simple_total += rep.fluid.iterations, ++fluid_steps;
       if (q % diag_every == 0 || q == c.run.steps) {
@@ -146,17 +127,16 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   if (c.output.checkpoint_at_end && last_checkpoint != engine.step_index()) checkpoint();
   const double steps = double(c.run.steps - first);
   const double dem_loop = engine.loop_seconds(); // particle steps only (the hook excluded)
-  const auto ct = cs.timers().reduce(comm);
+  const auto& ct = cs.timers();                  // rank 0's own times, like the engine's loop time
   log.infof("done: {} particle steps and {} fluid steps of {} particles in {:.3f} s: {:.4g} "
             "particle-steps/s, {:.2f} SIMPLE iterations per fluid step",
             c.run.steps - first, fluid_steps, engine.global_count(), out.loop_seconds,
             out.loop_seconds > 0 ? steps * double(engine.global_count()) / out.loop_seconds : 0.0,
             fluid_steps ? double(simple_total) / double(fluid_steps) : 0.0);
-  log.infof("cost split (max over ranks): particles (DEM + fluid forces) {:.3f} s, voidage and "
+  log.infof("cost split (rank 0): particles (DEM + fluid forces) {:.3f} s, voidage and "
             "exchange {:.3f} s, fluid {:.3f} s, other (output, diagnostics) {:.3f} s",
-            dem_loop, ct.max[int(Phase::Voidage)], ct.max[int(Phase::Fluid)],
-            out.loop_seconds - dem_loop - ct.max[int(Phase::Voidage)] -
-                ct.max[int(Phase::Fluid)]);
+            dem_loop, ct.get(Phase::Voidage), ct.get(Phase::Fluid),
+            out.loop_seconds - dem_loop - ct.get(Phase::Voidage) - ct.get(Phase::Fluid));
   log.info("time per particle phase (max/mean over ranks shows load imbalance):\n" +
            engine.timers().report(comm, dem_loop));
   if (frames)
@@ -166,7 +146,6 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   log.infof("output written to {}/ (diagnostics.csv, fluid_diagnostics.csv{})",
             std::filesystem::absolute(c.output.directory).string(),
             c.output.final_state ? ", final_particles.csv" : "");
-  static_cast<void>(fluid_seconds);
   return out;
 }
 

@@ -152,6 +152,16 @@ VoidageMesh::~VoidageMesh() {
   if (dm_) DMDestroy(&dm_);
 }
 
+namespace {
+/// physics.md §7.1: all of the volume into the cell holding the centre (a centre on or beyond
+/// a wall goes to the boundary cell).
+void centre_split(double x, double h, int n, bool periodic, AxisSplit& s) {
+  int I = int(std::floor(x / h));
+  if (!periodic) I = std::clamp(I, 0, n - 1);
+  s.first = I, s.count = 1, s.w[0] = 1.0;
+}
+} // namespace
+
 void VoidageMesh::compute(const dem::ParticleStore& p) {
   compute(p.x.data(), p.radius.data(), p.id.empty() ? nullptr : p.id.data(), p.n_owned);
 }
@@ -245,12 +255,8 @@ void VoidageMesh::compute(const Vec3* x, const double* radius, const std::int64_
     });
     break;
   case config::VoidageMethod::Centre:
-    // physics.md §7.1: all of V_i into the cell holding the centre (a centre on or beyond a
-    // wall goes to the boundary cell).
     deposit(x, radius, id, n, [this](double xk, double, int k, AxisSplit& s) {
-      int I = int(std::floor(xk / h_[k]));
-      if (!periodic_[k]) I = std::clamp(I, 0, n_[k] - 1);
-      s.first = I, s.count = 1, s.w[0] = 1.0;
+      centre_split(xk, h_[k], n_[k], periodic_[k], s);
     });
     break;
   }
@@ -298,9 +304,7 @@ void VoidageMesh::gather(const dem::ParticleStore& p, const std::array<Vec, 3>& 
     break;
   case config::VoidageMethod::Centre:
     gather_with(p, g, out, [this](double xk, double, int k, AxisSplit& s) {
-      int I = int(std::floor(xk / h_[k]));
-      if (!periodic_[k]) I = std::clamp(I, 0, n_[k] - 1);
-      s.first = I, s.count = 1, s.w[0] = 1.0;
+      centre_split(xk, h_[k], n_[k], periodic_[k], s);
     });
     break;
   }

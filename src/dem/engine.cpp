@@ -319,9 +319,8 @@ void Engine::post_force() {
   if (forcing_) {
     auto& P = p_;
     for (std::size_t i = 0; i < P.n_owned; ++i) {
-      const coupling::Kick kk =
-          coupling::evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
-                             {P.fl_k[i], P.fl_ku[i]}, {k1_[i], ku1_[i]}, dt);
+      const coupling::Kick kk = coupling::evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
+                                                   {P.fl_k[i], P.fl_ku[i]}, {k1_[i], ku1_[i]}, dt);
       P.v[i] = kk.v;
       P.fl_j[i] += P.mass[i] * kk.dv_drag;
       P.fl_k[i] = k1_[i], P.fl_ku[i] = ku1_[i];

@@ -151,8 +151,9 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
                              {"alpha_prev", &p_.alpha_prev},
                              {"w_prev", &p_.w_prev}});
   if (p_.fluid()) {
-    vecs.insert(vecs.end(),
-                {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
+    vecs.insert(
+        vecs.end(),
+        {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
     r.read_block("dem/fl_k", me, 1, d);
     std::copy(d.begin(), d.begin() + std::ptrdiff_t(n), p_.fl_k.begin());
   }
@@ -228,8 +229,9 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
       {"inv_mass", &p_.inv_mass},
       {"inv_inertia", &p_.inv_inertia}};
   if (p_.fluid()) {
-    vecs.insert(vecs.end(),
-                {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
+    vecs.insert(
+        vecs.end(),
+        {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
     scal.push_back({"fl_k", &p_.fl_k});
   }
   for (std::int64_t a = 0; a < total; a += kChunk) {

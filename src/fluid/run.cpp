@@ -38,18 +38,12 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
   log.infof("fluid: {} x {} x {} cells ({} in all) on {} x {} x {} blocks; pressure KSP {}", g.n(0),
             g.n(1), g.n(2), long(g.n(0)) * g.n(1) * g.n(2), dec.procs()[0], dec.procs()[1],
             dec.procs()[2], c.fluid.pressure.ksp_type + " + " + c.fluid.pressure.pc_type);
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
-  if (rank == 0) {
-    const std::string path = c.output.directory + "/fluid_diagnostics.csv";
-    const bool resume = first > 0 && std::filesystem::exists(path);
-    if (resume) io::resume_csv(path, first);
-    csv.reset(std::fopen(path.c_str(), resume ? "a" : "w"));
-    if (!csv) throw InputError(fmt::format("cannot write {}", path));
-    if (!resume)
-      fmt::print(csv.get(), "step,time,simple_iterations,momentum_residual,mass_residual,"
-                            "continuity,pressure_ksp_its,momentum_ksp_its,pressure_seconds,"
-                            "momentum_seconds,p_bottom,p_top,inflow,pressure_drop\n");
-  }
+  io::CsvFile csv(nullptr, &std::fclose);
+  if (rank == 0)
+    csv = io::open_series(c.output.directory + "/fluid_diagnostics.csv", first,
+                          "step,time,simple_iterations,momentum_residual,mass_residual,"
+                          "continuity,pressure_ksp_its,momentum_ksp_its,pressure_seconds,"
+                          "momentum_seconds,p_bottom,p_top,inflow,pressure_drop");
   // probes.csv: step 0, then every output.probe_every steps (docs/output.md); a restart keeps
   // the rows up to its step and appends
   const io::Probes probes(c);

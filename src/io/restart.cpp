@@ -132,6 +132,15 @@ std::unique_ptr<CheckpointReader> open_restart(MPI_Comm comm, const config::Case
   return r;
 }
 
+CsvFile open_series(const std::string& path, std::int64_t first, const std::string& header) {
+  const bool resume = first > 0 && std::filesystem::exists(path);
+  if (resume) resume_csv(path, first);
+  CsvFile f(std::fopen(path.c_str(), resume ? "a" : "w"), &std::fclose);
+  if (!f) throw InputError(fmt::format("cannot write {}", path));
+  if (!resume) std::fprintf(f.get(), "%s\n", header.c_str());
+  return f;
+}
+
 void resume_csv(const std::string& path, std::int64_t step) {
   std::ifstream in(path);
   if (!in) return;

@@ -105,8 +105,7 @@ TEST(Coupled, NeutrallyBuoyantSphereStaysPut) {
     for (int k = 0; k < 1000; ++k) cs.step();
     const auto s1 = state_of(cs.engine(), 0, MPI_COMM_WORLD);
     const double d = 2.5e-3, dx = (s1.x - s0.x).norm();
-    PRINT0("  %s: |dx| after 1000 steps = %.3e d, |v| = %.3e m/s\n", method, dx / d,
-           s1.v.norm());
+    PRINT0("  %s: |dx| after 1000 steps = %.3e d, |v| = %.3e m/s\n", method, dx / d, s1.v.norm());
     // Round-off: grad P ~ rho g = 9810 Pa/m from differences of ~1e5 Pa values (1e-16 relative
     // each) gives |a| ~ 1e-11 m/s^2 and |dx| ~ a t^2 / 2 ~ 1e-13 m over 0.1 s: 1e-9 d is the
     // issue's bound, four orders above.
@@ -369,8 +368,7 @@ dtratio = 200
   const double Mf = 1.2 * (V - t0.volume);
   // stiffness of the fluid side: dt_f B / (eps rho_f) with B = phi / V_p * beta (Di Felice)
   const double d = 1e-4, vp = kPi / 6 * d * d * d;
-  const double beta = px::coupling::beta(px::config::DragLaw::DiFelice,
-                                         {eps, 0.5, d, 1.2, 1.8e-5});
+  const double beta = px::coupling::beta(px::config::DragLaw::DiFelice, {eps, 0.5, d, 1.2, 1.8e-5});
   const double stiff = 200 * 5e-6 * (phi / vp * beta) / (eps * 1.2);
   const Mix m0 = mix_x(cs, Mf);
   double worst_slip = 0, worst = 0;
@@ -523,7 +521,7 @@ parameters = [0.0]
          "Pa; KE %.3e J\n",
          w, fluidized, s.top, min_impulse, 1000.0 * 0.06 * 0.02 / 5e-4, after, s.ke_trans);
   EXPECT_EQ(cs.fluid().inflow(), 0.0);
-  EXPECT_GT(fluidized, 1.1 * s.top);           // it was expanded, it is packed now
+  EXPECT_GT(fluidized, 1.1 * s.top);                        // it was expanded, it is packed now
   EXPECT_LT(min_impulse, -0.5 * 1000 * 0.06 * 0.02 / 5e-4); // the water column stopped at once
   // Settled: the fluid carries no weight (5 %; measured 1e-5) and the bed is at rest.
   EXPECT_LT(std::abs(after), 0.05 * w);

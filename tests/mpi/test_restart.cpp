@@ -370,8 +370,10 @@ directory = "{}"
   EXPECT_TRUE(diff.empty()) << "differ at 2T: " << fmt::format("{}", fmt::join(diff, ", "));
   long bad = 0;
   for (int comp = 0; comp < 3; ++comp) {
-    const auto ua = pxtest::gather_natural(a.fluid().grid().face_dm(comp), a.fluid().velocity(comp));
-    const auto ub = pxtest::gather_natural(r.fluid().grid().face_dm(comp), r.fluid().velocity(comp));
+    const auto ua =
+        pxtest::gather_natural(a.fluid().grid().face_dm(comp), a.fluid().velocity(comp));
+    const auto ub =
+        pxtest::gather_natural(r.fluid().grid().face_dm(comp), r.fluid().velocity(comp));
     bad += ua.size() != ub.size() || std::memcmp(ua.data(), ub.data(), ua.size() * sizeof(double));
   }
   const auto pa = pxtest::gather_natural(a.fluid().grid().cell_dm(), a.fluid().pressure());

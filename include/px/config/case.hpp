@@ -88,8 +88,8 @@ struct Domain {
 };
 
 struct Run {
-  double dt = 0;          ///< particle time step [s]
-  std::int64_t steps = 0; ///< number of steps
+  double dt = 0;              ///< particle time step [s]
+  std::int64_t steps = 0;     ///< number of steps
   bool from_end_time = false; ///< steps came from run.end_time (a coupled case rounds them up)
   Integrator integrator = Integrator::VelocityVerlet;
   bool allow_unsafe_dt = false;

@@ -172,8 +172,8 @@ private:
   double time_ = 0;
   std::int64_t nsteps_ = 0;
   bool has_ergun_ = false;
-  bool coupled_ = false;          // coupling.enabled: voidage and sources come from outside
-  Vec eps_next_ = nullptr;        // coupled: the voidage of the next step
+  bool coupled_ = false;   // coupling.enabled: voidage and sources come from outside
+  Vec eps_next_ = nullptr; // coupled: the voidage of the next step
   timeline::Timeline timeline_;
   Vec3 gravity_{0, 0, 0};      // run.gravity or its timeline value at the current step [m/s^2]
   double outlet_pressure_ = 0; // fluid outlet pressure or its timeline value [Pa]

@@ -1,0 +1,82 @@
+#!/usr/bin/python3
+"""Cost split of the coupled solver (docs/performance.md): the bed of validation 6d
+(cases/thesis/expansion-20050701.toml, 29300 particles, 13 x 3 x 100 fluid cells).
+
+  bench_coupled.py [--exe build/px-hpc] [--out DIR] [--prep-time 0.3] [--steps 500]
+                   [--ranks 1 2] [--repeats 3]
+
+A preparation run fluidizes the bed for --prep-time seconds (2 ranks) and ends with a
+checkpoint; every measurement restarts from it, so all configurations time the same
+fluidized state. Each measured run prints the coupled cost split; this script reports the
+median over the repeats of: loop time, particle-steps/s, and the seconds per particle step of
+the particle part (DEM + fluid forces), the voidage + exchange and the fluid solver.
+"""
+import argparse
+import os
+import re
+import statistics
+import subprocess
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CASE = os.path.join(ROOT, "cases", "thesis", "expansion-20050701.toml")
+DT = 3.6e-5  # run.dt of the case
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+           OMPI_MCA_rmaps_base_oversubscribe="1")
+
+
+def run(cmd):
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ENV)
+    if p.returncode != 0:
+        raise SystemExit(p.stdout[-3000:] + f"\nFAIL {' '.join(cmd)}")
+    return p.stdout
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--exe", default=os.path.join(ROOT, "build", "px-hpc"))
+    ap.add_argument("--out", default="bench-coupled")
+    ap.add_argument("--prep-time", type=float, default=0.3)
+    ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    prep = os.path.join(a.out, "prep")
+    ckpt_dir = os.path.join(prep, "checkpoints")
+    if not os.path.isdir(ckpt_dir):
+        run(["mpiexec", "-n", "2", a.exe, CASE, "--output", prep,
+             "--set", f"run.end_time={a.prep_time}"])
+    ckpt = sorted(f for f in os.listdir(ckpt_dir) if f.endswith(".h5"))[-1]
+    step0 = int(re.findall(r"\d+", ckpt)[0])
+    print(f"from {ckpt} (step {step0}), {a.steps} particle steps per run, median of {a.repeats}")
+    print(f"{'ranks':>5} {'loop s':>8} {'p-steps/s':>10} {'DEM us/step':>12} {'voidage':>9} "
+          f"{'fluid':>9} {'other':>8}")
+    for n in a.ranks:
+        rows = []
+        for rep in range(a.repeats):
+            out = os.path.join(a.out, f"np{n}-{rep}")
+            os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
+            # each run continues the same checkpoint in its own folder
+            dst = os.path.join(out, "checkpoints", ckpt)
+            if not os.path.exists(dst):
+                os.link(os.path.join(ckpt_dir, ckpt), dst)
+            cmd = ([] if n == 1 else ["mpiexec", "-n", str(n)]) + [
+                a.exe, CASE, "--output", out, "--restart", dst,
+                "--set", f"run.end_time={(step0 + a.steps) * DT!r}",
+                "--set", "output.checkpoint_at_end=false",
+                "--set", "output.final_state=false"]
+            log = run(cmd)
+            done = re.search(r"fluid steps of (\d+) particles in ([\d.]+) s: ([\d.e+]+) particle-steps/s", log)
+            cost = re.search(r"particles \(DEM \+ fluid forces\) ([\d.]+) s, voidage and exchange "
+                             r"([\d.]+) s, fluid ([\d.]+) s, other \(output, diagnostics\) "
+                             r"(-?[\d.]+) s", log)
+            rows.append([float(done.group(2)), float(done.group(3))] +
+                        [float(cost.group(k)) for k in range(1, 5)])
+        med = [statistics.median(r[k] for r in rows) for k in range(6)]
+        per = [1e6 * x / a.steps for x in med[2:]]
+        print(f"{n:>5} {med[0]:>8.2f} {med[1]:>10.4g} {per[0]:>12.0f} {per[1]:>9.0f} "
+              f"{per[2]:>9.0f} {per[3]:>8.0f}")
+
+
+if __name__ == "__main__":
+    main()
