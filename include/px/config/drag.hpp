@@ -1,8 +1,8 @@
 #pragma once
 /// \file Parameters of the fluid-particle drag (physics.md §3.3), the proposed `[coupling]`
 /// table of a case: `drag = "di-felice" | "ergun-wen-yu" | "gidaspow" | "beetstra"` and
-/// `drag_min_voidage`. Not read from the case file yet (coupling integration, issue 4, comes
-/// later); docs/design.md, "Coupling: drag", describes the laws and the keys.
+/// `drag_min_voidage` (read by src/config/coupling_case.cpp); docs/design.md, "Coupling: drag",
+/// describes the laws.
 #include <array>
 #include <cstddef>
 #include <optional>

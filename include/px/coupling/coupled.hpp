@@ -17,9 +17,10 @@
 ///      reaction for the exchange averaged over the sub-steps) and the implicit coefficient
 ///      B = sum W m_i q_i / (dt_f V), q_i = 1 - exp(-k_i dt_f) (k = beta/m).
 ///   4. The fluid step with the new voidage and the drag term -B (u - u^n) (fluid::Solver).
-///   5. Each particle gets q_i (u^{n+1} - u^n) at its centre: the momentum the implicit term
-///      took from the fluid, so the pair conserves momentum; then the particles' drag state and
-///      pressure force are re-evaluated with the new fields.
+///   5. Each particle gets q_i times the change of the fluid velocity, as the cell values the
+///      fluid applied B to, gathered with the same cloud-in-cell weights: the momentum the
+///      implicit term took from the fluid, so the pair conserves momentum; then the particles'
+///      drag state and pressure force are re-evaluated with the new fields.
 /// In a 0-D model (one fluid, one particle cloud) the slip then decays by the factor
 /// (1 - q) M_f / (M_f + q M_p) per fluid step: monotone and stable for any dt_f beta / (eps
 /// rho_f), and the total momentum is conserved exactly.

@@ -106,7 +106,7 @@ inline DragState drag_state(double beta, double m, const Vec3& u) {
 struct Drift {
   Vec3 dx;     ///< x^{n+1} - x^n [m]
   Vec3 v_pred; ///< predicted v^{n+1} [m/s]: exact relaxation with a^n, k^n held; the
-               ///< velocity for the drag law's slip and for velocity-dependent contact forces
+               ///< velocity for the drag law's slip (contacts see (v^n + v_pred) / 2)
 };
 
 /// EVV drift from v^n [m/s], a^n [m/s^2] (other forces at x^n) and the drag state at t^n.
