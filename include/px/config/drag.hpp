@@ -1,5 +1,5 @@
 #pragma once
-/// \file Parameters of the fluid-particle drag (physics.md §3.3), the proposed `[coupling]`
+/// \file Parameters of the fluid-particle drag (physics.md §3.3), part of the `[coupling]`
 /// table of a case: `drag = "di-felice" | "ergun-wen-yu" | "gidaspow" | "beetstra"` and
 /// `drag_min_voidage` (read by src/config/coupling_case.cpp); docs/design.md, "Coupling: drag",
 /// describes the laws.
