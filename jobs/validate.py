@@ -264,19 +264,78 @@ def eval_umf(c, out):
     return ms, series
 
 
+def garside_al_dibouni_n(re_t):
+    """Richardson-Zaki exponent, Garside & Al-Dibouni (1977): (5.1 - n)/(n - 2.7) = 0.1 Re_t^0.9."""
+    x = 0.1 * re_t ** 0.9
+    return (5.1 + 2.7 * x) / (1 + x)
+
+
+def eval_expansion(c, out):
+    """6d: steady bed voidage at the inlet velocity against Richardson-Zaki, U = u_i eps^n, with
+    Garside & Al-Dibouni's n and the wall effect log10(u_i) = log10(u_t) - d/D (Richardson &
+    Zaki 1954; D the hydraulic diameter of the column), u_t the law's terminal velocity."""
+    p = c["particles"][0]
+    d, rho_p = p["diameter"], p["density"]
+    rho, mu = c["fluid"]["density"], c["fluid"]["viscosity"]
+    law = c.get("coupling", {}).get("drag", "di-felice")
+    U = c["fluid"]["inlet"]["velocity"]
+    Lx, Ly, H = c["domain"]["size"]
+    ut = terminal_velocity(law, d, rho_p, rho, mu)
+    n = garside_al_dibouni_n(rho * ut * d / mu)
+    D = 4 * Lx * Ly / (2 * (Lx + Ly))
+    ui = ut * 10 ** (-d / D)
+    eps_rz = (U / ui) ** (1 / n)
+    dg = read_csv(os.path.join(out, "diagnostics.csv"))
+    vl = read_csv(os.path.join(out, "voidage_layers.csv"))
+    t_end = vl[-1]["time"]
+    dtail = [r for r in dg if r["time_s"] >= 0.6 * t_end]
+    height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
+    zs = [k for k in vl[0] if k.startswith("z")]
+    core = [k for k in zs if 0.25 * height <= float(k[1:]) <= 0.75 * height]
+    vtail = [r for r in vl if r["time"] >= 0.6 * t_end]
+    eps = sum(r[k] for r in vtail for k in core) / (len(vtail) * len(core))
+    eps_law = homogeneous_voidage(law, U, d, rho_p, rho, mu)  # context: the law, no walls
+    series = {"U": U, "eps": eps, "eps_rz": eps_rz, "eps_law": eps_law, "n": n, "ut": ut,
+              "ui": ui,
+              "particles": int(dg[-1]["particles"]), "height": height}
+    # 5 %: Richardson-Zaki with a correlated exponent is an empirical fit (Garside & Al-Dibouni
+    # report their n within a few % of the data); nothing is fitted here
+    return [metric(f"bed voidage at U = {U} m/s", eps, eps_rz, 5.0, "-",
+                   f"Richardson-Zaki, n = {n:.3f} (Garside & Al-Dibouni, Re_t from the {law} "
+                   f"terminal velocity {ut:.4f} m/s), u_i = {ui:.4f} m/s (wall effect d/D, "
+                   f"D = {D * 100:.2f} cm hydraulic); middle half of the bed, last 40 % of the "
+                   f"run")], series
+
+
 CASES = {
     "6a": ("cases/verification/settling-sphere.toml", eval_settling),
     "6b": ("cases/verification/homogeneous-bed.toml", eval_bed),
     "6c": ("cases/verification/minimum-fluidization.toml", eval_umf),
+    "6d": ("cases/thesis/expansion-20050701-quarter.toml", eval_expansion),
 }
 
 
 def cmd_run(a):
     path, evaluate = CASES[a.case]
+    if a.case_file:
+        path = os.path.relpath(os.path.abspath(a.case_file), ROOT)
     case = os.path.join(ROOT, path)
     out = a.out or os.path.join("validation", a.case)
-    info = run_case(a.exe, case, a.np, out, a.set, a.mpiexec)
+    if a.evaluate_only:  # re-evaluate the outputs of an earlier run (its timing is kept)
+        with open(os.path.join(out, "result.json")) as f:
+            old = json.load(f)
+        info = {k: old[k] for k in ("wall_s", "ranks", "steps", "particles", "loop_s",
+                                    "particle_steps", "cost_split") if k in old}
+    else:
+        info = run_case(a.exe, case, a.np, out, a.set, a.mpiexec)
     c = case_params(case)
+    for kv in a.set:  # --set overrides the evaluation must see (e.g. fluid.inlet.velocity)
+        key, val = kv.split("=", 1)
+        node = c
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = json.loads(val)
     metrics, series = evaluate(c, out)
     rec = {"case": a.case, "file": path, **info, "metrics": metrics, "series": series}
     with open(os.path.join(out, "result.json"), "w") as f:
@@ -297,6 +356,7 @@ CASE_TITLES = {
     "6a": "6a. A single sphere settling in water (two-way coupled)",
     "6b": "6b. Homogeneous liquid-fluidized bed: pressure drop and voidage",
     "6c": "6c. Minimum fluidization velocity from a pressure-drop sweep",
+    "6d": "6d. Steady expansion of the thesis' bed against Richardson-Zaki",
 }
 
 
@@ -330,9 +390,69 @@ def plot(rec, png):
     plt.close(fig)
 
 
+def expansion_section(results, imgdir):
+    """6d: all records under RESULTS/6d/*/ (sizes x velocities) as one table and one plot."""
+    import glob
+    recs = []
+    for f in sorted(glob.glob(os.path.join(results, "6d", "*", "result.json"))):
+        with open(f) as fh:
+            recs.append(json.load(fh))
+    if not recs:
+        return []
+    out = [f"## {CASE_TITLES['6d']}", "",
+           "Scaled cases (`jobs/expansion_6d.sh`): an eighth and a quarter of the thesis' 400 ml",
+           "bed in its 10.16 x 2.54 cm column (`cases/thesis/expansion-20050701-*.toml`; the",
+           "full-size case is `expansion-20050701.toml`). Reference: " +
+           recs[0]["metrics"][0]["note"].split("; middle")[0] + ".", "",
+           "The drag law's own homogeneous voidage (6b's reference, no walls) is given for",
+           "context.", "",
+           "| case | particles | U [m/s] | RZ voidage | law, no walls | ours | error vs RZ | "
+           "tolerance | wall time | |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(recs, key=lambda r: (r["series"]["particles"], r["series"]["U"])):
+        m, sr = r["metrics"][0], r["series"]
+        out.append(f"| `{os.path.basename(r['file'])}` | {sr['particles']} | {sr['U']} | "
+                   f"{m['reference']:.4f} | {sr.get('eps_law', float('nan')):.4f} | "
+                   f"{m['ours']:.4f} | {m['error_pct']:+.2f} % | "
+                   f"{m['tolerance_pct']} % | {r['wall_s']:.0f} s on {r['ranks']} ranks | "
+                   f"{'pass' if m['pass'] else '**fail**'} |")
+    by_u = {}
+    for r in recs:
+        by_u.setdefault(r["series"]["U"], []).append(r["series"]["eps"])
+    spread = [100 * (max(v) - min(v)) / min(v) for v in by_u.values() if len(v) > 1]
+    if spread:
+        out += ["", f"Between the two sizes the voidage differs by at most {max(spread):.2f} % "
+                "at the same velocity (the tolerance is 5 %)."]
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    s0 = recs[0]["series"]
+    us = [0.015 + i * 0.0004 for i in range(100)]
+    ax.plot(us, [(u / s0["ui"]) ** (1 / s0["n"]) for u in us], "k-",
+            label="Richardson-Zaki (Garside & Al-Dibouni, wall effect)")
+    c0 = case_params(os.path.join(ROOT, recs[0]["file"]))
+    p0, f0 = c0["particles"][0], c0["fluid"]
+    law = c0.get("coupling", {}).get("drag", "di-felice")
+    ax.plot(us, [homogeneous_voidage(law, u, p0["diameter"], p0["density"], f0["density"],
+                                     f0["viscosity"]) for u in us], "k--",
+            label=f"{law} law, homogeneous, no walls")
+    for name in sorted({os.path.basename(r["file"]) for r in recs}):
+        rr = [r for r in recs if os.path.basename(r["file"]) == name]
+        ax.plot([r["series"]["U"] for r in rr], [r["series"]["eps"] for r in rr], "o",
+                label=f"px-hpc, {rr[0]['series']['particles']} particles")
+    ax.set_xlabel("superficial velocity U [m/s]"), ax.set_ylabel("bed voidage [-]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(imgdir, "6d.png"), dpi=110)
+    plt.close(fig)
+    return out + ["", "![6d](validation/6d.png)", ""]
+
+
 def cmd_report(a):
     recs = []
-    for case in sorted(CASES):
+    for case in sorted(c for c in CASES if c != "6d"):
         f = os.path.join(a.results, case, "result.json")
         if os.path.exists(f):
             with open(f) as fh:
@@ -367,6 +487,7 @@ def cmd_report(a):
         png = os.path.join(imgdir, f"{r['case']}.png")
         plot(r, png)
         out += ["", f"![{r['case']}](validation/{r['case']}.png)", ""]
+    out += expansion_section(a.results, imgdir)
     with open(a.doc, "w") as f:
         f.write("\n".join(out))
     print(f"wrote {a.doc} and {len(recs)} plot(s) in {imgdir}")
@@ -382,6 +503,9 @@ def main():
     r.add_argument("--exe", default=os.path.join(ROOT, "build", "px-hpc"))
     r.add_argument("--set", action="append", default=[])
     r.add_argument("--mpiexec", default="mpiexec")
+    r.add_argument("--case-file", help="another case file for the same evaluation (6d sizes)")
+    r.add_argument("--evaluate-only", action="store_true",
+                   help="do not run: evaluate the outputs in --out again")
     r.add_argument("--check", action="store_true")
     rp = sub.add_parser("report")
     rp.add_argument("results", help="folder with one subfolder per case (CASE/result.json)")
