@@ -133,12 +133,25 @@ def metric(name, ours, ref, tol, unit="", note=""):
             "unit": unit, "note": note, "pass": abs(err) <= tol}
 
 
+def material(c):
+    """Particle diameter and density, fluid density and viscosity, and drag law of a case."""
+    p = c["particles"][0]
+    return (p["diameter"], p["density"], c["fluid"]["density"], c["fluid"]["viscosity"],
+            c.get("coupling", {}).get("drag", "di-felice"))
+
+
+def core_voidage(vl, height, t1, t2):
+    """Time mean over [t1, t2] of the fluid voidage of the layers in the middle half of a bed of
+    the given height (away from the bottom wall and the diffuse surface): (eps, layers)."""
+    zs = [k for k in vl[0] if k.startswith("z")]
+    core = [k for k in zs if 0.25 * height <= float(k[1:]) <= 0.75 * height]
+    rows = [r for r in vl if t1 <= r["time"] <= t2]
+    return sum(r[k] for r in rows for k in core) / (len(rows) * len(core)), len(core)
+
+
 def eval_settling(c, out):
     """6a: mean speed over the last 30 % of the run against the law's terminal velocity."""
-    p = c["particles"][0]
-    d, rho_p = p["diameter"], p["density"]
-    rho, mu = c["fluid"]["density"], c["fluid"]["viscosity"]
-    law = c.get("coupling", {}).get("drag", "di-felice")
+    d, rho_p, rho, mu, law = material(c)
     m = rho_p * math.pi / 6 * d ** 3
     rows = read_csv(os.path.join(out, "diagnostics.csv"))
     t_end = rows[-1]["time_s"]
@@ -156,10 +169,7 @@ def eval_settling(c, out):
 def eval_bed(c, out):
     """6b: steady pressure drop against the buoyant weight per area; mean bed voidage against
     the law's homogeneous-bed voidage at the inlet velocity."""
-    p = c["particles"][0]
-    d, rho_p = p["diameter"], p["density"]
-    rho, mu = c["fluid"]["density"], c["fluid"]["viscosity"]
-    law = c.get("coupling", {}).get("drag", "di-felice")
+    d, rho_p, rho, mu, law = material(c)
     U = c["fluid"]["inlet"]["velocity"]
     Lx, Ly, H = c["domain"]["size"]
     fl = read_csv(os.path.join(out, "fluid_diagnostics.csv"))
@@ -173,13 +183,9 @@ def eval_bed(c, out):
     dp = sum(r["pressure_drop"] - rho * G * H for r in tail) / len(tail)
     dtail = [r for r in dg if r["time_s"] >= 0.5 * t_end]
     height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
-    # the bed's voidage from the fluid cells of its middle half (away from the bottom wall and
-    # the diffuse surface), time mean over the second half of the run
+    # the bed's voidage from the fluid cells of its middle half, second half of the run
     vl = read_csv(os.path.join(out, "voidage_layers.csv"))
-    vtail = [r for r in vl if r["time"] >= 0.5 * t_end]
-    zs = [k for k in vl[0] if k.startswith("z")]
-    core = [k for k in zs if 0.25 * height <= float(k[1:]) <= 0.75 * height]
-    eps = sum(r[k] for r in vtail for k in core) / (len(vtail) * len(core))
+    eps, ncore = core_voidage(vl, height, 0.5 * t_end, t_end)
     eps_ref = homogeneous_voidage(law, U, d, rho_p, rho, mu)
     series = {"t": [r["time"] for r in fl], "dp": [r["pressure_drop"] - rho * G * H for r in fl],
               "w": w, "td": [r["time_s"] for r in dg], "eps": [r["mean_voidage"] for r in dg],
@@ -192,17 +198,14 @@ def eval_bed(c, out):
                "outlet, hydrostatic part removed; time mean over the second half"),
         metric("mean bed voidage", eps, eps_ref, 2.0, "-",
                f"{law} homogeneous expansion at U = {U} m/s; fluid cells of the middle half "
-               f"of the bed ({len(core)} layers)"),
+               f"of the bed ({ncore} layers)"),
     ], series
 
 
 def eval_umf(c, out):
     """6c: U_mf where a fit of the packed branch of the pressure-drop sweep reaches the buoyant
     weight, against the law's U_mf at the simulated packed voidage; Wen & Yu for context."""
-    p = c["particles"][0]
-    d, rho_p = p["diameter"], p["density"]
-    rho, mu = c["fluid"]["density"], c["fluid"]["viscosity"]
-    law = c.get("coupling", {}).get("drag", "di-felice")
+    d, rho_p, rho, mu, law = material(c)
     Lx, Ly, H = c["domain"]["size"]
     ramp = [e for e in c["timeline"] if e["type"] == "linear-two-point"][0]
     fl = read_csv(os.path.join(out, "fluid_diagnostics.csv"))
@@ -233,10 +236,9 @@ def eval_umf(c, out):
     t1, t2 = min(tb), max(tb)
     win = [r for r in dg if t1 <= r["time_s"] <= t2]
     height = sum(r["bed_height_m"] for r in win) / len(win)
+    eps0, _ = core_voidage(vl, height, t1, t2)
     zs = [k for k in vl[0] if k.startswith("z")]
-    core = [k for k in zs if 0.25 * height <= float(k[1:]) <= 0.75 * height]
     vs = [r for r in vl if t1 <= r["time"] <= t2]
-    eps0 = sum(r[k] for r in vs for k in core) / (len(vs) * len(core))
     # The law's U_mf for the simulated packed bed: its time-mean layer voidage profile eps_k
     # (bottom-wall layer and diffuse surface included) gives the packed bed's pressure drop
     # dp(U) = sum_k h (1 - eps_k) / V_p beta(eps_k, U/eps_k) (U/eps_k) / eps_k (model A: the
@@ -274,10 +276,7 @@ def eval_expansion(c, out):
     """6d: steady bed voidage at the inlet velocity against Richardson-Zaki, U = u_i eps^n, with
     Garside & Al-Dibouni's n and the wall effect log10(u_i) = log10(u_t) - d/D (Richardson &
     Zaki 1954; D the hydraulic diameter of the column), u_t the law's terminal velocity."""
-    p = c["particles"][0]
-    d, rho_p = p["diameter"], p["density"]
-    rho, mu = c["fluid"]["density"], c["fluid"]["viscosity"]
-    law = c.get("coupling", {}).get("drag", "di-felice")
+    d, rho_p, rho, mu, law = material(c)
     U = c["fluid"]["inlet"]["velocity"]
     Lx, Ly, H = c["domain"]["size"]
     ut = terminal_velocity(law, d, rho_p, rho, mu)
@@ -290,10 +289,7 @@ def eval_expansion(c, out):
     t_end = vl[-1]["time"]
     dtail = [r for r in dg if r["time_s"] >= 0.6 * t_end]
     height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
-    zs = [k for k in vl[0] if k.startswith("z")]
-    core = [k for k in zs if 0.25 * height <= float(k[1:]) <= 0.75 * height]
-    vtail = [r for r in vl if r["time"] >= 0.6 * t_end]
-    eps = sum(r[k] for r in vtail for k in core) / (len(vtail) * len(core))
+    eps, _ = core_voidage(vl, height, 0.6 * t_end, t_end)
     eps_law = homogeneous_voidage(law, U, d, rho_p, rho, mu)  # context: the law, no walls
     series = {"U": U, "eps": eps, "eps_rz": eps_rz, "eps_law": eps_law, "n": n, "ut": ut,
               "ui": ui,
