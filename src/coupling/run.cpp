@@ -77,11 +77,12 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   };
   int stopped = 0;
   long simple_total = 0, fluid_steps = 0;
+  // pressure_drop: inlet face to the outlet pressure, or to the top layer of a closed column
+  const bool outlet = c.fluid.bc[5] == config::FaceBC::Outlet;
   const double t0 = MPI_Wtime();
   engine.run(c.run.steps - first, [&] {
     const std::int64_t q = engine.step_index();
-    bool fluid_now = q % k.dtratio == 0;
-    if (fluid_now) {
+    if (q % k.dtratio == 0) {
       cs.fluid_step();
       const auto& rep = cs.last_exchange();
       simple_total += rep.fluid.iterations, ++fluid_steps;
@@ -103,7 +104,7 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
                      q, engine.time(), s.step_count(), rep.fluid.iterations,
                      rep.fluid.momentum_residual, rep.fluid.mass_residual, rep.fluid.continuity,
                      rep.fluid.pressure_ksp_its, pb, pt, pin, inflow,
-                     pin - (g.n(2) > 0 ? s.outlet_pressure() : pt), rep.voidage.min_eps,
+                     pin - (outlet ? s.outlet_pressure() : pt), rep.voidage.min_eps,
                      rep.voidage.clipped, rep.drag_impulse[0], rep.drag_impulse[1],
                      rep.drag_impulse[2], mom[2]);
       }
