@@ -206,7 +206,7 @@ void CoupledSolver::deposit_exchange() {
   PX_CHECK_PETSC(VecSet(x_loc_, 0.0));
   PetscScalar**** a;
   PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_loc_, &a));
-  double loc[6] = {0, 0, 0, 0, 0, 0};
+  double loc[3] = {0, 0, 0};
   for (std::size_t i = 0; i < P.n_owned; ++i) {
     const double q = -std::expm1(-P.fl_k[i] * dtf);  // 1 - exp(-k dt_f)
     const Vec3 f = P.fl_j[i] * (-1.0 / (dtf * vol)); // on the fluid
@@ -275,7 +275,6 @@ void CoupledSolver::kick_particles() {
   }
   PetscScalar**** a;
   PX_CHECK_PETSC(DMDAVecGetArrayDOF(xdm_, x_loc_, &a));
-  double loc[3] = {0, 0, 0};
   for (std::size_t i = 0; i < P.n_owned; ++i) {
     Vec3 du = Vec3::Zero();
     cic_nodes(g, P.x[i], [&](int ci, int cj, int ck, double w) {
@@ -283,15 +282,10 @@ void CoupledSolver::kick_particles() {
       du += w * Vec3(cell[0], cell[1], cell[2]);
     });
     const double q = -std::expm1(-P.fl_k[i] * dtf);
-    const Vec3 dv = q * du;
-    P.v[i] += dv;
-    for (int k = 0; k < 3; ++k) loc[k] += P.mass[i] * dv[k];
+    P.v[i] += q * du;
     P.fl_j[i].setZero(); // the next fluid step's impulses start here
   }
   PX_CHECK_PETSC(DMDAVecRestoreArrayDOF(xdm_, x_loc_, &a));
-  double glob[3];
-  MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
-  report_.implicit_impulse = Vec3(glob[0], glob[1], glob[2]);
 }
 
 void CoupledSolver::fluid_step() {

@@ -43,10 +43,9 @@ namespace px::coupling {
 
 /// Momentum bookkeeping of the last fluid step, summed over ranks (collective to read).
 struct ExchangeReport {
-  Vec3 drag_impulse{0, 0, 0};     ///< sum of J_i over the step [kg m/s]
-  Vec3 implicit_impulse{0, 0, 0}; ///< sum of m q Δu given back to the particles [kg m/s]
-  VoidageReport voidage;          ///< floor and minimum of the fluid voidage
-  fluid::StepReport fluid;        ///< the fluid step
+  Vec3 drag_impulse{0, 0, 0}; ///< sum of J_i over the step [kg m/s]
+  VoidageReport voidage;      ///< floor and minimum of the fluid voidage
+  fluid::StepReport fluid;    ///< the fluid step
 };
 
 class CoupledSolver final : private dem::FluidForcing {
