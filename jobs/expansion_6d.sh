@@ -1,20 +1,26 @@
 #!/usr/bin/env bash
 # Validation 6d: steady expansion of the thesis' bed against Richardson-Zaki, at two scaled
 # sizes (an eighth and a quarter of the 400 ml bed, cases/thesis/expansion-20050701-*.toml) over
-# the thesis' velocity range. Writes one record per run into RESULTS/6d/<size>-<U>/; then
+# the thesis' velocity range, with the default drag law (Di Felice) and with Beetstra et al.
+# (2007). Writes one record per run into RESULTS/6d/<law>-<size>-<U>/; then
 #   jobs/validate.py report RESULTS
 # puts the table and the expansion plot into docs/validation.md. The full-size case
 # (expansion-20050701.toml, 29300 spheres) takes about 40 min per velocity on 2 cores.
-# Usage: jobs/expansion_6d.sh [RESULTS] [NP] [EXE]
+# Usage: jobs/expansion_6d.sh [RESULTS] [NP] [EXE] [LAWS]
+#   LAWS: drag laws to run, blank-separated (default "di-felice beetstra")
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 results="${1:-validation}"
 np="${2:-2}"
 exe="${3:-$here/../build/px-hpc}"
-for size in eighth quarter; do
-  for u in 0.024 0.035 0.046; do
-    /usr/bin/python3 "$here/validate.py" run 6d --np "$np" --exe "$exe" \
-      --case-file "$here/../cases/thesis/expansion-20050701-$size.toml" \
-      --set "fluid.inlet.velocity=$u" --out "$results/6d/$size-$u"
+laws="${4:-di-felice beetstra}"
+for law in $laws; do
+  for size in eighth quarter; do
+    for u in 0.024 0.035 0.046; do
+      /usr/bin/python3 "$here/validate.py" run 6d --np "$np" --exe "$exe" \
+        --case-file "$here/../cases/thesis/expansion-20050701-$size.toml" \
+        --set "fluid.inlet.velocity=$u" --set "coupling.drag=\"$law\"" \
+        --out "$results/6d/$law-$size-$u"
+    done
   done
 done

@@ -43,7 +43,27 @@ def beta_ergun_wen_yu(eps, slip, d, rho, mu):
     return math.pi / 8 * mu * d * eps ** -2.65 * cdre
 
 
-LAWS = {"di-felice": beta_di_felice, "ergun-wen-yu": beta_ergun_wen_yu}
+def beta_gidaspow(eps, slip, d, rho, mu):
+    """Ergun and Wen-Yu blended by Huilin-Gidaspow's arctan weight around eps = 0.8."""
+    re = rho * eps * slip * d / mu
+    w = 0.5 + math.atan(262.5 * (eps - 0.8)) / math.pi
+    ergun = math.pi * mu * d / eps * (25 * (1 - eps) + 1.75 / 6 * re)
+    cdre = 24 * (1 + 0.15 * re ** 0.687) if re < 1000 else 0.44 * re
+    return (1 - w) * ergun + w * math.pi / 8 * mu * d * eps ** -2.65 * cdre
+
+
+def beta_beetstra(eps, slip, d, rho, mu):
+    """Beetstra, van der Hoef & Kuipers (2007): beta = 3 pi mu d eps F(phi, Re)."""
+    phi = max(1 - eps, 0.0)
+    re = max(rho * eps * slip * d / mu, 1e-30)
+    f = (10 * phi / eps ** 2 + eps ** 2 * (1 + 1.5 * math.sqrt(phi))
+         + 0.413 * re / (24 * eps ** 2) * (1 / eps + 3 * phi * eps + 8.4 * re ** -0.343)
+         / (1 + 10 ** (3 * phi) * re ** (-(1 + 4 * phi) / 2)))
+    return 3 * math.pi * mu * d * eps * f
+
+
+LAWS = {"di-felice": beta_di_felice, "ergun-wen-yu": beta_ergun_wen_yu,
+        "gidaspow": beta_gidaspow, "beetstra": beta_beetstra}
 
 
 def bisect(f, lo, hi, n=200):
@@ -272,18 +292,44 @@ def garside_al_dibouni_n(re_t):
     return (5.1 + 2.7 * x) / (1 + x)
 
 
-def eval_expansion(c, out):
-    """6d: steady bed voidage at the inlet velocity against Richardson-Zaki, U = u_i eps^n, with
-    Garside & Al-Dibouni's n and the wall effect log10(u_i) = log10(u_t) - d/D (Richardson &
-    Zaki 1954; D the hydraulic diameter of the column), u_t the law's terminal velocity."""
-    d, rho_p, rho, mu, law = material(c)
-    U = c["fluid"]["inlet"]["velocity"]
-    Lx, Ly, H = c["domain"]["size"]
-    ut = terminal_velocity(law, d, rho_p, rho, mu)
+def standard_terminal_velocity(d, rho_p, rho, mu):
+    """Terminal velocity of a sphere on the standard drag curve, in Turton & Levenspiel's (1986)
+    fit: C_D = 24/Re (1 + 0.173 Re^0.657) + 0.413 / (1 + 16300 Re^-1.09), within a few % of the
+    measured curve up to Re = 2e5. Independent of the drag law a case uses."""
+    w = (rho_p - rho) * math.pi / 6 * d ** 3 * G
+
+    def drag(u):
+        re = max(rho * u * d / mu, 1e-30)
+        cd = 24 / re * (1 + 0.173 * re ** 0.657) + 0.413 / (1 + 16300 * re ** -1.09)
+        return 0.5 * cd * rho * u * u * math.pi * d * d / 4 - w
+    return bisect(drag, 0.0, 10.0)
+
+
+def richardson_zaki(U, ut, d, rho, mu, Lx, Ly):
+    """eps from U = u_i eps^n, n of Garside & Al-Dibouni at Re_t = rho u_t d / mu, and the wall
+    effect log10 u_i = log10 u_t - d/D (Richardson & Zaki 1954), D the column's hydraulic
+    diameter: (eps, n, u_i, D)."""
     n = garside_al_dibouni_n(rho * ut * d / mu)
     D = 4 * Lx * Ly / (2 * (Lx + Ly))
     ui = ut * 10 ** (-d / D)
-    eps_rz = (U / ui) ** (1 / n)
+    return (U / ui) ** (1 / n), n, ui, D
+
+
+def eval_expansion(c, out):
+    """6d: steady bed voidage at the inlet velocity against Richardson-Zaki, U = u_i eps^n, with
+    Garside & Al-Dibouni's n and the wall effect log10(u_i) = log10(u_t) - d/D (Richardson &
+    Zaki 1954; D the hydraulic diameter of the column). u_t is the sphere's terminal velocity on
+    the standard drag curve (Richardson-Zaki correlates experiments, where u_t is the measured
+    one), not that of the case's drag law: Di Felice's Dallavalle C_D is 25 % above the
+    standard curve at Re_t = 300 and its u_t 11 % low. The law's own-u_t variant and the law's
+    homogeneous voidage (no walls) are kept for context."""
+    d, rho_p, rho, mu, law = material(c)
+    U = c["fluid"]["inlet"]["velocity"]
+    Lx, Ly, H = c["domain"]["size"]
+    ut = standard_terminal_velocity(d, rho_p, rho, mu)
+    eps_rz, n, ui, D = richardson_zaki(U, ut, d, rho, mu, Lx, Ly)
+    ut_law = terminal_velocity(law, d, rho_p, rho, mu)
+    eps_rz_law = richardson_zaki(U, ut_law, d, rho, mu, Lx, Ly)[0]
     dg = read_csv(os.path.join(out, "diagnostics.csv"))
     vl = read_csv(os.path.join(out, "voidage_layers.csv"))
     t_end = vl[-1]["time"]
@@ -292,15 +338,109 @@ def eval_expansion(c, out):
     eps, _ = core_voidage(vl, height, 0.6 * t_end, t_end)
     eps_law = homogeneous_voidage(law, U, d, rho_p, rho, mu)  # context: the law, no walls
     series = {"U": U, "eps": eps, "eps_rz": eps_rz, "eps_law": eps_law, "n": n, "ut": ut,
-              "ui": ui,
+              "ui": ui, "law": law, "ut_law": ut_law, "eps_rz_law_ut": eps_rz_law,
               "particles": int(dg[-1]["particles"]), "height": height}
     # 5 %: Richardson-Zaki with a correlated exponent is an empirical fit (Garside & Al-Dibouni
     # report their n within a few % of the data); nothing is fitted here
-    return [metric(f"bed voidage at U = {U} m/s", eps, eps_rz, 5.0, "-",
-                   f"Richardson-Zaki, n = {n:.3f} (Garside & Al-Dibouni, Re_t from the {law} "
-                   f"terminal velocity {ut:.4f} m/s), u_i = {ui:.4f} m/s (wall effect d/D, "
-                   f"D = {D * 100:.2f} cm hydraulic); middle half of the bed, last 40 % of the "
-                   f"run")], series
+    return [metric(f"bed voidage at U = {U} m/s ({law})", eps, eps_rz, 5.0, "-",
+                   f"Richardson-Zaki, n = {n:.3f} (Garside & Al-Dibouni at Re_t = "
+                   f"{rho * ut * d / mu:.0f}), u_t = {ut:.4f} m/s (standard drag curve, Turton & "
+                   f"Levenspiel), u_i = {ui:.4f} m/s (wall effect d/D, D = {D * 100:.2f} cm "
+                   f"hydraulic); middle half of the bed, last 40 % of the run")], series
+
+
+# Thesis Tables 5.1/6.1 and 5.2/6.2: the simulated step changes, (U1, U2) in m/s
+THESIS_STEPS = {"C2": (0.046, 0.029), "C3": (0.045, 0.024), "C5": (0.043, 0.026),
+                "E1": (0.026, 0.045), "E2": (0.028, 0.042), "E3": (0.024, 0.045),
+                "E4": (0.031, 0.045)}
+# Thesis §6.2 (thesis-data.md §5.3): normalized surface velocity in dynamic compression
+THESIS_VSTAR = {"simulation": (0.872, 0.157), "experiment": (0.988, 0.137)}
+
+
+def step_sets(c, name):
+    """--set overrides of a 6e case for the thesis step `name`: U1, the event's factor U2/U1 and a
+    lattice spacing whose filled height is that of a homogeneous bed at U1 (the drag law's
+    voidage), so that the settling time before the step only has to relax the lattice."""
+    u1, u2 = THESIS_STEPS[name]
+    d, rho_p, rho, mu, law = material(c)
+    eps = homogeneous_voidage(law, u1, d, rho_p, rho, mu)
+    lx, ly, _ = c["domain"]["size"]
+    n = c["placement"][0]["count"]
+    target = n * math.pi / 6 * d ** 3 / ((1 - eps) * lx * ly)
+    best = None
+    for i in range(1001):  # the spacing (1.0 .. 2.0) whose lattice height is nearest the target
+        s = 1.0 + i * 0.001
+        a = s * d
+        per_layer = math.floor(lx / a + 1e-9) * math.floor(ly / a + 1e-9)
+        h = math.ceil(n / per_layer) * a
+        if best is None or abs(h - target) < abs(best[1] - target):
+            best = (s, h)
+    # after the step: 4 s for compression, 6 s for expansion (slower in the thesis, Fig. 6.8),
+    # for a bed whose packed height (solid fraction 0.6) is 7.75 cm; in proportion (to a quarter)
+    # for others
+    packed = n * math.pi / 6 * d ** 3 / (0.6 * lx * ly)
+    end = c["timeline"][0]["start"] + (4.0 if u2 < u1 else 6.0) * round(4 * packed / 0.0775) / 4
+    return [f"run.end_time={end}", f"fluid.inlet.velocity={u1}",
+            f"timeline.0.parameters=[{u2 / u1:.12g}]",
+            f"placement.0.spacing={best[0]:.3f}"]
+
+
+def linear_fit(ts, ys):
+    n = len(ts)
+    mt, my = sum(ts) / n, sum(ys) / n
+    stt = sum((t - mt) ** 2 for t in ts)
+    slope = sum((t - mt) * (y - my) for t, y in zip(ts, ys)) / stt
+    return slope, my - slope * mt
+
+
+def eval_dynamic(c, out):
+    """6e: bed height L_B(t) after the step U1 -> U2 at t_s (the case's event). L0: mean over the
+    0.5 s before the step; L_end: mean over the last 1 s. Fit window, fixed before any result
+    was seen: from the first time L_B has covered 20 % of L_end - L0 to the first time it has
+    covered 80 %; V* = slope of a least-squares line over the window / (U2 - U1)."""
+    ev = c["timeline"][0]
+    ts = ev["start"]
+    u1 = c["fluid"]["inlet"]["velocity"]
+    u2 = u1 * ev["parameters"][0]
+    dg = read_csv(os.path.join(out, "diagnostics.csv"))
+    t = [r["time_s"] for r in dg]
+    L = [r["bed_height_m"] for r in dg]
+    t_end = t[-1]
+    before = [l for tt, l in zip(t, L) if ts - 0.5 <= tt <= ts]
+    tail = [(tt, l) for tt, l in zip(t, L) if tt >= t_end - 1.0]
+    L0 = sum(before) / len(before)
+    L1 = sum(l for _, l in tail) / len(tail)
+    dL = L1 - L0
+    frac = [(tt, l, (l - L0) / dL) for tt, l in zip(t, L) if tt > ts]
+    t20 = next(tt for tt, _, f in frac if f >= 0.2)
+    t80 = next(tt for tt, _, f in frac if f >= 0.8)
+    win = [(tt, l) for tt, l, _ in frac if t20 <= tt <= t80]
+    if len(win) < 3:
+        raise SystemExit(f"FAIL 6e: only {len(win)} diagnostics rows in the fit window "
+                         f"[{t20}, {t80}] s: lower output.diagnostics_every")
+    slope, icpt = linear_fit([w[0] for w in win], [w[1] for w in win])
+    vstar = slope / (u2 - u1)
+    # context, defined after the first runs were seen: the mean surface velocity from the step
+    # to the 80 % point (includes a delayed start, which the 20-80 % fit leaves out)
+    vstar_0_80 = 0.8 * dL / (t80 - ts) / (u2 - u1)
+    drift_end = linear_fit([x[0] for x in tail], [x[1] for x in tail])[0] * 1.0 / dL
+    pre = [(tt, l) for tt, l in zip(t, L) if ts - 0.5 <= tt <= ts]
+    drift_pre = linear_fit([x[0] for x in pre], [x[1] for x in pre])[0] * 0.5 / dL
+    kind = "compression" if u2 < u1 else "expansion"
+    series = {"t": t, "L": L, "ts": ts, "U1": u1, "U2": u2, "L0": L0, "L1": L1, "t20": t20,
+              "t80": t80, "slope": slope, "icpt": icpt, "vstar": vstar, "kind": kind,
+              "vstar_0_80": vstar_0_80,
+              "max_overlap": max(r.get("max_overlap_ratio", 0.0) for r in dg),
+              "drift_end": drift_end, "drift_pre": drift_pre,
+              "particles": int(dg[-1]["particles"])}
+    tol = 100 * THESIS_VSTAR["experiment"][1] / THESIS_VSTAR["experiment"][0]
+    # tolerance: the scatter (one standard deviation, 13.9 %) of the thesis' measured V* about
+    # its mean; the kinematic-wave theory (physics.md §11.8) gives V* = 1 exactly
+    return [metric(f"normalized surface velocity V*, {kind} {u1} -> {u2:.3g} m/s", vstar, 1.0,
+                   round(tol, 1), "-",
+                   f"slope of L_B over {t20 - ts:.2f}..{t80 - ts:.2f} s after the step (20-80 % "
+                   f"of L_end - L0 = {dL * 100:+.2f} cm) / (U2 - U1); L_B drift over the last "
+                   f"1 s: {100 * drift_end:+.1f} % of the change")], series
 
 
 CASES = {
@@ -308,6 +448,7 @@ CASES = {
     "6b": ("cases/verification/homogeneous-bed.toml", eval_bed),
     "6c": ("cases/verification/minimum-fluidization.toml", eval_umf),
     "6d": ("cases/thesis/expansion-20050701-quarter.toml", eval_expansion),
+    "6e": ("cases/thesis/dynamic-20050701-quarter.toml", eval_dynamic),
 }
 
 
@@ -322,18 +463,19 @@ def cmd_run(a):
             old = json.load(f)
         info = {k: old[k] for k in ("wall_s", "ranks", "steps", "particles", "loop_s",
                                     "particle_steps", "cost_split") if k in old}
-    else:
-        info = run_case(a.exe, case, a.np, out, a.set, a.mpiexec)
     c = case_params(case)
-    for kv in a.set:  # --set overrides the evaluation must see (e.g. fluid.inlet.velocity)
+    sets = (step_sets(c, a.step) if a.step else []) + a.set
+    if not a.evaluate_only:
+        info = run_case(a.exe, case, a.np, out, sets, a.mpiexec)
+    for kv in sets:  # --set overrides the evaluation must see (e.g. fluid.inlet.velocity)
         key, val = kv.split("=", 1)
-        node = c
         parts = key.split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
+        node = c
+        for part in parts[:-1]:  # a list index (placement.0, timeline.0) or a table
+            node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
         node[parts[-1]] = json.loads(val)
     metrics, series = evaluate(c, out)
-    rec = {"case": a.case, "file": path, **info, "metrics": metrics, "series": series}
+    rec = {"case": a.case, "file": path, "step": a.step, **info, "metrics": metrics, "series": series}
     with open(os.path.join(out, "result.json"), "w") as f:
         json.dump(rec, f, indent=1)
     ok = True
@@ -353,6 +495,7 @@ CASE_TITLES = {
     "6b": "6b. Homogeneous liquid-fluidized bed: pressure drop and voidage",
     "6c": "6c. Minimum fluidization velocity from a pressure-drop sweep",
     "6d": "6d. Steady expansion of the thesis' bed against Richardson-Zaki",
+    "6e": "6e. Dynamic bed compression and expansion: the bed surface velocity",
 }
 
 
@@ -387,7 +530,7 @@ def plot(rec, png):
 
 
 def expansion_section(results, imgdir):
-    """6d: all records under RESULTS/6d/*/ (sizes x velocities) as one table and one plot."""
+    """6d: all records under RESULTS/6d/*/ (laws x sizes x velocities): one table, one plot."""
     import glob
     recs = []
     for f in sorted(glob.glob(os.path.join(results, "6d", "*", "result.json"))):
@@ -395,60 +538,184 @@ def expansion_section(results, imgdir):
             recs.append(json.load(fh))
     if not recs:
         return []
+    law_of = lambda r: r["series"].get("law", "di-felice")
     out = [f"## {CASE_TITLES['6d']}", "",
            "Scaled cases (`jobs/expansion_6d.sh`): an eighth and a quarter of the thesis' 400 ml",
            "bed in its 10.16 x 2.54 cm column (`cases/thesis/expansion-20050701-*.toml`; the",
-           "full-size case is `expansion-20050701.toml`). Reference: " +
-           recs[0]["metrics"][0]["note"].split("; middle")[0] + ".", "",
-           "The drag law's own homogeneous voidage (6b's reference, no walls) is given for",
-           "context.", "",
-           "| case | particles | U [m/s] | RZ voidage | law, no walls | ours | error vs RZ | "
-           "tolerance | wall time | |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(recs, key=lambda r: (r["series"]["particles"], r["series"]["U"])):
+           "full-size case is `expansion-20050701.toml`), with the default drag law and with",
+           "Beetstra et al.'s. Reference: " +
+           recs[0]["metrics"][0]["note"].split("; middle")[0].split(" (Garside")[0] +
+           " (Garside & Al-Dibouni), u_t on the standard drag curve, wall effect d/D.", "",
+           "For context: Richardson-Zaki with the drag law's own terminal velocity (the law's",
+           "isolated sphere), and the law's homogeneous voidage (6b's reference, no walls).", "",
+           "| law | particles | U [m/s] | RZ voidage | RZ, law's u_t | law, no walls | ours | "
+           "error vs RZ | tolerance | wall time | |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(recs, key=lambda r: (law_of(r), r["series"]["particles"], r["series"]["U"])):
         m, sr = r["metrics"][0], r["series"]
-        out.append(f"| `{os.path.basename(r['file'])}` | {sr['particles']} | {sr['U']} | "
-                   f"{m['reference']:.4f} | {sr.get('eps_law', float('nan')):.4f} | "
+        out.append(f"| {law_of(r)} | {sr['particles']} | {sr['U']} | "
+                   f"{m['reference']:.4f} | {sr.get('eps_rz_law_ut', float('nan')):.4f} | "
+                   f"{sr.get('eps_law', float('nan')):.4f} | "
                    f"{m['ours']:.4f} | {m['error_pct']:+.2f} % | "
-                   f"{m['tolerance_pct']} % | {r['wall_s']:.0f} s on {r['ranks']} ranks | "
+                   f"{m['tolerance_pct']} % | {r['wall_s']:.0f} s on {r['ranks']} rank(s) | "
                    f"{'pass' if m['pass'] else '**fail**'} |")
     by_u = {}
     for r in recs:
-        by_u.setdefault(r["series"]["U"], []).append(r["series"]["eps"])
+        by_u.setdefault((law_of(r), r["series"]["U"]), []).append(r["series"]["eps"])
     spread = [100 * (max(v) - min(v)) / min(v) for v in by_u.values() if len(v) > 1]
     if spread:
         out += ["", f"Between the two sizes the voidage differs by at most {max(spread):.2f} % "
-                "at the same velocity (the tolerance is 5 %)."]
+                "at the same law and velocity (the tolerance is 5 %)."]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
     s0 = recs[0]["series"]
     us = [0.015 + i * 0.0004 for i in range(100)]
     ax.plot(us, [(u / s0["ui"]) ** (1 / s0["n"]) for u in us], "k-",
             label="Richardson-Zaki (Garside & Al-Dibouni, wall effect)")
     c0 = case_params(os.path.join(ROOT, recs[0]["file"]))
     p0, f0 = c0["particles"][0], c0["fluid"]
-    law = c0.get("coupling", {}).get("drag", "di-felice")
-    ax.plot(us, [homogeneous_voidage(law, u, p0["diameter"], p0["density"], f0["density"],
-                                     f0["viscosity"]) for u in us], "k--",
-            label=f"{law} law, homogeneous, no walls")
-    for name in sorted({os.path.basename(r["file"]) for r in recs}):
-        rr = [r for r in recs if os.path.basename(r["file"]) == name]
-        ax.plot([r["series"]["U"] for r in rr], [r["series"]["eps"] for r in rr], "o",
-                label=f"px-hpc, {rr[0]['series']['particles']} particles")
+    for law, ls in zip(sorted({law_of(r) for r in recs}), ("--", ":", "-.")):
+        ax.plot(us, [homogeneous_voidage(law, u, p0["diameter"], p0["density"], f0["density"],
+                                         f0["viscosity"]) for u in us], "k" + ls, lw=1,
+                label=f"{law} law, homogeneous, no walls")
+    groups = sorted({(law_of(r), r["series"]["particles"]) for r in recs})
+    for (law, n), mk in zip(groups, "os^vDx"):
+        rr = [r for r in recs if (law_of(r), r["series"]["particles"]) == (law, n)]
+        ax.plot([r["series"]["U"] for r in rr], [r["series"]["eps"] for r in rr], mk,
+                label=f"px-hpc, {law}, {n} particles")
     ax.set_xlabel("superficial velocity U [m/s]"), ax.set_ylabel("bed voidage [-]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(imgdir, "6d.png"), dpi=110)
     plt.close(fig)
     return out + ["", "![6d](validation/6d.png)", ""]
 
 
+def dynamic_section(results, imgdir):
+    """6e: all records under RESULTS/6e/*/ (sizes x thesis cases): a table, the mean and scatter of
+    V* per size and kind against the thesis, the size effect, and two plots."""
+    import glob
+    import statistics
+    recs = []
+    for f in sorted(glob.glob(os.path.join(results, "6e", "*", "result.json"))):
+        with open(f) as fh:
+            recs.append(json.load(fh))
+    if not recs:
+        return []
+    size = {r["file"]: r["series"]["particles"] for r in recs}
+    order = sorted(set(size), key=lambda f: size[f])
+    out = [f"## {CASE_TITLES['6e']}", "",
+           "The thesis' simulated step changes (Tables 6.1/6.2: compression C2, C3, C5; expansion",
+           "E1-E4) on scaled beds (`jobs/dynamic_6e.sh`): an eighth and a quarter of the 400 ml",
+           "bed in columns of an eighth and a quarter of the cross-section of the thesis'",
+           "10.16 x 5.08 cm virtual column, and C2 and E1 on a bed of twice the height (half the",
+           "400 ml in the quarter column; `cases/thesis/dynamic-20050701-*.toml`; full size",
+           "`dynamic-20050701.toml`). The bed settles 2 s (the tall bed 3 s) at U1, then the",
+           "inlet steps to U2.",
+           "V* = (dL_B/dt) / (U2 - U1) from a line fitted over the window in which L_B covers",
+           "20 % to 80 % of its change (fixed before any run); kinematic-wave theory (physics.md",
+           "§11.8): V* = 1. Tolerance: one standard deviation of the thesis' measured V*",
+           f"({THESIS_VSTAR['experiment'][1]} about {THESIS_VSTAR['experiment'][0]}, 13.9 %).", "",
+           "Columns: L0 = mean L_B over the 0.5 s before the step, L_end = over the last 1 s;",
+           "drifts = the L_B change over those 0.5 s and that 1 s (linear fit), in % of",
+           "L_end - L0 (how steady the bed was at the step and at the end); V* 0-80 % = the mean",
+           "surface velocity from the step to the 80 % point / (U2 - U1), context added after the",
+           "first runs (a delayed start counts there, not in the fit).", "",
+           "| case | particles | U1 -> U2 [m/s] | L0 [cm] | L_end [cm] | drift before / end | "
+           "window [s after step] | V* | error vs 1 | V* 0-80 % | largest overlap | wall time | "
+           "particle-steps/s | |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    key = lambda r: (size[r["file"]], r["series"]["kind"], r["step"])
+    for r in sorted(recs, key=key):
+        m, sr = r["metrics"][0], r["series"]
+        out.append(f"| {r['step']} | {sr['particles']} | {sr['U1']} -> {sr['U2']:.3g} | "
+                   f"{100 * sr['L0']:.2f} | {100 * sr['L1']:.2f} | "
+                   f"{100 * sr['drift_pre']:+.1f} % / {100 * sr['drift_end']:+.1f} % | "
+                   f"{sr['t20'] - sr['ts']:.2f} - {sr['t80'] - sr['ts']:.2f} | "
+                   f"{sr['vstar']:.3f} | {m['error_pct']:+.1f} % | "
+                   f"{sr.get('vstar_0_80', float('nan')):.3f} | "
+                   f"{100 * sr.get('max_overlap', float('nan')):.2f} % d | "
+                   f"{r['wall_s']:.0f} s on {r['ranks']} rank(s) "
+                   f"| {r.get('particle_steps', 0) / r['wall_s']:.3g} | "
+                   f"{'pass' if m['pass'] else '**fail**'} |")
+    out += ["", "| size | kind | cases | mean V* | std V* | thesis simulation | thesis experiment |",
+            "|---|---|---|---|---|---|---|"]
+    ts_, te_ = THESIS_VSTAR["simulation"], THESIS_VSTAR["experiment"]
+    for f in order:
+        for kind in ("compression", "expansion"):
+            v = [r["series"]["vstar"] for r in recs if r["file"] == f and r["series"]["kind"] == kind]
+            if not v:
+                continue
+            sd = statistics.stdev(v) if len(v) > 1 else float("nan")
+            ref = (f"{ts_[0]} +- {ts_[1]}", f"{te_[0]} +- {te_[1]}") if kind == "compression" \
+                else ("lower than experiment, scattered (Fig. 6.9)", "a trend (Fig. 6.9)")
+            out.append(f"| {size[f]} particles | {kind} | {len(v)} | {statistics.mean(v):.3f} | "
+                       f"{sd:.3f} | {ref[0]} | {ref[1]} |")
+    pairs = {}
+    for r in recs:
+        pairs.setdefault(r["step"], {})[r["file"]] = r["series"]["vstar"]
+    diffs = {k: max(v.values()) - min(v.values()) for k, v in pairs.items() if len(v) > 1}
+    if diffs:
+        worst = max(diffs, key=diffs.get)
+        out += ["", f"Size effect: between the sizes V* differs by at most "
+                f"{diffs[worst]:.3f} ({worst}); mean difference "
+                f"{statistics.mean(diffs.values()):.3f} over {len(diffs)} cases (tolerance: "
+                f"{te_[1]}, the thesis' experimental scatter)."]
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    # the bed-height plot: the size with the most cases (ties: the larger)
+    main = max(order, key=lambda f: (sum(r["file"] == f for r in recs), size[f]))
+    big = [r for r in recs if r["file"] == main]
+    fig, axs = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for ax, kind in zip(axs, ("compression", "expansion")):
+        for r in sorted((r for r in big if r["series"]["kind"] == kind), key=lambda r: r["step"]):
+            sr = r["series"]
+            ln, = ax.plot([t - sr["ts"] for t in sr["t"]], [100 * x for x in sr["L"]], lw=1,
+                          label=f"{r['step']}: {sr['U1']} -> {sr['U2']:.3g} m/s, V* = "
+                          f"{sr['vstar']:.2f}")
+            tw = [sr["t20"], sr["t80"]]
+            ax.plot([t - sr["ts"] for t in tw], [100 * (sr["icpt"] + sr["slope"] * t) for t in tw],
+                    "k--", lw=1.5)
+            tt = [sr["t20"] - sr["ts"] - 0.5, sr["t80"] - sr["ts"] + 0.5]
+            ax.plot(tt, [100 * (sr["L0"] + (sr["U2"] - sr["U1"]) * max(0.0, t)) for t in tt],
+                    ":", color=ln.get_color(), lw=1)
+        ax.set_title(f"{kind}, {big[0]['series']['particles']} particles "
+                     "(dashed: fit, dotted: theory)", fontsize=9)
+        ax.set_xlabel("time after the step [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axs[0].set_ylabel("bed height L_B [cm]")
+    fig.tight_layout()
+    fig.savefig(os.path.join(imgdir, "6e-height.png"), dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    steps = sorted(pairs, key=lambda k: (k[0] != "C", k))
+    for j, f in enumerate(order):
+        xs = [i + 0.2 * (j - (len(order) - 1) / 2) for i, k in enumerate(steps) if f in pairs[k]]
+        ax.plot(xs, [pairs[k][f] for k in steps if f in pairs[k]], "o",
+                label=f"px-hpc, {size[f]} particles ({os.path.basename(f)[17:-5]})")
+    for (name, (mu, sd)), col in zip(THESIS_VSTAR.items(), ("tab:gray", "tab:green")):
+        ax.axhspan(mu - sd, mu + sd, xmin=0, xmax=3 / len(steps), color=col, alpha=0.2,
+                   label=f"thesis {name}, compression: {mu} +- {sd}")
+    ax.axhline(1.0, color="k", lw=1, ls="--", label="kinematic-wave theory")
+    ax.set_xticks(range(len(steps)), steps)
+    ax.set_ylabel("V* = (dL_B/dt) / (U2 - U1)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(imgdir, "6e-vstar.png"), dpi=110)
+    plt.close(fig)
+    return out + ["", "![6e bed height](validation/6e-height.png)", "",
+                  "![6e V*](validation/6e-vstar.png)", ""]
+
+
 def cmd_report(a):
     recs = []
-    for case in sorted(c for c in CASES if c != "6d"):
+    for case in sorted(c for c in CASES if c not in ("6d", "6e")):
         f = os.path.join(a.results, case, "result.json")
         if os.path.exists(f):
             with open(f) as fh:
@@ -484,6 +751,7 @@ def cmd_report(a):
         plot(r, png)
         out += ["", f"![{r['case']}](validation/{r['case']}.png)", ""]
     out += expansion_section(a.results, imgdir)
+    out += dynamic_section(a.results, imgdir)
     with open(a.doc, "w") as f:
         f.write("\n".join(out))
     print(f"wrote {a.doc} and {len(recs)} plot(s) in {imgdir}")
@@ -502,6 +770,8 @@ def main():
     r.add_argument("--case-file", help="another case file for the same evaluation (6d sizes)")
     r.add_argument("--evaluate-only", action="store_true",
                    help="do not run: evaluate the outputs in --out again")
+    r.add_argument("--step", choices=sorted(THESIS_STEPS),
+                   help="6e: the thesis' step change (sets U1, the event and the spacing)")
     r.add_argument("--check", action="store_true")
     rp = sub.add_parser("report")
     rp.add_argument("results", help="folder with one subfolder per case (CASE/result.json)")

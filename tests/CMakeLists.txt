@@ -139,6 +139,10 @@ foreach(v 6a 6b 6c)
                        LABELS "validation;np2" ENVIRONMENT "${PX_TEST_ENV}"
                        FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
 endforeach()
+# the evaluators behind docs/validation.md (6d reference, 6e surface-velocity fit) on known inputs
+add_test(NAME validate_evaluators
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_validate.py)
+set_tests_properties(validate_evaluators PROPERTIES TIMEOUT 60 LABELS "validation")
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)

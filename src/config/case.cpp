@@ -234,6 +234,11 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     auto per = t.booleans("periodic", 2, std::vector<bool>{false, false});
     c.domain.periodic = {per[0], per[1]};
     c.domain.top_wall = t.boolean("top_wall", true);
+    const bool exit_given = t.has("top_exit");
+    c.domain.remove_at_top = t.choice("top_exit", "stop", {"stop", "remove"}) == "remove";
+    if (exit_given && c.domain.top_wall)
+      t.fail("top_exit", "applies to an open top only: the top is a wall (domain.top_wall = "
+                         "true, the default); set top_wall = false, or drop top_exit");
     const double dmax = c.largest_diameter();
     // Default fluid grid: cells of about 3 largest diameters (CFD-DEM rule of thumb), >= 2.
     // A fluid-only case has no particle size to go by: there the cells are required.
@@ -546,9 +551,11 @@ std::string describe(const Case& c) {
   line("           gravity = [{}, {}, {}] m/s^2, allow_unsafe_dt = {}", c.run.gravity[0],
        c.run.gravity[1], c.run.gravity[2], c.run.allow_unsafe_dt);
   line(
-      "[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}, cells = [{}, {}, {}]",
+      "[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}{}, cells = [{}, {}, {}]",
       c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
-      c.domain.periodic[1], c.domain.top_wall, c.domain.cells[0], c.domain.cells[1],
+      c.domain.periodic[1], c.domain.top_wall,
+      c.domain.top_wall ? "" : (c.domain.remove_at_top ? " (top_exit = remove)" : " (top_exit = stop)"),
+      c.domain.cells[0], c.domain.cells[1],
       c.domain.cells[2]);
   line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
   if (c.ntypes() > 0)

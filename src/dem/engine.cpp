@@ -211,10 +211,11 @@ void Engine::rebuild() {
     else
       collect_history();
     preloaded_history_ = false;
+    const std::size_t removed = c_.domain.remove_at_top ? remove_exits() : 0;
     const std::size_t before = p_.n_owned;
     const std::size_t sent = ex_->migrate(p_, hist_, dest_);
     counters_.migrations += std::int64_t(sent);
-    absorb_arrivals(before - sent); // kept particles first, arrivals after them
+    absorb_arrivals(before - sent - removed); // kept particles first, arrivals after them
   }
   {
     ScopedPhase s(timers_, Phase::Neighbor);
@@ -233,7 +234,21 @@ void Engine::rebuild() {
   ++counters_.rebuilds;
 }
 
-void Engine::pre_force(double& disp2, double flags[2]) {
+std::size_t Engine::remove_exits() {
+  // A removed particle takes its velocity and, in a coupled run, its drag impulse of the
+  // current fluid step (fl_j) with it: it is outside the fluid domain from now on.
+  const double top = c_.domain.size[2];
+  double loc[2] = {0, 0}, glob[2];
+  for (std::size_t i = 0; i < p_.n_owned; ++i)
+    if (p_.x[i][2] > top) dest_[i] = -1, loc[0] += 1, loc[1] += p_.mass[i];
+  MPI_Allreduce(loc, glob, 2, MPI_DOUBLE, MPI_SUM, comm_);
+  exited_ += std::int64_t(glob[0]);
+  exited_mass_ += glob[1];
+  n_global_ -= std::int64_t(glob[0]);
+  return std::size_t(loc[0]);
+}
+
+void Engine::pre_force(double& disp2, double flags[3]) {
   ScopedPhase s(timers_, Phase::Integrate);
   const double dt = c_.run.dt, h = 0.5 * dt;
   const std::size_t n = p_.n_owned;
@@ -242,12 +257,17 @@ void Engine::pre_force(double& disp2, double flags[2]) {
   // rebuild (Verlet-list rule), non-finite state, centre outside a non-periodic side.
   const Vec3 L = c_.domain.size;
   double d2max = 0, bad = 0;
-  int out = 0;
+  int out = 0, exits = 0;
+  const bool remove_top = c_.domain.remove_at_top;
   auto watch = [&](std::size_t i) {
     const Vec3& x = P.x[i];
     d2max = std::max(d2max, (x - P.x0[i]).squaredNorm());
     bad += x.sum() + P.v[i].sum() + P.w[i].sum(); // NaN/Inf propagate into the sum
-    out |= outside_axis(x, L, c_.domain.periodic) >= 0;
+    const int ax = outside_axis(x, L, c_.domain.periodic);
+    if (remove_top && ax == 2 && x[2] > L[2])
+      exits = 1; // through the open top: removed at the rebuild this forces
+    else
+      out |= ax >= 0;
   };
   if (forcing_) { // exponential velocity Verlet (coupling/relaxation.hpp), drag exact over dt
     for (std::size_t i = 0; i < n; ++i) {
@@ -264,6 +284,7 @@ void Engine::pre_force(double& disp2, double flags[2]) {
     disp2 = d2max;
     flags[0] = std::isfinite(bad) ? 0.0 : 1.0;
     flags[1] = out > 0 ? 1.0 : 0.0;
+    flags[2] = exits;
     if (n == 0) ++counters_.empty_rank_steps;
     return;
   }
@@ -309,6 +330,7 @@ void Engine::pre_force(double& disp2, double flags[2]) {
   disp2 = d2max;
   flags[0] = std::isfinite(bad) ? 0.0 : 1.0;
   flags[1] = out > 0 ? 1.0 : 0.0;
+  flags[2] = exits;
   if (n == 0) ++counters_.empty_rank_steps;
 }
 
@@ -448,27 +470,29 @@ void Engine::refresh_fluid() {
   if (forcing_) evaluate_fluid(true);
 }
 
-void Engine::check_watchdogs(double disp2, double flags[3]) {
-  // One reduction per step: [max displacement^2 since rebuild, NaN, outside, max overlap].
-  double loc[4] = {disp2, flags[0], flags[1], max_overlap_}, glob[4];
+void Engine::check_watchdogs(double disp2, double flags[4]) {
+  // One reduction per step: [max displacement^2 since rebuild, NaN, outside, max overlap, an
+  // exit through the open top]. Returns the global displacement in flags[3], exits in flags[2].
+  double loc[5] = {disp2, flags[0], flags[1], max_overlap_, flags[2]}, glob[5];
   {
     ScopedPhase s(timers_, Phase::Comm);
-    MPI_Allreduce(loc, glob, 4, MPI_DOUBLE, MPI_MAX, comm_);
+    MPI_Allreduce(loc, glob, 5, MPI_DOUBLE, MPI_MAX, comm_);
   }
   if (glob[1] > 0) fail(1);
   if (glob[2] > 0) fail(2);
   if (glob[3] > c_.watchdog.max_overlap) fail(3);
-  flags[2] = glob[0];
+  flags[2] = glob[4];
+  flags[3] = glob[0];
 }
 
 void Engine::step() {
   // the forces of this step act at the new time (step_ + 1) dt; one timeline call per step
   gravity_ = timeline_.gravity(double(step_ + 1) * c_.run.dt);
-  double disp2 = 0, flags[3] = {0, 0, 0};
+  double disp2 = 0, flags[4] = {0, 0, 0, 0};
   pre_force(disp2, flags);
   check_watchdogs(disp2, flags);
   const double half_skin = 0.5 * c_.skin;
-  if (flags[2] > half_skin * half_skin)
+  if (flags[3] > half_skin * half_skin || flags[2] > 0)
     rebuild();
   else {
     ScopedPhase s(timers_, Phase::Comm);
@@ -522,7 +546,8 @@ void Engine::fail(int code) {
                       std::int64_t(r.id), when, r.x, r.y, r.z, r.vx, r.vy, r.vz,
                       "xyz"[int(r.partner)],
                       int(r.partner) == 2 && !c_.domain.top_wall
-                          ? "the top is open (domain.top_wall = false) and it was thrown upwards"
+                          ? "the top is open (domain.top_wall = false) and it was thrown upwards "
+                            "(domain.top_exit = \"remove\" removes and counts such particles)"
                           : "it passed through a wall because dt is too large for the wall "
                             "stiffness, or it started outside",
                       dtinfo);
@@ -629,7 +654,8 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
     if (diag && !resume)
       std::fprintf(diag, "step,time_s,particles,ke_trans_J,ke_rot_J,contacts,"
                          "contacts_per_particle,wall_contacts,max_overlap_ratio,top_m,"
-                         "bed_height_m,bed_height_topcell_m,mean_voidage\n");
+                         "bed_height_m,bed_height_topcell_m,mean_voidage%s\n",
+                   c_.domain.remove_at_top ? ",exited,exited_mass_kg" : "");
     if (profiles) {
       const bool presume = resume && std::filesystem::exists(ppath);
       if (presume) io::resume_csv(ppath, step_);
@@ -640,11 +666,15 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
   auto write_diag = [&] {
     const Stats s = stats();
     const io::BedSummary b = bed.evaluate(p_);
-    if (diag)
-      std::fprintf(diag, "%lld,%.9g,%lld,%.9g,%.9g,%.0f,%.6f,%.0f,%.6g,%.9g,%.9g,%.9g,%.9g\n",
+    if (diag) {
+      std::fprintf(diag, "%lld,%.9g,%lld,%.9g,%.9g,%.0f,%.6f,%.0f,%.6g,%.9g,%.9g,%.9g,%.9g",
                    static_cast<long long>(step_), time(), static_cast<long long>(s.n), s.ke_trans,
                    s.ke_rot, s.contacts, s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts,
                    s.max_overlap, s.top, b.height, b.height_topcell, b.mean_voidage);
+      if (c_.domain.remove_at_top)
+        std::fprintf(diag, ",%lld,%.9g", static_cast<long long>(exited_), exited_mass_);
+      std::fputc('\n', diag);
+    }
     if (profiles) io::write_profile_rows(prof, step_, time(), bed.profile(p_));
   };
   if (!resume) write_diag(); // a restart has the row of its step already

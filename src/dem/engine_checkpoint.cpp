@@ -92,6 +92,8 @@ void Engine::save(io::CheckpointWriter& w) const {
                                overlap_partner_};
   w.block("dem/counters", cnt, 1, 8);
   w.block("dem/max_overlap", &max_overlap_, 1);
+  const double exited[2] = {double(exited_), exited_mass_}; // global: the same on every rank
+  w.block("dem/exited", exited, 1, 2);
 }
 
 bool Engine::restore(const io::CheckpointReader& r) {
@@ -108,6 +110,12 @@ bool Engine::restore(const io::CheckpointReader& r) {
                                  config::name(c_.run.integrator)));
   step_ = r.attr_int("dem.step");
   n_global_ = r.attr_int("dem.n_global");
+  exited_ = 0, exited_mass_ = 0;
+  if (r.has("dem/exited")) { // written since the open-top removal (older files: none removed)
+    std::vector<double> ex;
+    r.read_block("dem/exited", 0, 2, ex);
+    exited_ = std::int64_t(ex.at(0)), exited_mass_ = ex.at(1);
+  }
   // Same layout: the writer's rank count and ownership ranges.
   bool same = r.attr_int("ranks") == dec_->size();
   for (int a = 0; a < 3 && same; ++a) {

@@ -113,6 +113,7 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
   std::size_t sent = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const int o = dest[i];
+    if (o < 0) continue; // removed (Engine::remove_exits): neither kept nor sent
     if (o == dec_.rank()) {
       keep_.push_back(std::uint32_t(i));
       continue;

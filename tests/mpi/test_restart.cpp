@@ -596,3 +596,123 @@ TEST(Restart, DiagnosticsAndProfilesContinueAcrossARestart) {
     }
   }
 }
+
+// Outlet policy domain.top_exit = "remove" (issue 4, item 4): particles rising rigidly through
+// an open top (no gravity, no contacts: each moves dt v per step) are removed on the step their
+// centre passes z = Lz, counted, and the particle mass balance closes exactly; the counters
+// survive a checkpoint. The column is cut in z on 2 and 3 ranks, so the particles migrate up to
+// the top rank before they leave.
+TEST(OpenTop, RemovedParticlesAreCountedAndTheMassBalanceCloses) {
+  const std::string d = scratch("open-top");
+  const double v = 0.93, dt = 1e-5, Lz = 0.02; // (Lz - z0) / (v dt) is never within 0.01 of an
+                                               // integer for the lattice's z0 (round-off safe)
+  const auto c = load(fmt::format(R"(
+[run]
+dt = {}
+steps = 3000
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [0.01, 0.01, {}]
+top_wall = false
+top_exit = "remove"
+[parallel]
+ranks = [1, 1, 0]
+[[particles]]
+name = "a"
+density = 2500.0
+diameter = 1.0e-3
+[contact.particle]
+kn = 100.0
+restitution = 0.9
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 200
+spacing = 1.2
+region_hi = [0.01, 0.01, 0.01]
+velocity = [0.0, 0.0, {}]
+[output]
+directory = "{}"
+)",
+                                  dt, Lz, v, d));
+  px::dem::Engine e(MPI_COMM_WORLD, c, true);
+  e.setup();
+  std::vector<double> z0; // every rank's initial heights, for the expected counts
+  for (std::size_t i = 0; i < e.particles().n_owned; ++i) z0.push_back(e.particles().x[i][2]);
+  auto expected_exits = [&](int n) {
+    long mine = 0, all = 0;
+    for (double z : z0) mine += z + n * v * dt > Lz;
+    MPI_Allreduce(&mine, &all, 1, MPI_LONG, MPI_SUM, MPI_COMM_WORLD);
+    return all;
+  };
+  auto mass_in_column = [](const px::dem::Engine& x) {
+    double m = 0, g = 0;
+    for (std::size_t i = 0; i < x.particles().n_owned; ++i) m += x.particles().mass[i];
+    MPI_Allreduce(&m, &g, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+    return g;
+  };
+  const double m0 = mass_in_column(e);
+  ASSERT_EQ(e.global_count(), 200);
+  std::string file;
+  for (int n = 1; n <= 2200; ++n) {
+    e.step();
+    if (n % 100 == 0 || n == 1699 || n == 1700) {
+      EXPECT_EQ(e.exited_count(), expected_exits(n)) << "step " << n;
+      EXPECT_EQ(e.global_count() + e.exited_count(), 200) << "step " << n;
+      // exact in exact arithmetic; the sums of 200 equal masses differ by round-off only
+      EXPECT_NEAR(mass_in_column(e) + e.exited_mass(), m0, 1e-12 * m0) << "step " << n;
+    }
+    if (n == 1800) file = checkpoint(MPI_COMM_WORLD, c, e);
+  }
+  EXPECT_GT(expected_exits(1800), 0);
+  EXPECT_LT(expected_exits(1800), 200); // the checkpoint has particles on both sides of it
+  EXPECT_EQ(e.global_count(), 0);       // everyone has left by step 2200
+  // the counters come back with the checkpoint, and the continuation removes the rest
+  px::dem::Engine r(MPI_COMM_WORLD, c, true);
+  r.restore(*px::io::open_restart(MPI_COMM_WORLD, c, file));
+  EXPECT_EQ(r.exited_count(), expected_exits(1800));
+  EXPECT_NEAR(mass_in_column(r) + r.exited_mass(), m0, 1e-12 * m0);
+  for (int n = 1801; n <= 2200; ++n) r.step();
+  EXPECT_EQ(r.exited_count(), 200);
+  EXPECT_NEAR(r.exited_mass(), m0, 1e-12 * m0);
+  const long by1700 = expected_exits(1700), by1800 = expected_exits(1800); // collective
+  PRINT0("open top: %ld of 200 removed by step 1700, %ld by 1800 (checkpoint), 200 by 2200\n",
+         by1700, by1800);
+}
+
+// The open top without removal stops the run and names the remedy.
+TEST(OpenTop, StopPolicyNamesTheParticleAndTheRemedy) {
+  const auto c = load(R"(
+[run]
+dt = 1e-5
+steps = 3000
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [0.01, 0.01, 0.02]
+top_wall = false
+[[particles]]
+name = "a"
+density = 2500.0
+diameter = 1.0e-3
+[contact.particle]
+kn = 100.0
+restitution = 0.9
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 10
+spacing = 1.2
+region_hi = [0.01, 0.01, 0.01]
+velocity = [0.0, 0.0, 0.93]
+)");
+  px::dem::Engine e(MPI_COMM_WORLD, c, true);
+  e.setup();
+  try {
+    for (int n = 0; n < 3000; ++n) e.step();
+    ADD_FAILURE() << "no particle left the column";
+  } catch (const px::RuntimeFailure& f) {
+    const std::string m = f.what();
+    EXPECT_NE(m.find("left the column"), std::string::npos) << m;
+    EXPECT_NE(m.find("top_exit = \"remove\""), std::string::npos) << m;
+  }
+}

@@ -84,6 +84,11 @@ public:
   std::int64_t step_index() const { return step_; }
   double time() const { return double(step_) * c_.run.dt; }
   std::int64_t global_count() const { return n_global_; }
+  /// Particles removed at the open top (domain.top_exit = "remove") so far, and their mass
+  /// [kg]: global values, the same on every rank. With them the particle mass balance closes:
+  /// initial = global_count() (their mass) + exited.
+  std::int64_t exited_count() const { return exited_; }
+  double exited_mass() const { return exited_mass_; }
   double loop_seconds() const { return loop_seconds_; }
   /// Write all owned particles as CSV into one file (collective MPI-IO, no gather).
   void write_state_csv(const std::string& path) const;
@@ -112,10 +117,13 @@ public:
   bool restore(const io::CheckpointReader& r);
 
 private:
-  void pre_force(double& disp2, double flags[2]);
+  void pre_force(double& disp2, double flags[3]);
   void compute_forces();
   void post_force();
-  void check_watchdogs(double disp2, double flags[3]);
+  void check_watchdogs(double disp2, double flags[4]);
+  /// Owned particles whose centre passed the open top get dest_ = -1 (removed by the migration)
+  /// and are counted into exited_; collective (rebuild() with domain.remove_at_top only).
+  std::size_t remove_exits();
   [[noreturn]] void fail(int code);
   template <bool kClip> void pair_forces();
   template <bool kClip> void wall_forces();
@@ -158,6 +166,8 @@ private:
   std::int64_t step_ = 0, n_global_ = 0;
   double bin_ = 0, max_overlap_ = 0, loop_seconds_ = 0;
   std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
+  std::int64_t exited_ = 0; ///< removed at the open top (global)
+  double exited_mass_ = 0;  ///< their mass [kg] (global)
   bool resumed_ = false;           ///< restored: run() continues the diagnostics file
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
   /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force

@@ -22,8 +22,9 @@ public:
   /// neighbour block since the last rebuild.
   void assign_owners(dem::ParticleStore& p, std::vector<int>& dest);
   /// Send every owned particle with dest[i] != this rank to its owner, with its history rows
-  /// (rows of kept particles are kept in order). Received particles and their rows are appended.
-  /// Returns the number of particles sent by this rank.
+  /// (rows of kept particles are kept in order); dest[i] < 0 drops particle i (removed at the
+  /// open top). Received particles and their rows are appended. Returns the number of particles
+  /// sent by this rank.
   std::size_t migrate(dem::ParticleStore& p, dem::HistoryRows& hist, const std::vector<int>& dest);
   /// Rebuild the ghost lists and append ghosts (clears old ghosts).
   void build_ghosts(dem::ParticleStore& p);
