@@ -126,6 +126,10 @@ px_cli_test(coupled_check "\\[coupling\\] drag = di-felice.*voidage cube method.
             ${PROJECT_SOURCE_DIR}/cases/verification/homogeneous-bed.toml --check)
 px_cli_test(coupling_without_fluid "coupling is given but the case does not have both"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --set coupling.dtratio=2)
+# an outlet policy for a top that is a wall is refused before any stepping
+px_cli_test(top_exit_needs_open_top "domain.top_exit.*applies to an open top only"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check
+            --set "domain.top_exit=\"remove\"")
 # ---- two-way coupled solver: conservation, stiff and extreme cases (issue 4) ------------------
 px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 LABEL coupling)
 # validation cases 6a-6c of issue 4 at 2 ranks: jobs/validate.py runs px-hpc on the case file and

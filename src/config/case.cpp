@@ -550,13 +550,13 @@ std::string describe(const Case& c) {
        c.run.steps, c.run.dt * double(c.run.steps), name(c.run.integrator), c.run.seed);
   line("           gravity = [{}, {}, {}] m/s^2, allow_unsafe_dt = {}", c.run.gravity[0],
        c.run.gravity[1], c.run.gravity[2], c.run.allow_unsafe_dt);
-  line(
-      "[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}{}, cells = [{}, {}, {}]",
-      c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
-      c.domain.periodic[1], c.domain.top_wall,
-      c.domain.top_wall ? "" : (c.domain.remove_at_top ? " (top_exit = remove)" : " (top_exit = stop)"),
-      c.domain.cells[0], c.domain.cells[1],
-      c.domain.cells[2]);
+  line("[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}{}, "
+       "cells = [{}, {}, {}]",
+       c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
+       c.domain.periodic[1], c.domain.top_wall,
+       c.domain.top_wall ? ""
+                         : (c.domain.remove_at_top ? " (top_exit = remove)" : " (top_exit = stop)"),
+       c.domain.cells[0], c.domain.cells[1], c.domain.cells[2]);
   line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
   if (c.ntypes() > 0)
     line("[neighbor] skin = {} m; ghost cutoff d_max + skin = {} m", c.skin, d.ghost_cutoff);

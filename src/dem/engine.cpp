@@ -652,9 +652,10 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
     if (resume) io::resume_csv(path, step_); // rows after the checkpoint's step are dropped
     diag = std::fopen(path.c_str(), resume ? "a" : "w");
     if (diag && !resume)
-      std::fprintf(diag, "step,time_s,particles,ke_trans_J,ke_rot_J,contacts,"
-                         "contacts_per_particle,wall_contacts,max_overlap_ratio,top_m,"
-                         "bed_height_m,bed_height_topcell_m,mean_voidage%s\n",
+      std::fprintf(diag,
+                   "step,time_s,particles,ke_trans_J,ke_rot_J,contacts,"
+                   "contacts_per_particle,wall_contacts,max_overlap_ratio,top_m,"
+                   "bed_height_m,bed_height_topcell_m,mean_voidage%s\n",
                    c_.domain.remove_at_top ? ",exited,exited_mass_kg" : "");
     if (profiles) {
       const bool presume = resume && std::filesystem::exists(ppath);
