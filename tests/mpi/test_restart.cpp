@@ -597,24 +597,20 @@ TEST(Restart, DiagnosticsAndProfilesContinueAcrossARestart) {
   }
 }
 
-// Outlet policy domain.top_exit = "remove" (issue 4, item 4): particles rising rigidly through
-// an open top (no gravity, no contacts: each moves dt v per step) are removed on the step their
-// centre passes z = Lz, counted, and the particle mass balance closes exactly; the counters
-// survive a checkpoint. The column is cut in z on 2 and 3 ranks, so the particles migrate up to
-// the top rank before they leave.
-TEST(OpenTop, RemovedParticlesAreCountedAndTheMassBalanceCloses) {
-  const std::string d = scratch("open-top");
-  const double v = 0.93, dt = 1e-5, Lz = 0.02; // (Lz - z0) / (v dt) is never within 0.01 of an
-                                               // integer for the lattice's z0 (round-off safe)
-  const auto c = load(fmt::format(R"(
+namespace {
+/// Particles on a lattice in the lower half of a 2 cm column with an open top, all rising at
+/// 0.93 m/s without gravity (no contacts: each moves dt v per step); `policy` is the
+/// [domain] line for top_exit ("" for the default).
+std::string rising_case(int count, const std::string& policy, const std::string& dir) {
+  return fmt::format(R"(
 [run]
-dt = {}
+dt = 1e-5
 steps = 3000
 gravity = [0.0, 0.0, 0.0]
 [domain]
-size = [0.01, 0.01, {}]
+size = [0.01, 0.01, 0.02]
 top_wall = false
-top_exit = "remove"
+{}
 [parallel]
 ranks = [1, 1, 0]
 [[particles]]
@@ -627,14 +623,27 @@ restitution = 0.9
 friction = 0.3
 [[placement]]
 method = "lattice"
-count = 200
+count = {}
 spacing = 1.2
 region_hi = [0.01, 0.01, 0.01]
-velocity = [0.0, 0.0, {}]
+velocity = [0.0, 0.0, 0.93]
 [output]
 directory = "{}"
 )",
-                                  dt, Lz, v, d));
+                     policy, count, dir);
+}
+} // namespace
+
+// Outlet policy domain.top_exit = "remove" (issue 4, item 4): particles rising rigidly through
+// an open top are removed on the step their centre passes z = Lz, counted, and the particle
+// mass balance closes exactly; the counters survive a checkpoint. The column is cut in z on 2
+// and 3 ranks, so the particles migrate up to the top rank before they leave.
+TEST(OpenTop, RemovedParticlesAreCountedAndTheMassBalanceCloses) {
+  const std::string d = scratch("open-top");
+  // rising_case()'s speed, step and height; (Lz - z0) / (v dt) is never within 0.01 of an
+  // integer for the lattice's z0 (round-off safe)
+  const double v = 0.93, dt = 1e-5, Lz = 0.02;
+  const auto c = load(rising_case(200, "top_exit = \"remove\"", d));
   px::dem::Engine e(MPI_COMM_WORLD, c, true);
   e.setup();
   std::vector<double> z0; // every rank's initial heights, for the expected counts
@@ -682,29 +691,7 @@ directory = "{}"
 
 // The open top without removal stops the run and names the remedy.
 TEST(OpenTop, StopPolicyNamesTheParticleAndTheRemedy) {
-  const auto c = load(R"(
-[run]
-dt = 1e-5
-steps = 3000
-gravity = [0.0, 0.0, 0.0]
-[domain]
-size = [0.01, 0.01, 0.02]
-top_wall = false
-[[particles]]
-name = "a"
-density = 2500.0
-diameter = 1.0e-3
-[contact.particle]
-kn = 100.0
-restitution = 0.9
-friction = 0.3
-[[placement]]
-method = "lattice"
-count = 10
-spacing = 1.2
-region_hi = [0.01, 0.01, 0.01]
-velocity = [0.0, 0.0, 0.93]
-)");
+  const auto c = load(rising_case(10, "", scratch("open-top-stop")));
   px::dem::Engine e(MPI_COMM_WORLD, c, true);
   e.setup();
   try {
