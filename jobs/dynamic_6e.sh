@@ -10,7 +10,8 @@
 # puts the tables and the bed-height plots into docs/validation.md.
 # Usage: jobs/dynamic_6e.sh [RESULTS] [NP] [PARALLEL] [EXE] [RUNS]
 #   NP ranks per run; PARALLEL runs at a time (on 2 cores: NP=1 PARALLEL=2 uses both cores with
-#   no MPI traffic); RUNS: blank-separated size:case pairs (default: the set above).
+#   no MPI traffic); RUNS: blank-separated size:case pairs (default: the set above; size is
+#   quarter, eighth or full, e.g. "full:C2 full:E1" with NP=2 PARALLEL=1).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 results="${1:-validation}"
@@ -27,9 +28,10 @@ if [ -z "$runs" ]; then
 fi
 export here results np exe
 one() {
-  local size="${1%%:*}" step="${1##*:}"
+  local size="${1%%:*}" step="${1##*:}" file="dynamic-20050701-${1%%:*}.toml"
+  [ "$size" = full ] && file="dynamic-20050701.toml"
   /usr/bin/python3 "$here/validate.py" run 6e --np "$np" --exe "$exe" --step "$step" \
-    --case-file "$here/../cases/thesis/dynamic-20050701-$size.toml" \
+    --case-file "$here/../cases/thesis/$file" \
     --out "$results/6e/$size-$step" > "$results/6e/$size-$step.log" 2>&1 || {
     echo "FAILED: $size $step (log: $results/6e/$size-$step.log)"; return 1; }
   tail -2 "$results/6e/$size-$step.log"

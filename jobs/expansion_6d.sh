@@ -6,19 +6,23 @@
 #   jobs/validate.py report RESULTS
 # puts the table and the expansion plot into docs/validation.md. The full-size case
 # (expansion-20050701.toml, 29300 spheres) takes about 40 min per velocity on 2 cores.
-# Usage: jobs/expansion_6d.sh [RESULTS] [NP] [EXE] [LAWS]
-#   LAWS: drag laws to run, blank-separated (default "di-felice beetstra")
+# Usage: jobs/expansion_6d.sh [RESULTS] [NP] [EXE] [LAWS] [SIZES]
+#   LAWS: drag laws to run, blank-separated (default "di-felice beetstra"); SIZES: of
+#   eighth, quarter, full (default "eighth quarter")
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 results="${1:-validation}"
 np="${2:-2}"
 exe="${3:-$here/../build/px-hpc}"
 laws="${4:-di-felice beetstra}"
+sizes="${5:-eighth quarter}"
 for law in $laws; do
-  for size in eighth quarter; do
+  for size in $sizes; do
+    file="expansion-20050701-$size.toml"
+    [ "$size" = full ] && file="expansion-20050701.toml"
     for u in 0.024 0.035 0.046; do
       /usr/bin/python3 "$here/validate.py" run 6d --np "$np" --exe "$exe" \
-        --case-file "$here/../cases/thesis/expansion-20050701-$size.toml" \
+        --case-file "$here/../cases/thesis/$file" \
         --set "fluid.inlet.velocity=$u" --set "coupling.drag=\"$law\"" \
         --out "$results/6d/$law-$size-$u"
     done
