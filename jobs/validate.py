@@ -325,7 +325,7 @@ def eval_expansion(c, out):
     homogeneous voidage (no walls) are kept for context."""
     d, rho_p, rho, mu, law = material(c)
     U = c["fluid"]["inlet"]["velocity"]
-    Lx, Ly, H = c["domain"]["size"]
+    Lx, Ly, _ = c["domain"]["size"]
     ut = standard_terminal_velocity(d, rho_p, rho, mu)
     eps_rz, n, ui, D = richardson_zaki(U, ut, d, rho, mu, Lx, Ly)
     ut_law = terminal_velocity(law, d, rho_p, rho, mu)
