@@ -337,16 +337,31 @@ def eval_expansion(c, out):
     height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
     eps, _ = core_voidage(vl, height, 0.6 * t_end, t_end)
     eps_law = homogeneous_voidage(law, U, d, rho_p, rho, mu)  # context: the law, no walls
+    # steadiness, added after a full-size run was seen still expanding at its end: the change of
+    # L_B over the measured window (linear fit), in % of L_B
+    drift = 100 * linear_fit([r["time_s"] for r in dtail],
+                             [r["bed_height_m"] for r in dtail])[0] * 0.4 * t_end / height
     series = {"U": U, "eps": eps, "eps_rz": eps_rz, "eps_law": eps_law, "n": n, "ut": ut,
               "ui": ui, "law": law, "ut_law": ut_law, "eps_rz_law_ut": eps_rz_law,
-              "particles": int(dg[-1]["particles"]), "height": height}
+              "particles": int(dg[-1]["particles"]), "height": height, "drift_pct": drift,
+              "t_end": t_end, "start_spacing": c["placement"][0].get("spacing")}
     # 5 %: Richardson-Zaki with a correlated exponent is an empirical fit (Garside & Al-Dibouni
     # report their n within a few % of the data); nothing is fitted here
-    return [metric(f"bed voidage at U = {U} m/s ({law})", eps, eps_rz, 5.0, "-",
-                   f"Richardson-Zaki, n = {n:.3f} (Garside & Al-Dibouni at Re_t = "
-                   f"{rho * ut * d / mu:.0f}), u_t = {ut:.4f} m/s (standard drag curve, Turton & "
-                   f"Levenspiel), u_i = {ui:.4f} m/s (wall effect d/D, D = {D * 100:.2f} cm "
-                   f"hydraulic); middle half of the bed, last 40 % of the run")], series
+    m = metric(f"bed voidage at U = {U} m/s ({law})", eps, eps_rz, 5.0, "-",
+               f"Richardson-Zaki, n = {n:.3f} (Garside & Al-Dibouni at Re_t = "
+               f"{rho * ut * d / mu:.0f}), u_t = {ut:.4f} m/s (standard drag curve, Turton & "
+               f"Levenspiel), u_i = {ui:.4f} m/s (wall effect d/D, D = {D * 100:.2f} cm "
+               f"hydraulic); middle half of the bed, last 40 % of the run; L_B drift over it "
+               f"{drift:+.1f} %")
+    # steady means: L_B changes by less than 2 % over the window, so the voidage (d eps / eps =
+    # (1 - eps) / eps dL / L, about 0.5 dL / L here) by less than 1 %, a fifth of the tolerance
+    if abs(drift) > STEADY_DRIFT_PCT:
+        m["pass"] = False
+        m["note"] += f": **not steady** (over {STEADY_DRIFT_PCT} %), run longer"
+    return [m], series
+
+
+STEADY_DRIFT_PCT = 2.0
 
 
 # Thesis Tables 5.1/6.1 and 5.2/6.2: the simulated step changes, (U1, U2) in m/s
@@ -355,6 +370,24 @@ THESIS_STEPS = {"C2": (0.046, 0.029), "C3": (0.045, 0.024), "C5": (0.043, 0.026)
                 "E4": (0.031, 0.045)}
 # Thesis §6.2 (thesis-data.md §5.3): normalized surface velocity in dynamic compression
 THESIS_VSTAR = {"simulation": (0.872, 0.157), "experiment": (0.988, 0.137)}
+
+
+def lattice_spacing(c, eps):
+    """The lattice spacing (in d, 1.0 .. 2.0) of placement 0 whose filled height is nearest that
+    of a homogeneous bed of voidage `eps` over the whole cross-section."""
+    d = c["particles"][0]["diameter"]
+    lx, ly, _ = c["domain"]["size"]
+    n = c["placement"][0]["count"]
+    target = n * math.pi / 6 * d ** 3 / ((1 - eps) * lx * ly)
+    best = None
+    for i in range(1001):
+        s = 1.0 + i * 0.001
+        a = s * d
+        per_layer = math.floor(lx / a + 1e-9) * math.floor(ly / a + 1e-9)
+        h = math.ceil(n / per_layer) * a
+        if best is None or abs(h - target) < abs(best[1] - target):
+            best = (s, h)
+    return best[0]
 
 
 def step_sets(c, name):
@@ -366,15 +399,6 @@ def step_sets(c, name):
     eps = homogeneous_voidage(law, u1, d, rho_p, rho, mu)
     lx, ly, _ = c["domain"]["size"]
     n = c["placement"][0]["count"]
-    target = n * math.pi / 6 * d ** 3 / ((1 - eps) * lx * ly)
-    best = None
-    for i in range(1001):  # the spacing (1.0 .. 2.0) whose lattice height is nearest the target
-        s = 1.0 + i * 0.001
-        a = s * d
-        per_layer = math.floor(lx / a + 1e-9) * math.floor(ly / a + 1e-9)
-        h = math.ceil(n / per_layer) * a
-        if best is None or abs(h - target) < abs(best[1] - target):
-            best = (s, h)
     # after the step: 4 s for compression, 6 s for expansion (slower in the thesis, Fig. 6.8),
     # for a bed whose packed height (solid fraction 0.6) is 7.75 cm; in proportion (to a quarter)
     # for others
@@ -382,7 +406,18 @@ def step_sets(c, name):
     end = c["timeline"][0]["start"] + (4.0 if u2 < u1 else 6.0) * round(4 * packed / 0.0775) / 4
     return [f"run.end_time={end}", f"fluid.inlet.velocity={u1}",
             f"timeline.0.parameters=[{u2 / u1:.12g}]",
-            f"placement.0.spacing={best[0]:.3f}"]
+            f"placement.0.spacing={lattice_spacing(c, eps):.3f}"]
+
+
+def apply_sets(c, sets):
+    """Apply --set KEY=VALUE overrides (VALUE in JSON) to the case dict `c`."""
+    for kv in sets:
+        key, val = kv.split("=", 1)
+        parts = key.split(".")
+        node = c
+        for part in parts[:-1]:  # a list index (placement.0, timeline.0) or a table
+            node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
+        node[parts[-1]] = json.loads(val)
 
 
 def linear_fit(ts, ys):
@@ -465,15 +500,16 @@ def cmd_run(a):
                                     "particle_steps", "cost_split") if k in old}
     c = case_params(case)
     sets = (step_sets(c, a.step) if a.step else []) + a.set
+    if a.expanded_start:  # a lattice of the law's homogeneous bed height at the inlet velocity
+        cs = case_params(case)
+        apply_sets(cs, sets)
+        d, rho_p, rho, mu, law = material(cs)
+        eps = homogeneous_voidage(law, cs["fluid"]["inlet"]["velocity"], d, rho_p, rho, mu)
+        sets.append(f"placement.0.spacing={lattice_spacing(cs, eps):.3f}")
+        sets.append(f"placement.0.region_hi={json.dumps(cs['domain']['size'])}")  # room to fill
     if not a.evaluate_only:
         info = run_case(a.exe, case, a.np, out, sets, a.mpiexec)
-    for kv in sets:  # --set overrides the evaluation must see (e.g. fluid.inlet.velocity)
-        key, val = kv.split("=", 1)
-        parts = key.split(".")
-        node = c
-        for part in parts[:-1]:  # a list index (placement.0, timeline.0) or a table
-            node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
-        node[parts[-1]] = json.loads(val)
+    apply_sets(c, sets)  # the overrides the evaluation must see (e.g. fluid.inlet.velocity)
     metrics, series = evaluate(c, out)
     rec = {"case": a.case, "file": path, "step": a.step, **info, "metrics": metrics, "series": series}
     with open(os.path.join(out, "result.json"), "w") as f:
@@ -540,32 +576,42 @@ def expansion_section(results, imgdir):
         return []
     law_of = lambda r: r["series"].get("law", "di-felice")
     out = [f"## {CASE_TITLES['6d']}", "",
-           "Scaled cases (`jobs/expansion_6d.sh`): an eighth and a quarter of the thesis' 400 ml",
-           "bed in its 10.16 x 2.54 cm column (`cases/thesis/expansion-20050701-*.toml`; the",
-           "full-size case is `expansion-20050701.toml`), with the default drag law and with",
-           "Beetstra et al.'s. Reference: " +
+           "The thesis' 400 ml bed (29300 spheres) in its 10.16 x 2.54 cm column",
+           "(`cases/thesis/expansion-20050701.toml`) and two scaled beds in the same column, an",
+           "eighth and a quarter of the spheres (lower beds, `expansion-20050701-*.toml`;",
+           "`jobs/expansion_6d.sh`), with the default drag law and",
+           "with Beetstra et al.'s. Reference: " +
            recs[0]["metrics"][0]["note"].split("; middle")[0].split(" (Garside")[0] +
            " (Garside & Al-Dibouni), u_t on the standard drag curve, wall effect d/D.", "",
            "For context: Richardson-Zaki with the drag law's own terminal velocity (the law's",
            "isolated sphere), and the law's homogeneous voidage (6b's reference, no walls).", "",
+           "Steady: L_B changes by less than 2 % over the measured window (the last 40 % of the",
+           "run; about 1 % in voidage); a run that is not steady fails whatever its error.", "",
            "| law | particles | U [m/s] | RZ voidage | RZ, law's u_t | law, no walls | ours | "
-           "error vs RZ | tolerance | wall time | |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "error vs RZ | tolerance | L_B drift | simulated | wall time | |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(recs, key=lambda r: (law_of(r), r["series"]["particles"], r["series"]["U"])):
         m, sr = r["metrics"][0], r["series"]
         out.append(f"| {law_of(r)} | {sr['particles']} | {sr['U']} | "
                    f"{m['reference']:.4f} | {sr.get('eps_rz_law_ut', float('nan')):.4f} | "
                    f"{sr.get('eps_law', float('nan')):.4f} | "
                    f"{m['ours']:.4f} | {m['error_pct']:+.2f} % | "
-                   f"{m['tolerance_pct']} % | {r['wall_s']:.0f} s on {r['ranks']} rank(s) | "
-                   f"{'pass' if m['pass'] else '**fail**'} |")
+                   f"{m['tolerance_pct']} % | {sr.get('drift_pct', float('nan')):+.1f} % | "
+                   f"{sr.get('t_end', float('nan')):.1f} s | "
+                   f"{r['wall_s']:.0f} s on {r['ranks']} rank(s) | "
+                   f"{'pass' if m['pass'] else ('**not steady**' if abs(sr.get('drift_pct', 0)) > STEADY_DRIFT_PCT else '**fail**')} |")
     by_u = {}
     for r in recs:
-        by_u.setdefault((law_of(r), r["series"]["U"]), []).append(r["series"]["eps"])
-    spread = [100 * (max(v) - min(v)) / min(v) for v in by_u.values() if len(v) > 1]
-    if spread:
-        out += ["", f"Between the two sizes the voidage differs by at most {max(spread):.2f} % "
-                "at the same law and velocity (the tolerance is 5 %)."]
+        by_u.setdefault((law_of(r), r["series"]["U"]), {})[r["series"]["particles"]] = \
+            r["series"]["eps"]
+    sizes = sorted({r["series"]["particles"] for r in recs})
+    for a, b in zip(sizes, sizes[1:]):  # the size effect between neighbouring sizes
+        d = {k: 100 * abs(v[b] - v[a]) / v[a] for k, v in by_u.items() if a in v and b in v}
+        if d:
+            worst = max(d, key=d.get)
+            out += ["", f"Size effect, {a} -> {b} particles: the voidage differs by at most "
+                    f"{d[worst]:.2f} % ({worst[0]}, U = {worst[1]} m/s) over {len(d)} run pair(s) "
+                    "at the same law and velocity (the tolerance is 5 %)."]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -609,12 +655,12 @@ def dynamic_section(results, imgdir):
     order = sorted(set(size), key=lambda f: size[f])
     out = [f"## {CASE_TITLES['6e']}", "",
            "The thesis' simulated step changes (Tables 6.1/6.2: compression C2, C3, C5; expansion",
-           "E1-E4) on scaled beds (`jobs/dynamic_6e.sh`): an eighth and a quarter of the 400 ml",
-           "bed in columns of an eighth and a quarter of the cross-section of the thesis'",
-           "10.16 x 5.08 cm virtual column, and C2 and E1 on a bed of twice the height (half the",
-           "400 ml in the quarter column; `cases/thesis/dynamic-20050701-*.toml`; full size",
-           "`dynamic-20050701.toml`). The bed settles 2 s (the tall bed 3 s) at U1, then the",
-           "inlet steps to U2.",
+           "E1-E4) in its 10.16 x 5.08 cm virtual column with the 400 ml bed (29300 spheres,",
+           "`cases/thesis/dynamic-20050701.toml`), and on two scaled beds of the same height: a",
+           "quarter and an eighth of the bed in columns of a quarter and an eighth of the",
+           "cross-section (`dynamic-20050701-quarter.toml`, `-eighth.toml`; `jobs/dynamic_6e.sh`).",
+           "The bed settles 4 s at U1 from a lattice of its expected height, then the inlet steps",
+           "to U2.",
            "V* = (dL_B/dt) / (U2 - U1) from a line fitted over the window in which L_B covers",
            "20 % to 80 % of its change (fixed before any run); kinematic-wave theory (physics.md",
            "§11.8): V* = 1. Tolerance: one standard deviation of the thesis' measured V*",
@@ -657,13 +703,18 @@ def dynamic_section(results, imgdir):
     pairs = {}
     for r in recs:
         pairs.setdefault(r["step"], {})[r["file"]] = r["series"]["vstar"]
-    diffs = {k: max(v.values()) - min(v.values()) for k, v in pairs.items() if len(v) > 1}
-    if diffs:
-        worst = max(diffs, key=diffs.get)
-        out += ["", f"Size effect: between the sizes V* differs by at most "
-                f"{diffs[worst]:.3f} ({worst}); mean difference "
-                f"{statistics.mean(diffs.values()):.3f} over {len(diffs)} cases (tolerance: "
-                f"{te_[1]}, the thesis' experimental scatter)."]
+    # the size effect, for each pair of neighbouring sizes: |V*(larger) - V*(smaller)| per case
+    for a, b in zip(order, order[1:]):
+        d = {k: abs(v[b] - v[a]) for k, v in pairs.items() if a in v and b in v}
+        if not d:
+            continue
+        worst = max(d, key=d.get)
+        over = sorted(k for k in d if d[k] > te_[1])
+        out += ["", f"Size effect, {size[a]} -> {size[b]} particles: V* differs by at most "
+                f"{d[worst]:.3f} ({worst}), on average {statistics.mean(d.values()):.3f}, over "
+                f"{len(d)} case(s) ({', '.join(sorted(d))}); tolerance {te_[1]}, the thesis' "
+                "experimental scatter: " +
+                (f"**exceeded** in {', '.join(over)}." if over else "within it in every case.")]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -772,6 +823,9 @@ def main():
                    help="do not run: evaluate the outputs in --out again")
     r.add_argument("--step", choices=sorted(THESIS_STEPS),
                    help="6e: the thesis' step change (sets U1, the event and the spacing)")
+    r.add_argument("--expanded-start", action="store_true",
+                   help="6d: start from a lattice of the drag law's homogeneous bed height at the "
+                   "inlet velocity (placement.0.spacing), not the case file's packed lattice")
     r.add_argument("--check", action="store_true")
     rp = sub.add_parser("report")
     rp.add_argument("results", help="folder with one subfolder per case (CASE/result.json)")

@@ -1,6 +1,6 @@
 """Checks of the evaluators in jobs/validate.py on inputs with known answers (run by CTest as
 validate_evaluators): the 6e fit of the bed surface velocity on synthetic bed-height series, the
-6e lattice spacing, and the standard drag curve behind the 6d reference."""
+6e lattice spacing, the standard drag curve behind the 6d reference, and 6d's steadiness check."""
 import csv
 import math
 import os
@@ -97,6 +97,61 @@ class StandardDragCurve(unittest.TestCase):
             ut = v.standard_terminal_velocity(d, rho_p, rho, mu)
             # C_D ~ Re^-0.5..-0.2 here, so a 3 % error in C_D is under 3 % in u_t
             self.assertAlmostEqual(ut / u, 1.0, delta=0.03)
+
+
+class ExpansionSteadiness(unittest.TestCase):
+    """6d: a bed whose height still grows over the measured window fails, whatever its voidage."""
+
+    def run_eval(self, growth):
+        # the quarter bed at U = 0.035 m/s with the voidage of Richardson-Zaki in every layer of
+        # its middle half; L_B grows by `growth` (a fraction) over the last 40 % of a 5 s run
+        case = {"particles": [{"diameter": 2.5e-3, "density": 1300.0}],
+                "fluid": {"density": 1000.0, "viscosity": 1e-3, "inlet": {"velocity": 0.035}},
+                "coupling": {"drag": "beetstra"},
+                "domain": {"size": [0.1016, 0.0254, 0.16]},
+                "placement": [{"count": 7325, "spacing": 1.13}]}
+        ut = v.standard_terminal_velocity(2.5e-3, 1300.0, 1000.0, 1e-3)
+        eps = v.richardson_zaki(0.035, ut, 2.5e-3, 1000.0, 1e-3, 0.1016, 0.0254)[0]
+        t = [0.01 * i for i in range(501)]
+        L = [0.07 * (1 + growth * max(0.0, tt - 3.0) / 2.0) for tt in t]
+        zs = [0.002 + 0.004 * k for k in range(40)]
+        with tempfile.TemporaryDirectory() as out:
+            write_series(out, t, L)
+            with open(os.path.join(out, "voidage_layers.csv"), "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["step", "time"] + [f"z{z:g}" for z in zs])
+                for i, tt in enumerate(t):
+                    w.writerow([i, tt] + [eps if z < 0.07 else 1.0 for z in zs])
+            metrics, series = v.eval_expansion(case, out)
+        return metrics[0], series
+
+    def test_steady_bed_passes(self):
+        m, s = self.run_eval(0.0)
+        self.assertAlmostEqual(m["error_pct"], 0.0, places=9)
+        self.assertAlmostEqual(s["drift_pct"], 0.0, places=9)
+        self.assertTrue(m["pass"])
+
+    def test_growing_bed_fails(self):
+        # 4 % over the 2 s window: the voidage is still exact, but the run is not steady
+        m, s = self.run_eval(0.04)
+        self.assertAlmostEqual(s["drift_pct"], 4.0 * 0.07 / s["height"], delta=0.05)
+        self.assertGreater(s["drift_pct"], v.STEADY_DRIFT_PCT)
+        self.assertFalse(m["pass"])
+        self.assertIn("not steady", m["note"])
+
+    def test_expanded_start_spacing(self):
+        # the spacing of a lattice as high as the law's homogeneous bed (the --expanded-start of
+        # 6d) gives a lattice within 8 % of that height: the column is only 8-10 spacings deep,
+        # so one spacing fewer across the depth changes a layer's count by 10-12 %, and the
+        # nearest lattice can miss by about half of that (measured: at most 6.7 % for the three
+        # bed sizes over eps = 0.55 .. 0.76)
+        c = {"particles": [{"diameter": 2.5e-3}], "domain": {"size": [0.1016, 0.0254, 0.16]},
+             "placement": [{"count": 7325}]}
+        for eps in (0.55, 0.59, 0.64, 0.68, 0.72, 0.76):
+            a = v.lattice_spacing(c, eps) * 2.5e-3
+            per_layer = math.floor(0.1016 / a + 1e-9) * math.floor(0.0254 / a + 1e-9)
+            target = 7325 * math.pi / 6 * 2.5e-3 ** 3 / ((1 - eps) * 0.1016 * 0.0254)
+            self.assertLess(abs(math.ceil(7325 / per_layer) * a / target - 1), 0.08)
 
 
 if __name__ == "__main__":
