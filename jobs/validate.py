@@ -364,6 +364,11 @@ def eval_expansion(c, out):
 STEADY_DRIFT_PCT = 2.0
 
 
+def is_steady(series):
+    """6d: whether L_B changed by at most STEADY_DRIFT_PCT over the measured window."""
+    return abs(series.get("drift_pct", 0.0)) <= STEADY_DRIFT_PCT
+
+
 # Thesis Tables 5.1/6.1 and 5.2/6.2: the simulated step changes, (U1, U2) in m/s
 THESIS_STEPS = {"C2": (0.046, 0.029), "C3": (0.045, 0.024), "C5": (0.043, 0.026),
                 "E1": (0.026, 0.045), "E2": (0.028, 0.042), "E3": (0.024, 0.045),
@@ -586,10 +591,12 @@ def expansion_section(results, imgdir):
            "For context: Richardson-Zaki with the drag law's own terminal velocity (the law's",
            "isolated sphere), and the law's homogeneous voidage (6b's reference, no walls).", "",
            "Steady: L_B changes by less than 2 % over the measured window (the last 40 % of the",
-           "run; about 1 % in voidage); a run that is not steady fails whatever its error.", "",
+           "run; about 1 % in voidage); a run that is not steady fails whatever its error.",
+           "Start lattice: the spacing of the starting lattice, 1.02 d a packed bed, larger the",
+           "law's homogeneous bed height at U (`--expanded-start`).", "",
            "| law | particles | U [m/s] | RZ voidage | RZ, law's u_t | law, no walls | ours | "
-           "error vs RZ | tolerance | L_B drift | simulated | wall time | |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "error vs RZ | tolerance | L_B drift | start lattice | simulated | wall time | |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(recs, key=lambda r: (law_of(r), r["series"]["particles"], r["series"]["U"])):
         m, sr = r["metrics"][0], r["series"]
         out.append(f"| {law_of(r)} | {sr['particles']} | {sr['U']} | "
@@ -597,11 +604,14 @@ def expansion_section(results, imgdir):
                    f"{sr.get('eps_law', float('nan')):.4f} | "
                    f"{m['ours']:.4f} | {m['error_pct']:+.2f} % | "
                    f"{m['tolerance_pct']} % | {sr.get('drift_pct', float('nan')):+.1f} % | "
+                   f"{sr.get('start_spacing') or float('nan'):.3f} d | "
                    f"{sr.get('t_end', float('nan')):.1f} s | "
                    f"{r['wall_s']:.0f} s on {r['ranks']} rank(s) | "
-                   f"{'pass' if m['pass'] else ('**not steady**' if abs(sr.get('drift_pct', 0)) > STEADY_DRIFT_PCT else '**fail**')} |")
-    by_u = {}
+                   f"{'pass' if m['pass'] else '**fail**' if is_steady(sr) else '**not steady**'} |")
+    by_u = {}  # the size effect, from the steady runs only
     for r in recs:
+        if not is_steady(r["series"]):
+            continue
         by_u.setdefault((law_of(r), r["series"]["U"]), {})[r["series"]["particles"]] = \
             r["series"]["eps"]
     sizes = sorted({r["series"]["particles"] for r in recs})
@@ -610,8 +620,8 @@ def expansion_section(results, imgdir):
         if d:
             worst = max(d, key=d.get)
             out += ["", f"Size effect, {a} -> {b} particles: the voidage differs by at most "
-                    f"{d[worst]:.2f} % ({worst[0]}, U = {worst[1]} m/s) over {len(d)} run pair(s) "
-                    "at the same law and velocity (the tolerance is 5 %)."]
+                    f"{d[worst]:.2f} % ({worst[0]}, U = {worst[1]} m/s) over {len(d)} steady run "
+                    "pair(s) at the same law and velocity (the tolerance is 5 %)."]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -627,10 +637,14 @@ def expansion_section(results, imgdir):
                                          f0["viscosity"]) for u in us], "k" + ls, lw=1,
                 label=f"{law} law, homogeneous, no walls")
     groups = sorted({(law_of(r), r["series"]["particles"]) for r in recs})
-    for (law, n), mk in zip(groups, "os^vDx"):
+    for gi, ((law, n), mk) in enumerate(zip(groups, "os^vDx")):
         rr = [r for r in recs if (law_of(r), r["series"]["particles"]) == (law, n)]
-        ax.plot([r["series"]["U"] for r in rr], [r["series"]["eps"] for r in rr], mk,
-                label=f"px-hpc, {law}, {n} particles")
+        for steady in (True, False):  # open markers: runs that were not steady
+            rs = [r for r in rr if is_steady(r["series"]) == steady]
+            if rs:
+                ax.plot([r["series"]["U"] for r in rs], [r["series"]["eps"] for r in rs], mk,
+                        color=f"C{gi}", mfc=None if steady else "none",
+                        label=f"px-hpc, {law}, {n} particles" + ("" if steady else ", not steady"))
     ax.set_xlabel("superficial velocity U [m/s]"), ax.set_ylabel("bed voidage [-]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
