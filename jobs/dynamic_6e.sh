@@ -3,8 +3,9 @@
 # (thesis Tables 6.1/6.2) on scaled beds: all seven at two sizes, an eighth and a quarter of
 # the 400 ml bed in columns of an eighth and a quarter of the virtual column's cross-section
 # (cases/thesis/dynamic-20050701-{eighth,quarter}.toml). Full size: dynamic-20050701.toml,
-# 22-27 min of wall time per run at 2 ranks on 2 cores (a quarter run takes 8-12 min on one
-# core, an eighth 4-6 min). Each run writes a record into RESULTS/6e/<size>-<case>/ and prints
+# 24-28 min per compression run and 31 min per expansion at 2 ranks on 2 cores (measured:
+# 1468-1642 s and 1855 s); a quarter run takes 11-17 min on one core, an eighth 4-7 min.
+# Each run writes a record into RESULTS/6e/<size>-<case>/ and prints
 # its particle-steps and wall time; then
 #   jobs/validate.py report RESULTS
 # puts the tables and the bed-height plots into docs/validation.md.
