@@ -592,8 +592,8 @@ def expansion_section(results, imgdir):
            "isolated sphere), and the law's homogeneous voidage (6b's reference, no walls).", "",
            "Steady: L_B changes by less than 2 % over the measured window (the last 40 % of the",
            "run; about 1 % in voidage); a run that is not steady fails whatever its error.",
-           "Start lattice: the spacing of the starting lattice, 1.02 d a packed bed, larger the",
-           "law's homogeneous bed height at U (`--expanded-start`).", "",
+           "Start lattice: the spacing of the starting lattice (1.02 d: packed; larger: the",
+           "law's homogeneous bed height at U, `--expanded-start`).", "",
            "| law | particles | U [m/s] | RZ voidage | RZ, law's u_t | law, no walls | ours | "
            "error vs RZ | tolerance | L_B drift | start lattice | simulated | wall time | |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
