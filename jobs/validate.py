@@ -570,13 +570,19 @@ def plot(rec, png):
     plt.close(fig)
 
 
-def expansion_section(results, imgdir):
-    """6d: all records under RESULTS/6d/*/ (laws x sizes x velocities): one table, one plot."""
+def load_records(results, case):
+    """The records of all runs of `case` under RESULTS/<case>/*/result.json, in name order."""
     import glob
     recs = []
-    for f in sorted(glob.glob(os.path.join(results, "6d", "*", "result.json"))):
+    for f in sorted(glob.glob(os.path.join(results, case, "*", "result.json"))):
         with open(f) as fh:
             recs.append(json.load(fh))
+    return recs
+
+
+def expansion_section(results, imgdir):
+    """6d: all records under RESULTS/6d/*/ (laws x sizes x velocities): one table, one plot."""
+    recs = load_records(results, "6d")
     if not recs:
         return []
     law_of = lambda r: r["series"].get("law", "di-felice")
@@ -657,12 +663,8 @@ def expansion_section(results, imgdir):
 def dynamic_section(results, imgdir):
     """6e: all records under RESULTS/6e/*/ (sizes x thesis cases): a table, the mean and scatter of
     V* per size and kind against the thesis, the size effect, and two plots."""
-    import glob
     import statistics
-    recs = []
-    for f in sorted(glob.glob(os.path.join(results, "6e", "*", "result.json"))):
-        with open(f) as fh:
-            recs.append(json.load(fh))
+    recs = load_records(results, "6e")
     if not recs:
         return []
     size = {r["file"]: r["series"]["particles"] for r in recs}
