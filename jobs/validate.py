@@ -13,6 +13,7 @@ References are computed here from the published formulas (the drag law of the ca
 1966, Richardson & Zaki with Garside & Al-Dibouni's exponent), never taken from px-hpc.
 """
 import argparse
+import copy
 import csv
 import json
 import math
@@ -315,6 +316,14 @@ def richardson_zaki(U, ut, d, rho, mu, Lx, Ly):
     return (U / ui) ** (1 / n), n, ui, D
 
 
+STEADY_DRIFT_PCT = 2.0  # 6d: the largest L_B change over the measured window, % (eval_expansion)
+
+
+def is_steady(series):
+    """6d: whether L_B changed by at most STEADY_DRIFT_PCT over the measured window."""
+    return abs(series.get("drift_pct", 0.0)) <= STEADY_DRIFT_PCT
+
+
 def eval_expansion(c, out):
     """6d: steady bed voidage at the inlet velocity against Richardson-Zaki, U = u_i eps^n, with
     Garside & Al-Dibouni's n and the wall effect log10(u_i) = log10(u_t) - d/D (Richardson &
@@ -359,14 +368,6 @@ def eval_expansion(c, out):
         m["pass"] = False
         m["note"] += f": **not steady** (over {STEADY_DRIFT_PCT} %), run longer"
     return [m], series
-
-
-STEADY_DRIFT_PCT = 2.0
-
-
-def is_steady(series):
-    """6d: whether L_B changed by at most STEADY_DRIFT_PCT over the measured window."""
-    return abs(series.get("drift_pct", 0.0)) <= STEADY_DRIFT_PCT
 
 
 # Thesis Tables 5.1/6.1 and 5.2/6.2: the simulated step changes, (U1, U2) in m/s
@@ -506,7 +507,7 @@ def cmd_run(a):
     c = case_params(case)
     sets = (step_sets(c, a.step) if a.step else []) + a.set
     if a.expanded_start:  # a lattice of the law's homogeneous bed height at the inlet velocity
-        cs = case_params(case)
+        cs = copy.deepcopy(c)
         apply_sets(cs, sets)
         d, rho_p, rho, mu, law = material(cs)
         eps = homogeneous_voidage(law, cs["fluid"]["inlet"]["velocity"], d, rho_p, rho, mu)
