@@ -7,7 +7,7 @@
 # puts the table and the expansion plot into docs/validation.md. Every run starts from a lattice
 # of the law's homogeneous bed height at U (--expanded-start), so it only has to relax, not
 # expand a packed bed. At 2 ranks on 2 cores: an eighth 2.5 s in about 2 min, a quarter 5 s in
-# about 7 min; the full-size case (expansion-20050701.toml, 29300 spheres) 8 s in about 35 min.
+# about 7 min; the full-size case (expansion-20050701.toml, 29300 spheres) 6 s in about 25 min.
 # Usage: jobs/expansion_6d.sh [RESULTS] [NP] [EXE] [LAWS] [SIZES]
 #   LAWS: drag laws to run, blank-separated (default "di-felice beetstra"); SIZES: of
 #   eighth, quarter, full (default "eighth quarter")
