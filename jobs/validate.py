@@ -317,6 +317,7 @@ def richardson_zaki(U, ut, d, rho, mu, Lx, Ly):
 
 
 STEADY_DRIFT_PCT = 2.0  # 6d: the largest L_B change over the measured window, % (eval_expansion)
+WINDOW_FRACTION = 0.4  # 6d: the measured window, the last 40 % of the run
 
 
 def is_steady(series):
@@ -342,14 +343,15 @@ def eval_expansion(c, out):
     dg = read_csv(os.path.join(out, "diagnostics.csv"))
     vl = read_csv(os.path.join(out, "voidage_layers.csv"))
     t_end = vl[-1]["time"]
-    dtail = [r for r in dg if r["time_s"] >= 0.6 * t_end]
+    t0 = (1 - WINDOW_FRACTION) * t_end
+    dtail = [r for r in dg if r["time_s"] >= t0]
     height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
-    eps, _ = core_voidage(vl, height, 0.6 * t_end, t_end)
+    eps, _ = core_voidage(vl, height, t0, t_end)
     eps_law = homogeneous_voidage(law, U, d, rho_p, rho, mu)  # context: the law, no walls
     # steadiness, added after a full-size run was seen still expanding at its end: the change of
     # L_B over the measured window (linear fit), in % of L_B
     drift = 100 * linear_fit([r["time_s"] for r in dtail],
-                             [r["bed_height_m"] for r in dtail])[0] * 0.4 * t_end / height
+                             [r["bed_height_m"] for r in dtail])[0] * (t_end - t0) / height
     series = {"U": U, "eps": eps, "eps_rz": eps_rz, "eps_law": eps_law, "n": n, "ut": ut,
               "ui": ui, "law": law, "ut_law": ut_law, "eps_rz_law_ut": eps_rz_law,
               "particles": int(dg[-1]["particles"]), "height": height, "drift_pct": drift,
@@ -360,8 +362,8 @@ def eval_expansion(c, out):
                f"Richardson-Zaki, n = {n:.3f} (Garside & Al-Dibouni at Re_t = "
                f"{rho * ut * d / mu:.0f}), u_t = {ut:.4f} m/s (standard drag curve, Turton & "
                f"Levenspiel), u_i = {ui:.4f} m/s (wall effect d/D, D = {D * 100:.2f} cm "
-               f"hydraulic); middle half of the bed, last 40 % of the run; L_B drift over it "
-               f"{drift:+.1f} %")
+               f"hydraulic); middle half of the bed, last {100 * WINDOW_FRACTION:g} % of the run; "
+               f"L_B drift over it {drift:+.1f} %")
     # steady means: L_B changes by less than 2 % over the window, so the voidage (d eps / eps =
     # (1 - eps) / eps dL / L, about 0.5 dL / L here) by less than 1 %, a fifth of the tolerance
     if abs(drift) > STEADY_DRIFT_PCT:
@@ -597,7 +599,8 @@ def expansion_section(results, imgdir):
            " (Garside & Al-Dibouni), u_t on the standard drag curve, wall effect d/D.", "",
            "For context: Richardson-Zaki with the drag law's own terminal velocity (the law's",
            "isolated sphere), and the law's homogeneous voidage (6b's reference, no walls).", "",
-           "Steady: L_B changes by less than 2 % over the measured window (the last 40 % of the",
+           f"Steady: L_B changes by at most {STEADY_DRIFT_PCT:g} % over the measured window (the "
+           f"last {100 * WINDOW_FRACTION:g} % of the",
            "run; about 1 % in voidage); a run that is not steady fails whatever its error.",
            "Start lattice: the spacing of the starting lattice (1.02 d: packed; larger: the",
            "law's homogeneous bed height at U, `--expanded-start`).", "",
