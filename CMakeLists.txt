@@ -90,6 +90,7 @@ add_library(px
   src/io/frames.cpp
   src/io/checkpoint.cpp
   src/io/restart.cpp
+  src/io/series.cpp
   src/io/diagnostics.cpp
 )
 target_include_directories(px PUBLIC include ${CMAKE_BINARY_DIR}/generated)

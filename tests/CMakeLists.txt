@@ -61,6 +61,13 @@ px_cli_test(missing_file "cannot open the case file" ${bad}/does-not-exist.toml)
 px_cli_test(unknown_option "unknown option '--chek'" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --chek)
 px_cli_test(unsafe_dt "exceeds t_c/10.*allow_unsafe_dt" ${bad}/bad-unsafe-dt.toml)
 px_cli_test(blow_up "run stopped:.*overlap.*contact time" ${bad}/blow-up-overlap.toml)
+# the safe setting the coupling watchdog names for the stiff suspension (fluid step tau_p / 4.5)
+# runs it stably: every watchdog quiet to the end
+px_cli_test(stiff_suspension_safe "done: 1000 particle steps and 1000 fluid steps"
+            ${bad}/stiff-suspension.toml --set coupling.dtratio=1 --output
+            ${CMAKE_BINARY_DIR}/cli-stiff)
+set_tests_properties(cli_stiff_suspension_safe PROPERTIES
+                     FAIL_REGULAR_EXPRESSION "run stopped|MPI_ABORT|Segmentation|internal error")
 # PETSc options pass through to PETSc: -options_left reports them as seen by the options database
 px_cli_test(petsc_options "Option left: name:-my_petsc_flag value: 3"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set run.end_time=4e-5 --output
@@ -112,6 +119,13 @@ add_test(NAME io_signal_restart
                  ${CMAKE_BINARY_DIR}/io-signal)
 set_tests_properties(io_signal_restart PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
                      ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+# SIGUSR1 during set-up: not a kill; honoured at the first step (checkpoint, exit 5)
+add_test(NAME io_early_signal
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_early_signal.py
+                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR}/io-early-signal)
+set_tests_properties(io_early_signal PROPERTIES PROCESSORS 2 TIMEOUT 200 LABELS "io;np2"
+                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
 # bad restart input on the command line: one message, before any stepping
 px_cli_test(restart_missing "restart file .*none.h5: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --restart ${CMAKE_BINARY_DIR}/none.h5
@@ -150,3 +164,24 @@ set_tests_properties(validate_evaluators PROPERTIES TIMEOUT 60 LABELS "validatio
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)
+
+# ---- every shipped case runs a few steps at 1 and at 2 ranks, and the two agree (issue 14) ----
+# tests/cases/smoke.toml holds each case's short override; a case without one fails
+# cases_all_listed. The list of case files is taken at configure time.
+add_test(NAME cases_all_listed
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cases/smoke.py --all-listed
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(cases_all_listed PROPERTIES TIMEOUT 30 LABELS "cases"
+                     FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+file(GLOB_RECURSE px_case_files RELATIVE ${PROJECT_SOURCE_DIR}/cases CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/cases/*.toml)
+foreach(rel ${px_case_files})
+  string(REGEX REPLACE "[^A-Za-z0-9]+" "_" tag "${rel}")
+  string(REGEX REPLACE "_toml$" "" tag "${tag}")
+  add_test(NAME case_${tag}
+           COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cases/smoke.py
+                   ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_BINARY_DIR}/cases-smoke ${rel})
+  set_tests_properties(case_${tag} PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "cases;np2"
+                       ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+endforeach()

@@ -12,6 +12,7 @@
 #include "px/grid/staggered.hpp"
 #include "px/io/frames.hpp"
 #include "px/io/restart.hpp"
+#include "px/io/series.hpp"
 #include "px/timeline/timeline.hpp"
 
 #include <CLI/CLI.hpp>
@@ -28,13 +29,16 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
   int rank = 0;
   MPI_Comm_rank(comm, &rank);
   px::Log log(comm);
+  std::string out_dir; // for the message of an output failure
   try {
     px::config::Case c = px::config::load_case(file, sets);
     if (!outdir.empty()) c.output.directory = outdir;
+    out_dir = c.output.directory;
     const auto d = px::config::derive(c);
     // timeline events: value ranges and their physics checks (throws InputError), also on a run
     std::vector<std::string> timeline_warnings;
     const std::string timeline_report = px::timeline::check(c, timeline_warnings);
+    px::io::prepare_output_folder(comm, c.output.directory, !check_only);
     if (check_only) {
       log.info(px::config::describe(c));
       if (!timeline_report.empty()) // one line per active event
@@ -48,7 +52,10 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
         const auto n = px::dem::place_particles(c, dec, store);
         log.infof("placement  {} particles in all", n);
       }
-      if (c.fluid.enabled) px::grid::StaggeredGrid grid(dec); // checks the fluid block widths
+      if (c.fluid.enabled) {
+        px::grid::StaggeredGrid grid(dec); // checks the fluid block widths
+        px::fluid::check_solver_types(comm, c.fluid);
+      }
       if (c.coupling.enabled) // the voidage mesh: ratio against the blocks, ghost width
         px::coupling::VoidageMesh mesh(dec, c.coupling, c.largest_diameter(), c.skin);
       if (!restart.empty()) { // the restart file against this case (integrity, identity, step)
@@ -61,22 +68,22 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       log.info(fmt::format("{}: OK", file));
       return px::kExitOk;
     }
-    if (rank == 0) std::filesystem::create_directories(c.output.directory);
-    MPI_Barrier(comm);
     log.info(px::about());
     for (const auto& w : timeline_warnings) log.warn(w);
+    if (c.fluid.enabled) px::fluid::check_solver_types(comm, c.fluid); // before any set-up
     if (c.fluid.enabled && !c.coupling.enabled) {
       const auto r = px::fluid::run_fluid_case(comm, c, restart);
       return r.stop_signal ? px::kExitStopped : px::kExitOk;
     }
     if (c.run.dt > d.dt_max)
-      log.warnf("run.dt = {} s is above t_c/10 = {:.4g} s: running only because "
+      log.warnf("run.dt = {} s is above t_c/{} = {:.4g} s ({}): running only because "
                 "run.allow_unsafe_dt = true",
-                c.run.dt, d.dt_max);
+                c.run.dt, d.min_steps_per_contact, d.dt_max, px::config::name(c.run.integrator));
     else if (c.run.dt > d.dt_warn)
       log.warnf("run.dt = {} s gives only {:.1f} steps per contact (t_c = {:.4g} s, set by {}); "
-                "20-50 are recommended",
-                c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter);
+                "{} or more are recommended for {}",
+                c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter,
+                2 * d.min_steps_per_contact, px::config::name(c.run.integrator));
     if (c.coupling.enabled) {
       const auto r = px::coupling::run_coupled_case(comm, c, restart);
       return r.stop_signal ? px::kExitStopped : px::kExitOk;
@@ -159,12 +166,24 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
   } catch (const px::RuntimeFailure& e) {
     if (rank == 0) fmt::print(stderr, "px-hpc: run stopped: {}\n", e.what());
     return px::kExitBlowUp;
+  } catch (const px::OutputError& e) {
+    if (rank == 0)
+      fmt::print(stderr,
+                 "px-hpc: output failed: {}\n(the newest complete checkpoint in {}/checkpoints "
+                 "is the one to restart from)\n",
+                 e.what(), out_dir);
+    return px::kExitOutput;
   }
 }
 
 } // namespace
 
 int main(int argc, char** argv) {
+  // First thing: a stop signal that arrives during start-up (MPI and PETSc initialisation, case
+  // loading, placement) is recorded instead of killing the rank, and honoured at the first
+  // step of the loop (a checkpoint, exit code 5). Again after PetscInitialize, which replaces
+  // the SIGTERM handler.
+  px::install_stop_handlers();
   CLI::App app{"px-hpc: MPI-parallel CFD-DEM solver for fluidized beds.\n"
                "Usage: mpirun -np N px-hpc case.toml [options] [-petsc_options]"};
   std::string file, outdir;

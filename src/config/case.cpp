@@ -31,23 +31,31 @@ const std::vector<std::string> kIntegrators{"velocity-verlet", "euler", "symplec
 const std::vector<std::string> kSizeKinds{"monodisperse", "uniform", "normal", "lognormal",
                                           "discrete"};
 
+/// Longest run: 1e15 steps (int64 holds 9e18; times t = step dt stay exact integers in double).
+constexpr double kMaxSteps = 1e15;
+/// Largest particle count of one placement: 1e12 (a memory check per rank follows at set-up).
+constexpr double kMaxParticles = 1e12;
+/// Particle diameters: 0.1 um (below it a continuum drag and a soft-sphere contact stop making
+/// sense) to 1 m.
+const Range kDiameter{1e-7, 1.0};
+
 SizeDistribution read_size(Table& t) {
   SizeDistribution s;
   const std::string k = t.choice("size_distribution", "monodisperse", kSizeKinds);
   s.kind = SizeKind(std::find(kSizeKinds.begin(), kSizeKinds.end(), k) - kSizeKinds.begin());
   switch (s.kind) {
   case SizeKind::Monodisperse:
-    s.d = t.real("diameter", std::nullopt, Range::positive());
+    s.d = t.real("diameter", std::nullopt, kDiameter);
     break;
   case SizeKind::Uniform:
   case SizeKind::Normal:
   case SizeKind::Lognormal:
-    s.d_min = t.real("d_min", std::nullopt, Range::positive());
-    s.d_max = t.real("d_max", std::nullopt, Range::positive());
+    s.d_min = t.real("d_min", std::nullopt, kDiameter);
+    s.d_max = t.real("d_max", std::nullopt, kDiameter);
     if (s.d_max < s.d_min)
       t.fail("d_max", fmt::format("= {} is smaller than d_min = {}", s.d_max, s.d_min));
     if (s.kind != SizeKind::Uniform) {
-      s.d_mean = t.real("d_mean", std::nullopt, Range::positive());
+      s.d_mean = t.real("d_mean", std::nullopt, kDiameter);
       s.d_std = t.real("d_std", std::nullopt, Range::positive());
       if (s.d_mean < s.d_min || s.d_mean > s.d_max)
         t.fail("d_mean", fmt::format("= {} lies outside [d_min, d_max] = [{}, {}]", s.d_mean,
@@ -55,7 +63,7 @@ SizeDistribution read_size(Table& t) {
     }
     break;
   case SizeKind::Discrete: {
-    s.diameters = t.reals("diameters", std::nullopt, Range::positive());
+    s.diameters = t.reals("diameters", std::nullopt, kDiameter);
     s.fractions = t.reals("fractions", std::nullopt, Range::positive());
     if (s.diameters.empty()) t.fail("diameters", "must list at least one diameter");
     if (s.fractions.size() != s.diameters.size())
@@ -198,7 +206,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     p.name = t.string("name", std::nullopt);
     for (const auto& o : c.types)
       if (o.name == p.name) t.fail("name", fmt::format("= \"{}\" is defined twice", p.name));
-    p.density = t.real("density", std::nullopt, Range::positive());
+    p.density = t.real("density", std::nullopt, Range{1.0, 1e5}); // aerogel .. osmium x 4
     p.size = read_size(t);
     t.finish();
     c.types.push_back(p);
@@ -213,10 +221,16 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     if (has_steps && has_end) t.fail("end_time", "and run.steps are both given: give one of them");
     if (has_end) {
       const double end = t.real("end_time", std::nullopt, Range::positive());
-      c.run.steps = std::int64_t(std::llround(end / c.run.dt));
+      const double steps = std::round(end / c.run.dt); // in double first: no integer overflow
+      if (!(steps <= kMaxSteps))
+        t.fail("end_time", fmt::format("= {} s with run.dt = {} s is {:.3g} steps; at most {:.0e} "
+                                       "are allowed (the step counter and the times derived from "
+                                       "it stay exact below that)",
+                                       end, c.run.dt, steps, kMaxSteps));
+      c.run.steps = std::int64_t(steps);
       c.run.from_end_time = true;
     } else {
-      c.run.steps = t.integer("steps", std::nullopt, Range::nonnegative());
+      c.run.steps = t.integer("steps", std::nullopt, Range{0, kMaxSteps});
     }
     const std::string in = t.choice("integrator", "velocity-verlet", kIntegrators);
     c.run.integrator =
@@ -334,10 +348,18 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       if (t.has("bulk_volume")) {
         p.bulk_volume = t.real("bulk_volume", std::nullopt, Range::positive());
         p.packing_fraction = t.real("packing_fraction", 0.6, Range{0.0, 0.74048, true, false});
-        p.count = std::int64_t(
-            std::llround(p.packing_fraction * p.bulk_volume / c.types[p.type].size.mean_volume()));
+        // in double first: 1e300 m^3 must not overflow the integer, 1e-30 must not give 0
+        const double n = std::round(p.packing_fraction * p.bulk_volume /
+                                    c.types[p.type].size.mean_volume());
+        if (!(n >= 1) || !(n <= kMaxParticles))
+          t.fail("bulk_volume",
+                 fmt::format("= {} m^3 at packing_fraction {} holds {:.3g} particles of type '{}' "
+                             "(mean volume {:.4g} m^3): a fill needs 1 to {:.0e} particles",
+                             p.bulk_volume, p.packing_fraction, n, c.types[p.type].name,
+                             c.types[p.type].size.mean_volume(), kMaxParticles));
+        p.count = std::int64_t(n);
       } else {
-        p.count = t.integer("count", std::nullopt, Range{1, 1e12});
+        p.count = t.integer("count", std::nullopt, Range{1, kMaxParticles});
       }
       if (p.count > p.capacity)
         t.fail(t.has("count") ? "count" : "bulk_volume",
@@ -415,10 +437,15 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
   const Derived d = derive(c);
   if (nt > 0 && c.run.dt > d.dt_max && !c.run.allow_unsafe_dt) {
     Table t = Table(root.get_as<toml::table>("run"), "run", file);
-    t.fail("dt", fmt::format("= {} s exceeds t_c/10 = {:.4g} s (contact time t_c = {:.4g} s, set "
-                             "by {}): use dt <= {:.4g} s (20-50 steps per contact recommended), "
-                             "or set run.allow_unsafe_dt = true",
-                             c.run.dt, d.dt_max, d.t_contact, d.t_contact_setter, d.dt_max));
+    t.fail("dt", fmt::format("= {} s exceeds t_c/{} = {:.4g} s for integrator {} (contact time "
+                             "t_c = {:.4g} s, set by {}): use dt <= {:.4g} s ({} steps per contact "
+                             "recommended), or set run.allow_unsafe_dt = true",
+                             c.run.dt, d.min_steps_per_contact, d.dt_max, name(c.run.integrator),
+                             d.t_contact, d.t_contact_setter, d.dt_max,
+                             c.run.integrator == Integrator::EulerThesis
+                                 ? std::string("600 or more (forward Euler gains energy in every "
+                                               "contact), or a second-order integrator")
+                                 : std::string("20-50")));
   }
   return c;
 }
@@ -511,8 +538,18 @@ Derived derive(const Case& c) {
     if (tc < d.t_contact)
       d.t_contact = tc, d.t_contact_setter = fmt::format("wall-{}", c.types[a].name);
   }
-  d.dt_max = d.t_contact / 10.0;
-  d.dt_warn = d.t_contact / 20.0;
+  switch (c.run.integrator) { // measured: Collision.EveryIntegratorIsFaithfulAtItsLargestSafeDt
+  case Integrator::EulerThesis:
+    d.min_steps_per_contact = 300; // gains exp(pi^2 / (2 N)) per contact: 1.7 % at 300
+    break;
+  case Integrator::AdamsBashforth2:
+    d.min_steps_per_contact = 40; // 7.7 % too fast a rebound at 10 steps per contact
+    break;
+  default:
+    d.min_steps_per_contact = 10;
+  }
+  d.dt_max = d.t_contact / d.min_steps_per_contact;
+  d.dt_warn = d.dt_max / 2;
   d.ghost_cutoff = c.largest_diameter() + c.skin;
   return d;
 }
@@ -599,8 +636,9 @@ std::string describe(const Case& c) {
   if (nt > 0) {
     line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
          d.t_contact_setter);
-    line("           largest safe dt (t_c/10) = {:.6g} s; dt gives {:.1f} steps per contact",
-         d.dt_max, d.t_contact / c.run.dt);
+    line("           largest safe dt (t_c/{} for {}) = {:.6g} s; dt gives {:.1f} steps per "
+         "contact",
+         d.min_steps_per_contact, name(c.run.integrator), d.dt_max, d.t_contact / c.run.dt);
   }
   line("[output]   directory = {}, final_state = {}", c.output.directory, c.output.final_state);
   line("           checkpoints: every {} steps, every {} wall minutes, at end {}, keep {}",

@@ -101,8 +101,10 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
   Fluid& f = c.fluid;
   f.enabled = true;
   Table t = top.sub("fluid");
-  f.density = t.real("density", std::nullopt, Range::positive());
-  f.viscosity = t.real("viscosity", std::nullopt, Range::positive());
+  // Physical ranges (the solver's scalings assume them): a rarefied gas at 1e-4 kg/m^3 to a
+  // dense liquid metal; a dilute gas's 1e-7 Pa s to a thick syrup's 1e3 Pa s.
+  f.density = t.real("density", std::nullopt, Range{1e-4, 1e5});
+  f.viscosity = t.real("viscosity", std::nullopt, Range{1e-7, 1e3});
   const std::string conv = t.choice("convection", "upwind", {"upwind", "van-leer"});
   f.convection = conv == "van-leer" ? Convection::VanLeer : Convection::Upwind;
   f.initial_velocity = t.vec3("initial_velocity", Vec3(0, 0, 0));
@@ -134,7 +136,7 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
       b.fail("top_velocity", "must be tangential (its z component must be 0)");
     if (f.top_velocity.norm() > 0 && f.bc[5] != FaceBC::NoSlip)
       b.fail("top_velocity", "needs top = \"no-slip\" (a moving lid)");
-    f.outlet_pressure = b.real("outlet_pressure", 0.0);
+    f.outlet_pressure = b.real("outlet_pressure", 0.0, Range{-1e8, 1e8}); // |P| <= 1000 bar
     if (b.has("outlet_pressure") && f.bc[5] != FaceBC::Outlet)
       b.fail("outlet_pressure", "is given but top is not \"outlet\"");
     b.finish();
@@ -153,7 +155,8 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
       i.kind = k == "uniform"       ? InletKind::Uniform
                : k == "distributor" ? InletKind::Distributor
                                     : InletKind::Profile;
-      if (i.kind != InletKind::Profile) i.velocity = in.real("velocity", std::nullopt);
+      if (i.kind != InletKind::Profile)
+        i.velocity = in.real("velocity", std::nullopt, Range{-1e3, 1e3}); // |U| <= 1 km/s
       if (i.kind == InletKind::Distributor) {
         i.hole_diameter = in.real("hole_diameter", std::nullopt, Range::positive());
         const bool has_holes = in.has("holes"), has_open = in.has("open_area");

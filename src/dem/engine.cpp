@@ -5,6 +5,7 @@
 #include "px/dem/placement.hpp"
 #include "px/io/diagnostics.hpp"
 #include "px/io/restart.hpp"
+#include "px/io/series.hpp"
 
 #include <algorithm>
 #include <array>
@@ -635,48 +636,35 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
   const std::int64_t diag_every = c_.output.diagnostics_every > 0
                                       ? c_.output.diagnostics_every
                                       : std::max<std::int64_t>(1, c_.run.steps / 100);
-  std::FILE* diag = nullptr;
-  std::FILE* prof = nullptr;         // profiles.csv: binary (or more) beds only
   io::BedDiagnostics bed(*dec_, c_); // bed height, voidage, layer profiles (docs/output.md)
-  const bool profiles = c_.ntypes() >= 2;
+  const bool profiles = c_.ntypes() >= 2;  // profiles.csv: binary (or more) beds only
   // After a restart the files keep their rows up to the checkpoint's step and go on (a new
-  // output folder starts them afresh); rank 0 decides, everyone follows (write_diag is
-  // collective).
-  int resume = resumed_ ? 1 : 0;
-  const std::string path = c_.output.directory + "/diagnostics.csv",
-                    ppath = c_.output.directory + "/profiles.csv";
-  if (rank_ == 0 && resume && !std::filesystem::exists(path)) resume = 0;
-  MPI_Bcast(&resume, 1, MPI_INT, 0, comm_);
+  // output folder starts them afresh). Every rank holds the series and evaluates each row's
+  // values (they are reductions); rank 0 writes.
+  const std::int64_t from = resumed_ ? step_ : 0;
   resumed_ = false;
-  if (rank_ == 0 && !c_.output.directory.empty()) {
-    if (resume) io::resume_csv(path, step_); // rows after the checkpoint's step are dropped
-    diag = std::fopen(path.c_str(), resume ? "a" : "w");
-    if (diag && !resume)
-      std::fprintf(diag,
-                   "step,time_s,particles,ke_trans_J,ke_rot_J,contacts,"
-                   "contacts_per_particle,wall_contacts,max_overlap_ratio,top_m,"
-                   "bed_height_m,bed_height_topcell_m,mean_voidage%s\n",
-                   c_.domain.remove_at_top ? ",exited,exited_mass_kg" : "");
-    if (profiles) {
-      const bool presume = resume && std::filesystem::exists(ppath);
-      if (presume) io::resume_csv(ppath, step_);
-      prof = std::fopen(ppath.c_str(), presume ? "a" : "w");
-      if (!presume) io::write_profile_header(prof, c_.ntypes());
-    }
-  }
+  series_ = std::make_unique<io::Series>(
+      comm_, c_.output.directory + "/diagnostics.csv", from,
+      std::string("step,time_s,particles,ke_trans_J,ke_rot_J,contacts,contacts_per_particle,"
+                  "wall_contacts,max_overlap_ratio,top_m,bed_height_m,bed_height_topcell_m,"
+                  "mean_voidage") +
+          (c_.domain.remove_at_top ? ",exited,exited_mass_kg" : ""));
+  if (profiles)
+    profile_series_ = std::make_unique<io::Series>(comm_, c_.output.directory + "/profiles.csv",
+                                                   from, io::profile_header(c_.ntypes()));
+  const bool resume = series_->resumed();
   auto write_diag = [&] {
     const Stats s = stats();
     const io::BedSummary b = bed.evaluate(p_);
-    if (diag) {
-      std::fprintf(diag, "%lld,%.9g,%lld,%.9g,%.9g,%.0f,%.6f,%.0f,%.6g,%.9g,%.9g,%.9g,%.9g",
-                   static_cast<long long>(step_), time(), static_cast<long long>(s.n), s.ke_trans,
-                   s.ke_rot, s.contacts, s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts,
-                   s.max_overlap, s.top, b.height, b.height_topcell, b.mean_voidage);
-      if (c_.domain.remove_at_top)
-        std::fprintf(diag, ",%lld,%.9g", static_cast<long long>(exited_), exited_mass_);
-      std::fputc('\n', diag);
-    }
-    if (profiles) io::write_profile_rows(prof, step_, time(), bed.profile(p_));
+    const std::string exits = c_.domain.remove_at_top
+                                  ? fmt::format(",{},{:.9g}", exited_, exited_mass_)
+                                  : std::string();
+    series_->row("{},{:.9g},{},{:.9g},{:.9g},{:.0f},{:.6f},{:.0f},{:.6g},{:.9g},{:.9g},{:.9g},"
+                 "{:.9g}{}",
+                 step_, time(), s.n, s.ke_trans, s.ke_rot, s.contacts,
+                 s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts, s.max_overlap, s.top,
+                 b.height, b.height_topcell, b.mean_voidage, exits);
+    if (profiles) profile_series_->lines(io::profile_rows(step_, time(), bed.profile(p_)));
   };
   if (!resume) write_diag(); // a restart has the row of its step already
   const double t0 = MPI_Wtime(), diag0 = timers_.get(Phase::Diagnostics);
@@ -685,15 +673,16 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
   bool go_on = true;
   for (std::int64_t k = 1; k <= n && go_on; ++k) {
     step();
+    // The row of this step comes before the hook, so a checkpoint the hook writes at this step
+    // has it on disk (flush_series()); a restart from it continues with the next row.
+    if (step_ % diag_every == 0 || k == n) {
+      ScopedPhase s(timers_, Phase::Diagnostics);
+      write_diag();
+    }
     if (after_step) {
       const double h0 = MPI_Wtime();
       go_on = after_step();
       hook_seconds += MPI_Wtime() - h0;
-    }
-    // A stop request (after a checkpoint) adds no row: the restart continues the same rows.
-    if (step_ % diag_every == 0 || (k == n && go_on)) {
-      ScopedPhase s(timers_, Phase::Diagnostics);
-      write_diag();
     }
     if (k % every == 0 || k == n || !go_on) {
       const double el = MPI_Wtime() - t0;
@@ -707,8 +696,13 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
   // Loop time excludes the diagnostics rows (their reductions and file writes): it is the time
   // the benchmark compares, and the diagnostics phase is reported on its own.
   loop_seconds_ = MPI_Wtime() - t0 - (timers_.get(Phase::Diagnostics) - diag0) - hook_seconds;
-  if (diag) std::fclose(diag);
-  if (prof) std::fclose(prof);
+  flush_series();
+  series_.reset(), profile_series_.reset();
+}
+
+void Engine::flush_series() {
+  if (series_) series_->flush();
+  if (profile_series_) profile_series_->flush();
 }
 
 void Engine::write_state_csv(const std::string& path) const {

@@ -141,16 +141,32 @@ bool Engine::restore(const io::CheckpointReader& r) {
 void Engine::restore_exact(const io::CheckpointReader& r) {
   const int me = dec_->rank();
   std::vector<double> d;
+  // Per-rank counts of a damaged or crafted file may disagree between datasets on one rank
+  // only: every check below records its verdict, and the ranks agree (first_error) before the
+  // next communication, so all of them refuse the file together.
+  std::string err;
+  auto need = [&](const char* what, std::size_t got, std::size_t want) {
+    if (got != want && err.empty())
+      err = fmt::format("restart file {}: rank {} has {} values of '{}', {} expected (its per-rank "
+                        "counts disagree)",
+                        r.path(), me, got, what, want);
+    return got == want;
+  };
   r.read_block("dem/id", me, 1, p_.id);
   const std::size_t n = p_.id.size();
   p_.n_owned = n, p_.n_ghost = 0;
   p_.ensure_capacity(n);
-  p_.resize(n);
   r.read_block("dem/type", me, 1, p_.type);
-  r.read_block("dem/radius", me, 1, p_.radius);
-  r.read_block("dem/mass", me, 1, p_.mass);
-  r.read_block("dem/inv_mass", me, 1, p_.inv_mass);
-  r.read_block("dem/inv_inertia", me, 1, p_.inv_inertia);
+  need("dem/type", p_.type.size(), n);
+  for (const auto& [name, v] : std::vector<std::pair<const char*, std::vector<double>*>>{
+           {"dem/radius", &p_.radius},
+           {"dem/mass", &p_.mass},
+           {"dem/inv_mass", &p_.inv_mass},
+           {"dem/inv_inertia", &p_.inv_inertia}}) {
+    r.read_block(name, me, 1, *v);
+    need(name, v->size(), n);
+  }
+  p_.resize(n);
   std::vector<std::pair<const char*, std::vector<Vec3>*>> vecs = {
       {"x", &p_.x}, {"v", &p_.v}, {"w", &p_.w}, {"f", &p_.f}, {"t", &p_.t}, {"x0", &p_.x0}};
   if (p_.ab2())
@@ -163,18 +179,19 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
         vecs.end(),
         {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
     r.read_block("dem/fl_k", me, 1, d);
-    std::copy(d.begin(), d.begin() + std::ptrdiff_t(n), p_.fl_k.begin());
+    if (need("dem/fl_k", d.size(), n)) std::copy(d.begin(), d.end(), p_.fl_k.begin());
   }
   for (const auto& [name, v] : vecs) {
     r.read_block(fmt::format("dem/{}", name), me, 3, d);
-    unflat(d, *v, 0, n);
+    if (need(name, d.size(), 3 * n)) unflat(d, *v, 0, n);
   }
+  if (const std::string e = first_error(comm_, err); !e.empty()) throw InputError(e);
   std::vector<std::int64_t> counts, ghost_id;
   std::vector<std::uint32_t> idx;
   r.read_block("dem/ghost_channel_count", me, 1, counts);
   r.read_block("dem/ghost_send", me, 1, idx);
   r.read_block("dem/ghost_id", me, 1, ghost_id);
-  ex_->restore_ghosts(p_, counts, idx);
+  ex_->restore_ghosts(p_, counts, idx); // agrees on its own checks
   int ok = p_.n_ghost == ghost_id.size() &&
            std::equal(ghost_id.begin(), ghost_id.end(), p_.id.begin() + std::ptrdiff_t(n));
   int all = 0;
@@ -198,20 +215,31 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
   r.read_block("dem/wall_w", me, 1, walls_.wall);
   read_vec3("dem/wall_shear", walls_.shear);
   r.read_block("dem/wall_sqrt_m", me, 1, walls_.sqrt_m);
-  if (pairs_.shear.size() != pairs_.i.size() || walls_.shear.size() != walls_.i.size())
-    throw InputError(
-        fmt::format("restart file {}: its pair or wall lists are inconsistent", r.path()));
-  const std::size_t total = p_.size();
-  for (std::size_t k = 0; k < pairs_.size(); ++k)
-    if (pairs_.i[k] >= total || pairs_.j[k] >= total)
-      throw InputError(fmt::format("restart file {}: a pair refers to slot {} of {}", r.path(),
-                                   std::max(pairs_.i[k], pairs_.j[k]), total));
+  const std::size_t np = pairs_.i.size(), nw = walls_.i.size();
+  if (need("dem/pair_j", pairs_.j.size(), np) && need("dem/pair_shear", pairs_.shear.size(), np) &&
+      need("dem/pair_sqrt_meff", pairs_.sqrt_meff.size(), np) &&
+      need("dem/wall_w", walls_.wall.size(), nw) &&
+      need("dem/wall_shear", walls_.shear.size(), nw) &&
+      need("dem/wall_sqrt_m", walls_.sqrt_m.size(), nw)) {
+    const std::size_t total = p_.size();
+    for (std::size_t k = 0; k < np && err.empty(); ++k)
+      if (pairs_.i[k] >= total || pairs_.j[k] >= total)
+        err = fmt::format("restart file {}: a pair of rank {} refers to slot {} of {}", r.path(),
+                          me, std::max(pairs_.i[k], pairs_.j[k]), total);
+    for (std::size_t k = 0; k < nw && err.empty(); ++k)
+      if (walls_.i[k] >= n || walls_.wall[k] > 5)
+        err = fmt::format("restart file {}: a wall contact of rank {} refers to slot {} of {}",
+                          r.path(), me, walls_.i[k], n);
+  }
   std::vector<std::int64_t> cnt;
   r.read_block("dem/counters", me, 8, cnt);
-  counters_ = {cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5]};
-  overlap_id_ = cnt[6], overlap_partner_ = cnt[7];
   r.read_block("dem/max_overlap", me, 1, d);
-  max_overlap_ = d.at(0);
+  if (need("dem/counters", cnt.size(), 8) && need("dem/max_overlap", d.size(), 1)) {
+    counters_ = {cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5]};
+    overlap_id_ = cnt[6], overlap_partner_ = cnt[7];
+    max_overlap_ = d[0];
+  }
+  if (const std::string e = first_error(comm_, err); !e.empty()) throw InputError(e);
 }
 
 void Engine::restore_portable(const io::CheckpointReader& r) {

@@ -3,11 +3,13 @@
 #include "px/core/error.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <fmt/format.h>
 #include <fstream>
 #include <numbers>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 namespace px::dem {
 
@@ -80,6 +82,7 @@ std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
   std::string line;
   std::vector<FileParticle> out;
   std::unordered_map<std::int64_t, std::size_t> index;
+  std::unordered_set<std::int64_t> seen_velocity;
   double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
   int section = 0; // 0 header, 1 atoms, 2 velocities, 3 other
   long lineno = 0;
@@ -124,7 +127,14 @@ std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
       if (!(fp.d > 0) || !(fp.rho > 0))
         throw InputError(fmt::format("{}:{}: diameter {} and density {} must be > 0", path, lineno,
                                      fp.d, fp.rho));
-      index[fp.file_id] = out.size();
+      if (!fp.x.allFinite())
+        throw InputError(fmt::format("{}:{}: position ({}, {}, {}) is not finite", path, lineno,
+                                     fp.x[0], fp.x[1], fp.x[2]));
+      const auto [it, fresh] = index.emplace(fp.file_id, out.size());
+      if (!fresh)
+        throw InputError(fmt::format("{}:{}: atom id {} appears twice in the Atoms section (first "
+                                     "at atom {} of the section): ids must be unique",
+                                     path, lineno, fp.file_id, it->second + 1));
       out.push_back(fp);
     } else if (section == 2) {
       std::int64_t id;
@@ -135,6 +145,12 @@ std::vector<FileParticle> read_lammps(const std::string& path, Vec3& box) {
       auto it = index.find(id);
       if (it == index.end())
         throw InputError(fmt::format("{}:{}: velocity for unknown atom id {}", path, lineno, id));
+      if (!v.allFinite() || !w.allFinite())
+        throw InputError(fmt::format("{}:{}: velocity of atom {} is not finite", path, lineno, id));
+      if (!seen_velocity.insert(id).second)
+        throw InputError(fmt::format("{}:{}: atom id {} has a second line in the Velocities "
+                                     "section",
+                                     path, lineno, id));
       out[it->second].v = v, out[it->second].w = w;
     }
   }
@@ -156,7 +172,16 @@ std::vector<FileParticle> read_csv(const std::string& path, double default_rho) 
     const auto hash = line.find('#');
     std::istringstream ss(line.substr(0, hash));
     std::vector<double> vals;
-    for (double v; ss >> v;) vals.push_back(v);
+    // every word must be a whole finite number: `nan`, `inf` or `1.5x` stops with the line
+    for (std::string word; ss >> word;) {
+      char* end = nullptr;
+      const double v = std::strtod(word.c_str(), &end);
+      if (end == word.c_str() || *end != '\0' || !std::isfinite(v))
+        throw InputError(fmt::format("{}:{}: '{}' is not a finite number (expected 'x y z "
+                                     "diameter [vx vy vz]')",
+                                     path, lineno, word));
+      vals.push_back(v);
+    }
     if (vals.empty()) continue;
     if (vals.size() != 4 && vals.size() != 7)
       throw InputError(fmt::format("{}:{}: expected 'x y z diameter [vx vy vz]', found {} "
@@ -186,13 +211,28 @@ std::int64_t place_file(const config::Case& c, const config::Placement& pl,
   for (int k = 0; k < 3; ++k)
     if (period[k] <= 0) period[k] = box[k];
   std::int64_t gid = base;
-  const double dmax = c.types[pl.type].size.largest();
+  const double dmax = c.types[pl.type].size.largest(), dmin = c.types[pl.type].size.smallest();
   for (int ty = 0; ty < pl.tile[1]; ++ty)
     for (int tx = 0; tx < pl.tile[0]; ++tx)
       for (const auto& fp : parts) {
         const std::int64_t id = gid++;
         const Vec3 xw = wrap(c, fp.x + pl.offset + Vec3(tx * period[0], ty * period[1], 0));
         check_inside(c, xw, 0.0, fmt::format("{} (particle {} of the file)", pl.path, fp.file_id));
+        // The contact time, hence the safe dt, comes from the type's smallest size and its
+        // density: a smaller or lighter particle would collide with too few steps per contact.
+        if (fp.d < dmin * (1 - 1e-9))
+          throw InputError(fmt::format(
+              "{}: particle {} has diameter {} m, smaller than the smallest diameter {} m of "
+              "type '{}' (the contact time and the safe dt are set from the type's sizes): "
+              "declare a size distribution for the type that covers the file's sizes",
+              pl.path, fp.file_id, fp.d, dmin, c.types[pl.type].name));
+        if (fp.rho < c.types[pl.type].density * (1 - 1e-9))
+          throw InputError(fmt::format("{}: particle {} has density {} kg/m^3, below the density "
+                                       "{} kg/m^3 of type '{}' (the contact time and the safe dt "
+                                       "are set from the type): set the type's density to the "
+                                       "file's lowest",
+                                       pl.path, fp.file_id, fp.rho, c.types[pl.type].density,
+                                       c.types[pl.type].name));
         if (fp.d > dmax * (1 + 1e-9))
           throw InputError(fmt::format("{}: particle {} has diameter {} m, larger than the "
                                        "largest diameter {} m of type '{}' (the neighbour search "

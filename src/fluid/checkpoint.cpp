@@ -53,8 +53,15 @@ void save_field(io::CheckpointWriter& w, const Field& f) {
 void restore_field(const io::CheckpointReader& r, const Field& f) {
   Vec nat;
   PX_CHECK_PETSC(DMDACreateNaturalVector(f.dm, &nat));
-  PetscInt lo, hi;
+  PetscInt lo, hi, n;
   PX_CHECK_PETSC(VecGetOwnershipRange(nat, &lo, &hi));
+  PX_CHECK_PETSC(VecGetSize(nat, &n));
+  // the same verdict on every rank (a short field would fail only on the last ranks' reads)
+  if (const std::int64_t have = r.extent("fluid/" + f.name); have != std::int64_t(n)) {
+    VecDestroy(&nat);
+    throw InputError(fmt::format("restart file {}: fluid field '{}' has {} values, this grid {}",
+                                 r.path(), f.name, have, std::int64_t(n)));
+  }
   std::vector<double> buf;
   r.read("fluid/" + f.name, lo, hi - lo, 1, buf);
   PetscScalar* a;

@@ -5,6 +5,7 @@
 #include "px/io/diagnostics.hpp"
 #include "px/io/frames.hpp"
 #include "px/io/restart.hpp"
+#include "px/io/series.hpp"
 
 #include <cstdio>
 #include <filesystem>
@@ -38,39 +39,27 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
   log.infof("fluid: {} x {} x {} cells ({} in all) on {} x {} x {} blocks; pressure KSP {}", g.n(0),
             g.n(1), g.n(2), long(g.n(0)) * g.n(1) * g.n(2), dec.procs()[0], dec.procs()[1],
             dec.procs()[2], c.fluid.pressure.ksp_type + " + " + c.fluid.pressure.pc_type);
-  io::CsvFile csv(nullptr, &std::fclose);
-  if (rank == 0)
-    csv = io::open_series(c.output.directory + "/fluid_diagnostics.csv", first,
-                          "step,time,simple_iterations,momentum_residual,mass_residual,"
-                          "continuity,pressure_ksp_its,momentum_ksp_its,pressure_seconds,"
-                          "momentum_seconds,p_bottom,p_top,inflow,pressure_drop");
+  io::Series csv(comm, c.output.directory + "/fluid_diagnostics.csv", first,
+                 "step,time,simple_iterations,momentum_residual,mass_residual,continuity,"
+                 "pressure_ksp_its,momentum_ksp_its,pressure_seconds,momentum_seconds,p_bottom,"
+                 "p_top,inflow,pressure_drop");
   // probes.csv: step 0, then every output.probe_every steps (docs/output.md); a restart keeps
   // the rows up to its step and appends
   const io::Probes probes(c);
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> pcsv(nullptr, &std::fclose);
+  std::unique_ptr<io::Series> pcsv;
   auto sample_probes = [&](std::int64_t q) {
-    if (c.output.probes.empty()) return;
-    const std::vector<double> v = probes.sample(s);
     if (!pcsv) return;
-    fmt::print(pcsv.get(), "{},{:.9g}", q, s.time());
-    for (double x : v) fmt::print(pcsv.get(), ",{:.12g}", x);
-    fmt::print(pcsv.get(), "\n");
+    const std::vector<double> v = probes.sample(s); // collective
+    std::string line = fmt::format("{},{:.9g}", q, s.time());
+    for (double x : v) line += fmt::format(",{:.12g}", x);
+    pcsv->row("{}", line);
   };
-  int probes_resumed = 0;
-  if (rank == 0 && !c.output.probes.empty()) {
-    const std::string path = c.output.directory + "/probes.csv";
-    probes_resumed = first > 0 && std::filesystem::exists(path) ? 1 : 0;
-    if (probes_resumed) io::resume_csv(path, first);
-    pcsv.reset(std::fopen(path.c_str(), probes_resumed ? "a" : "w"));
-    if (!pcsv) throw InputError(fmt::format("cannot write {}", path));
-    if (!probes_resumed) {
-      fmt::print(pcsv.get(), "step,time");
-      for (const auto& p : c.output.probes) fmt::print(pcsv.get(), ",{}", p.name);
-      fmt::print(pcsv.get(), "\n");
-    }
+  if (!c.output.probes.empty()) {
+    std::string header = "step,time";
+    for (const auto& p : c.output.probes) header += "," + p.name;
+    pcsv = std::make_unique<io::Series>(comm, c.output.directory + "/probes.csv", first, header);
+    if (!pcsv->resumed()) sample_probes(first);
   }
-  MPI_Bcast(&probes_resumed, 1, MPI_INT, 0, comm);
-  if (!probes_resumed) sample_probes(first); // collective
   std::int64_t n = c.run.steps;
   const std::int64_t every =
       c.output.progress_every > 0 ? c.output.progress_every : std::max<std::int64_t>(1, n / 20);
@@ -87,6 +76,8 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
   std::int64_t last_checkpoint = first;
   double checkpoint_seconds = 0;
   auto checkpoint = [&](std::int64_t q) {
+    csv.flush(); // the rows up to this step are on disk before the checkpoint is
+    if (pcsv) pcsv->flush();
     const auto info = io::write_checkpoint(comm, c, dec, q, s.time(), nullptr, &s);
     log.infof("checkpoint: {} ({:.3g} MB, {:.3f} s)", info.path, double(info.bytes) / 1e6,
               info.seconds);
@@ -100,35 +91,35 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
     const StepReport r = s.step(c.run.dt);
     if (frames && q % c.output.frames_every == 0) frames->write(q, s.time(), nullptr, &s);
     if (q % c.output.probe_every == 0) sample_probes(q);
+    simple_total += r.iterations;
+    pits_total += r.pressure_ksp_its;
+    // The row of this step comes before a checkpoint at it, so the checkpoint's rows are on disk
+    // (csv.flush()) and a restart continues with the next row.
     const auto due = clock.poll(q);
+    const bool show = q % every == 0 || q == n || due.stop, record = q % diag == 0 || q == n;
+    if (show || record) {
+      const double pb = s.layer_mean_pressure(0), pt = s.layer_mean_pressure(g.n(2) - 1);
+      // A fluid-only run has no bed: io::pressure_drop(s, 0) is bottom minus top, pb - pt.
+      const double dp = pb - pt;
+      const double inflow = s.inflow(); // collective: computed on every rank, printed on rank 0
+      if (show)
+        log.infof("step {:>7} t {:.5g} s: SIMPLE {} its, momentum res {:.2e}, mass res {:.2e}, "
+                  "continuity {:.2e}, pressure KSP {} its ({:.3f} s), p_bottom - p_top {:.6g} Pa",
+                  q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
+                  r.pressure_ksp_its, r.pressure_seconds, pb - pt);
+      if (record)
+        csv.row("{},{:.9g},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.10g},{:.10g},{:.6e},"
+                "{:.10g}",
+                q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
+                r.pressure_ksp_its, r.momentum_ksp_its, r.pressure_seconds, r.momentum_seconds,
+                pb, pt, inflow, dp);
+    }
     if (due.write) checkpoint(q);
     if (due.stop) {
       out.stop_signal = due.signal;
       log.warnf("stopped on signal {} after step {}: continue with --restart {}", due.signal, q,
                 io::checkpoint_path(c.output.directory + "/checkpoints", q));
       n = q;
-    }
-    simple_total += r.iterations;
-    pits_total += r.pressure_ksp_its;
-    // a stop request adds no row (the restart continues the same rows)
-    const bool show = q % every == 0 || q == n,
-               record = q % diag == 0 || (q == n && !out.stop_signal);
-    if (show || record) {
-      const double pb = s.layer_mean_pressure(0), pt = s.layer_mean_pressure(g.n(2) - 1);
-      // A fluid-only run has no bed: io::pressure_drop(s, 0) is bottom minus top, pb - pt.
-      const double dp = pb - pt;
-      if (show)
-        log.infof("step {:>7} t {:.5g} s: SIMPLE {} its, momentum res {:.2e}, mass res {:.2e}, "
-                  "continuity {:.2e}, pressure KSP {} its ({:.3f} s), p_bottom - p_top {:.6g} Pa",
-                  q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
-                  r.pressure_ksp_its, r.pressure_seconds, pb - pt);
-      if (record && csv)
-        fmt::print(csv.get(),
-                   "{},{:.9g},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.10g},{:.10g},"
-                   "{:.6e},{:.10g}\n",
-                   q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
-                   r.pressure_ksp_its, r.momentum_ksp_its, r.pressure_seconds, r.momentum_seconds,
-                   pb, pt, s.inflow(), dp);
     }
   }
   if (!out.stop_signal && c.output.checkpoint_at_end && last_checkpoint != n) checkpoint(n);
@@ -142,6 +133,8 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
             n - first, loop, n > first ? double(simple_total) / double(n - first) : 0.0,
             n > first ? double(pits_total) / double(n - first) : 0.0);
   out.loop_seconds = loop;
+  csv.flush();
+  if (pcsv) pcsv->flush();
   return out;
 }
 

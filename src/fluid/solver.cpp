@@ -101,6 +101,40 @@ Solver::~Solver() {
   if (nullspace_) MatNullSpaceDestroy(&nullspace_);
 }
 
+void check_solver_types(MPI_Comm comm, const config::Fluid& f) {
+  // PETSc reports an unknown type through its error handler: silence it and turn the code into
+  // an InputError naming the case key (or the command-line option, which wins over the case).
+  struct Which {
+    const config::SolverOptions& o;
+    const char* table;
+    const char* prefix;
+  };
+  for (const Which& w : {Which{f.pressure, "pressure_solver", nullptr},
+                         Which{f.momentum, "momentum_solver", "mom_"}}) {
+    KSP ksp = nullptr;
+    PX_CHECK_PETSC(KSPCreate(comm, &ksp));
+    PetscPushErrorHandler(PetscReturnErrorHandler, nullptr);
+    std::string bad;
+    PC pc = nullptr;
+    if (w.prefix) KSPSetOptionsPrefix(ksp, w.prefix);
+    if (KSPSetType(ksp, w.o.ksp_type.c_str()))
+      bad = fmt::format("fluid.{}.ksp_type = \"{}\" is not a PETSc KSP type", w.table, w.o.ksp_type);
+    else if (KSPGetPC(ksp, &pc) || PCSetType(pc, w.o.pc_type.c_str()))
+      bad = fmt::format("fluid.{}.pc_type = \"{}\" is not a PETSc PC type (or PETSc was built "
+                        "without it)",
+                        w.table, w.o.pc_type);
+    else if (KSPSetFromOptions(ksp))
+      bad = fmt::format("the command-line options -{0}ksp_type / -{0}pc_type for "
+                        "fluid.{1} name a type PETSc does not have",
+                        w.prefix ? w.prefix : "", w.table);
+    PetscPopErrorHandler();
+    KSPDestroy(&ksp);
+    if (!bad.empty())
+      throw InputError(bad + " (KSP types: cg, gmres, bcgs, richardson, ...; PC types: gamg, hypre, "
+                             "jacobi, bjacobi, sor, ilu, none, ...; see the PETSc manual)");
+  }
+}
+
 void Solver::setup_ksp(KSP ksp, const config::SolverOptions& o, const char* prefix, bool pressure) {
   if (prefix) PX_CHECK_PETSC(KSPSetOptionsPrefix(ksp, prefix));
   PX_CHECK_PETSC(KSPSetType(ksp, o.ksp_type.c_str()));

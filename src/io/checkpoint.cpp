@@ -3,6 +3,7 @@
 #include "px/core/error.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
 #include <fcntl.h>
 #include <filesystem>
@@ -61,6 +62,28 @@ hid_t h5id(hid_t id, const std::string& what) {
   return id;
 }
 
+/// The HDF5 error stack of the last failed call, innermost last ("; "-joined), e.g. "...;
+/// MPI_File_write_at_all failed; No space left on device".
+std::string h5_error_text() {
+  std::string out;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
+        auto& o = *static_cast<std::string*>(data);
+        if (e->desc && *e->desc && o.size() < 600) o += std::string(o.empty() ? "" : "; ") + e->desc;
+        return 0;
+      },
+      &out);
+  return out;
+}
+
+/// Free bytes on the file system that holds `path` (-1 if unknown).
+long long free_bytes(const std::string& path) {
+  std::error_code ec;
+  const auto sp = fs::space(fs::path(path).parent_path(), ec);
+  return ec ? -1 : static_cast<long long>(sp.available);
+}
+
 /// Start of rank r's share of the checksum: rank 0 always takes the whole user block, which it
 /// wrote itself (no cross-node cache coherence needed for it).
 std::uint64_t crc_share(std::uint64_t size, int r, int nr) {
@@ -116,7 +139,8 @@ std::uint32_t parallel_crc(MPI_Comm comm, const std::string& path, std::uint64_t
 
 void write_all(int fd, const void* p, std::size_t n, off_t at, const std::string& path) {
   if (::pwrite(fd, p, n, at) != ssize_t(n))
-    throw RuntimeFailure(fmt::format("cannot write the header of {}", path));
+    throw RuntimeFailure(
+        fmt::format("cannot write the header of {}: {}", path, std::strerror(errno)));
 }
 
 } // namespace
@@ -127,44 +151,91 @@ CheckpointWriter::CheckpointWriter(MPI_Comm comm, const std::string& path)
     : comm_(comm), path_(path), tmp_(path + ".tmp") {
   MPI_Comm_rank(comm, &rank_);
   MPI_Comm_size(comm, &size_);
-  const hid_t fapl = h5id(H5Pcreate(H5P_FILE_ACCESS), "fapl");
-  h5check(H5Pset_fapl_mpio(fapl, comm, MPI_INFO_NULL), "fapl_mpio");
-  const hid_t fcpl = h5id(H5Pcreate(H5P_FILE_CREATE), "fcpl");
-  h5check(H5Pset_userblock(fcpl, kUserBlock), "userblock");
-  file_ = H5Fcreate(tmp_.c_str(), H5F_ACC_TRUNC, fcpl, fapl);
-  H5Pclose(fcpl), H5Pclose(fapl);
-  if (file_ < 0) throw RuntimeFailure(fmt::format("cannot create checkpoint {}", tmp_));
-  dxpl_ = h5id(H5Pcreate(H5P_DATASET_XFER), "dxpl");
-  h5check(H5Pset_dxpl_mpio(dxpl_, H5FD_MPIO_COLLECTIVE), "dxpl_mpio");
+  // HDF5's own error printing is off while the writer lives: a failure is reported once, as an
+  // OutputError naming the file and HDF5's cause.
+  H5Eget_auto2(H5E_DEFAULT, &old_handler_, &old_data_);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  std::string err;
+  const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS), fcpl = H5Pcreate(H5P_FILE_CREATE);
+  if (fapl < 0 || fcpl < 0 || H5Pset_fapl_mpio(fapl, comm, MPI_INFO_NULL) < 0 ||
+      H5Pset_userblock(fcpl, kUserBlock) < 0)
+    err = "HDF5 property lists: " + h5_error_text();
+  else {
+    file_ = H5Fcreate(tmp_.c_str(), H5F_ACC_TRUNC, fcpl, fapl);
+    if (file_ < 0) err = "cannot create it: " + h5_error_text();
+  }
+  if (fcpl >= 0) H5Pclose(fcpl);
+  if (fapl >= 0) H5Pclose(fapl);
+  if (err.empty()) {
+    dxpl_ = H5Pcreate(H5P_DATASET_XFER);
+    if (dxpl_ < 0 || H5Pset_dxpl_mpio(dxpl_, H5FD_MPIO_COLLECTIVE) < 0)
+      err = "HDF5 transfer list: " + h5_error_text();
+  }
+  agree(err);
 }
 
 CheckpointWriter::~CheckpointWriter() {
   if (dxpl_ >= 0) H5Pclose(dxpl_);
-  if (file_ >= 0) H5Fclose(file_); // only after an exception: the .tmp file stays incomplete
+  if (file_ >= 0) H5Fclose(file_); // only after an exception (collective: all ranks threw)
+  if (failed_ && rank_ == 0) {     // the incomplete file goes; the last good checkpoint stays
+    std::error_code ec;
+    fs::remove(tmp_, ec);
+  }
+  H5Eset_auto2(H5E_DEFAULT, old_handler_, old_data_);
 }
 
+void CheckpointWriter::agree(const std::string& mine) {
+  const std::string e = first_error(comm_, mine);
+  if (e.empty()) return;
+  failed_ = true;
+  const long long avail = free_bytes(tmp_);
+  throw OutputError(fmt::format("cannot write checkpoint {}: {}{}", tmp_, e,
+                                avail >= 0 ? fmt::format(" ({} bytes free on its file system)",
+                                                         avail)
+                                           : std::string()));
+}
+
+namespace {
+/// Run f, which makes HDF5 calls through h5check/h5id, and return what failed ("" if nothing).
+template <class F> std::string attempt(F&& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    const std::string h = h5_error_text();
+    return h.empty() ? e.what() : fmt::format("{} ({})", e.what(), h);
+  }
+  return {};
+}
+} // namespace
+
 void CheckpointWriter::attr(const std::string& name, std::int64_t v) {
-  const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
-  const hid_t a =
-      h5id(H5Acreate2(file_, name.c_str(), H5T_STD_I64LE, s, H5P_DEFAULT, H5P_DEFAULT), name);
-  h5check(H5Awrite(a, H5T_NATIVE_INT64, &v), name);
-  H5Aclose(a), H5Sclose(s);
+  agree(attempt([&] {
+    const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
+    const hid_t a =
+        h5id(H5Acreate2(file_, name.c_str(), H5T_STD_I64LE, s, H5P_DEFAULT, H5P_DEFAULT), name);
+    h5check(H5Awrite(a, H5T_NATIVE_INT64, &v), name);
+    H5Aclose(a), H5Sclose(s);
+  }));
 }
 void CheckpointWriter::attr(const std::string& name, double v) {
-  const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
-  const hid_t a =
-      h5id(H5Acreate2(file_, name.c_str(), H5T_IEEE_F64LE, s, H5P_DEFAULT, H5P_DEFAULT), name);
-  h5check(H5Awrite(a, H5T_NATIVE_DOUBLE, &v), name);
-  H5Aclose(a), H5Sclose(s);
+  agree(attempt([&] {
+    const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
+    const hid_t a =
+        h5id(H5Acreate2(file_, name.c_str(), H5T_IEEE_F64LE, s, H5P_DEFAULT, H5P_DEFAULT), name);
+    h5check(H5Awrite(a, H5T_NATIVE_DOUBLE, &v), name);
+    H5Aclose(a), H5Sclose(s);
+  }));
 }
 void CheckpointWriter::attr(const std::string& name, const std::string& v) {
-  const hid_t t = h5id(H5Tcopy(H5T_C_S1), "string type");
-  h5check(H5Tset_size(t, std::max<std::size_t>(1, v.size())), "string size");
-  const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
-  const hid_t a = h5id(H5Acreate2(file_, name.c_str(), t, s, H5P_DEFAULT, H5P_DEFAULT), name);
-  std::string padded = v.empty() ? std::string(1, '\0') : v;
-  h5check(H5Awrite(a, t, padded.data()), name);
-  H5Aclose(a), H5Sclose(s), H5Tclose(t);
+  agree(attempt([&] {
+    const hid_t t = h5id(H5Tcopy(H5T_C_S1), "string type");
+    h5check(H5Tset_size(t, std::max<std::size_t>(1, v.size())), "string size");
+    const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
+    const hid_t a = h5id(H5Acreate2(file_, name.c_str(), t, s, H5P_DEFAULT, H5P_DEFAULT), name);
+    std::string padded = v.empty() ? std::string(1, '\0') : v;
+    h5check(H5Awrite(a, t, padded.data()), name);
+    H5Aclose(a), H5Sclose(s), H5Tclose(t);
+  }));
 }
 
 namespace {
@@ -181,24 +252,41 @@ hid_t select_range(hid_t fs, std::uint64_t start, std::uint64_t n) {
   h5check(H5Sselect_hyperslab(fs, H5S_SELECT_SET, st, nullptr, ct, nullptr), "hyperslab");
   return h5id(H5Screate_simple(1, ct, nullptr), "space");
 }
-
-/// Create a 1-D dataset of `total` elements of `mem` type (intermediate groups created) and
-/// write [start, start + n) of it collectively; a rank with n = 0 selects nothing.
-void write_slab(hid_t file, hid_t dxpl, const std::string& name, hid_t mem, const void* data,
-                std::uint64_t start, std::uint64_t n, std::uint64_t total) {
-  const hsize_t dims[1] = {hsize_t(total)};
-  const hid_t fs = h5id(H5Screate_simple(1, dims, nullptr), "space");
-  const hid_t lcpl = h5id(H5Pcreate(H5P_LINK_CREATE), "lcpl");
-  h5check(H5Pset_create_intermediate_group(lcpl, 1), "intermediate groups");
-  const hid_t ftype = h5id(H5Tget_native_type(mem, H5T_DIR_DEFAULT), "type");
-  const hid_t d = h5id(H5Dcreate2(file, name.c_str(), ftype, fs, lcpl, H5P_DEFAULT, H5P_DEFAULT),
-                       "create " + name);
-  static const double dummy = 0;
-  const hid_t ms = select_range(fs, start, n);
-  h5check(H5Dwrite(d, mem, ms, fs, dxpl, n ? data : &dummy), "write " + name);
-  H5Sclose(ms), H5Dclose(d), H5Tclose(ftype), H5Pclose(lcpl), H5Sclose(fs);
-}
 } // namespace
+
+void CheckpointWriter::write_slab(const std::string& name, std::int64_t mem, const void* data,
+                                  std::uint64_t start, std::uint64_t n, std::uint64_t total) {
+  // Two agreements: after the dataset is created (every rank must enter the collective write),
+  // and after the write (a full disk shows on the ranks that aggregate the data).
+  hid_t fs = -1, lcpl = -1, ftype = -1, d = -1, ms = -1;
+  auto close = [&] {
+    if (ms >= 0) H5Sclose(ms);
+    if (d >= 0) H5Dclose(d);
+    if (ftype >= 0) H5Tclose(ftype);
+    if (lcpl >= 0) H5Pclose(lcpl);
+    if (fs >= 0) H5Sclose(fs);
+  };
+  std::string err = attempt([&] {
+    const hsize_t dims[1] = {hsize_t(total)};
+    fs = h5id(H5Screate_simple(1, dims, nullptr), "space");
+    lcpl = h5id(H5Pcreate(H5P_LINK_CREATE), "lcpl");
+    h5check(H5Pset_create_intermediate_group(lcpl, 1), "intermediate groups");
+    ftype = h5id(H5Tget_native_type(mem, H5T_DIR_DEFAULT), "type");
+    d = h5id(H5Dcreate2(file_, name.c_str(), ftype, fs, lcpl, H5P_DEFAULT, H5P_DEFAULT),
+             "create " + name);
+    ms = select_range(fs, start, n);
+  });
+  try {
+    agree(err);
+  } catch (...) {
+    close();
+    throw;
+  }
+  static const double dummy = 0;
+  err = attempt([&] { h5check(H5Dwrite(d, mem, ms, fs, dxpl_, n ? data : &dummy), "write " + name); });
+  close();
+  agree(err);
+}
 
 template <class T>
 void CheckpointWriter::block(const std::string& name, const T* data, std::size_t n, int comp) {
@@ -208,24 +296,23 @@ void CheckpointWriter::block(const std::string& name, const T* data, std::size_t
   if (rank_ == 0) start = 0;
   MPI_Allreduce(&mine, &total, 1, MPI_INT64_T, MPI_SUM, comm_);
   const auto c = std::uint64_t(comp);
-  write_slab(file_, dxpl_, name, h5_type<T>(), data, std::uint64_t(start) * c, std::uint64_t(n) * c,
+  write_slab(name, h5_type<T>(), data, std::uint64_t(start) * c, std::uint64_t(n) * c,
              std::uint64_t(total) * c);
-  write_slab(file_, dxpl_, name + ".count", H5T_NATIVE_INT64, &mine, std::uint64_t(rank_), 1,
+  write_slab(name + ".count", H5T_NATIVE_INT64, &mine, std::uint64_t(rank_), 1,
              std::uint64_t(size_));
 }
 
 void CheckpointWriter::range(const std::string& name, const double* data, std::int64_t start,
                              std::int64_t n, std::int64_t total) {
-  write_slab(file_, dxpl_, name, H5T_NATIVE_DOUBLE, data, std::uint64_t(start), std::uint64_t(n),
+  write_slab(name, H5T_NATIVE_DOUBLE, data, std::uint64_t(start), std::uint64_t(n),
              std::uint64_t(total));
 }
 
 std::uint64_t CheckpointWriter::commit() {
   H5Pclose(dxpl_), dxpl_ = -1;
-  const herr_t closed = H5Fclose(file_);
+  const herr_t closed = H5Fclose(file_); // collective: flushes the metadata
   file_ = -1;
-  if (closed < 0) throw RuntimeFailure(fmt::format("cannot close checkpoint {}", tmp_));
-  MPI_Barrier(comm_);
+  agree(closed < 0 ? "closing it (the metadata flush) failed: " + h5_error_text() : "");
   // 1. rank 0 writes the header (crc and complete still zero), 2. all ranks checksum the file,
   // 3. rank 0 writes the crc, fsyncs, writes the complete word last, fsyncs and renames.
   std::uint64_t size = 0;
@@ -241,7 +328,8 @@ std::uint64_t CheckpointWriter::commit() {
     MPI_Bcast(&ok, 1, MPI_INT, 0, comm_);
     if (!ok) {
       if (fd >= 0) ::close(fd);
-      throw RuntimeFailure(rank_ == 0 ? err : "checkpoint commit failed on rank 0");
+      fd = -1;
+      agree(rank_ == 0 ? err : "checkpoint commit failed on rank 0"); // throws on every rank
     }
   };
   guarded([&] {
@@ -262,10 +350,12 @@ std::uint64_t CheckpointWriter::commit() {
   const std::uint32_t crc = parallel_crc(comm_, tmp_, size);
   guarded([&] {
     write_all(fd, &crc, sizeof crc, off_t(offsetof(Header, crc)), tmp_);
-    if (::fsync(fd) != 0) throw RuntimeFailure(fmt::format("cannot fsync {}", tmp_));
+    if (::fsync(fd) != 0)
+      throw RuntimeFailure(fmt::format("cannot fsync {}: {}", tmp_, std::strerror(errno)));
     const std::uint32_t done = kComplete; // last: a file without it was never finished
     write_all(fd, &done, sizeof done, off_t(offsetof(Header, complete)), tmp_);
-    if (::fsync(fd) != 0) throw RuntimeFailure(fmt::format("cannot fsync {}", tmp_));
+    if (::fsync(fd) != 0)
+      throw RuntimeFailure(fmt::format("cannot fsync {}: {}", tmp_, std::strerror(errno)));
     ::close(fd);
     fd = -1;
     if (std::rename(tmp_.c_str(), path_.c_str()) != 0)
@@ -398,6 +488,19 @@ void read_slab(hid_t file, hid_t dxpl, const std::string& name, hid_t mem, void*
 }
 } // namespace
 
+std::int64_t CheckpointReader::extent(const std::string& name) const {
+  if (H5Lexists(file_, name.c_str(), H5P_DEFAULT) <= 0)
+    bad(fmt::format("dataset '{}' is missing", name));
+  const hid_t d = h5id(H5Dopen2(file_, name.c_str(), H5P_DEFAULT), name);
+  const hid_t fs = h5id(H5Dget_space(d), name);
+  hsize_t dims[1] = {0};
+  const int nd = H5Sget_simple_extent_ndims(fs);
+  if (nd == 1) H5Sget_simple_extent_dims(fs, dims, nullptr);
+  H5Sclose(fs), H5Dclose(d);
+  if (nd != 1) bad(fmt::format("dataset '{}' is not one-dimensional", name));
+  return std::int64_t(dims[0]);
+}
+
 std::vector<std::int64_t> CheckpointReader::counts(const std::string& name) const {
   const std::string cn = name + ".count";
   if (H5Lexists(file_, cn.c_str(), H5P_DEFAULT) <= 0) bad(fmt::format("'{}' is missing", cn));
@@ -424,9 +527,18 @@ void CheckpointReader::read(const std::string& name, std::int64_t start, std::in
 template <class T>
 void CheckpointReader::read_block(const std::string& name, int r, int comp,
                                   std::vector<T>& out) const {
+  // Every rank reads the same count list, so every verdict below is the same on all ranks.
   const auto c = counts(name);
   if (r < 0 || std::size_t(r) >= c.size())
     bad(fmt::format("'{}' has blocks of {} ranks, rank {} asked", name, c.size(), r));
+  std::int64_t sum = 0;
+  for (auto k : c) {
+    if (k < 0) bad(fmt::format("'{}.count' holds a negative count {}", name, k));
+    sum += k;
+  }
+  if (const std::int64_t have = extent(name); have != sum * comp)
+    bad(fmt::format("'{}' holds {} values, its per-rank counts ({} ranks) add up to {} x {}",
+                    name, have, c.size(), sum, comp));
   std::int64_t start = 0;
   for (int q = 0; q < r; ++q) start += c[std::size_t(q)];
   read(name, start, c[std::size_t(r)], comp, out);

@@ -284,21 +284,20 @@ LayerProfile BedDiagnostics::profile(const dem::ParticleStore& p) const {
   return lp;
 }
 
-void write_profile_header(std::FILE* f, int ntypes) {
-  if (!f) return;
-  std::fprintf(f, "step,time,layer,z_centre,count_total");
-  for (int t = 0; t < ntypes; ++t) std::fprintf(f, ",fraction_type%d", t);
-  std::fprintf(f, "\n");
+std::string profile_header(int ntypes) {
+  std::string h = "step,time,layer,z_centre,count_total";
+  for (int t = 0; t < ntypes; ++t) h += fmt::format(",fraction_type{}", t);
+  return h;
 }
 
-void write_profile_rows(std::FILE* f, std::int64_t step, double time, const LayerProfile& lp) {
-  if (!f) return;
+std::string profile_rows(std::int64_t step, double time, const LayerProfile& lp) {
+  std::string out;
   for (int k = 0; k < lp.layers; ++k) {
-    std::fprintf(f, "%lld,%.9g,%d,%.9g,%lld", static_cast<long long>(step), time, k,
-                 (k + 0.5) * lp.dz, static_cast<long long>(lp.total(k)));
-    for (int t = 0; t < lp.ntypes; ++t) std::fprintf(f, ",%.9g", lp.fraction(k, t));
-    std::fprintf(f, "\n");
+    out += fmt::format("{},{:.9g},{},{:.9g},{}", step, time, k, (k + 0.5) * lp.dz, lp.total(k));
+    for (int t = 0; t < lp.ntypes; ++t) out += fmt::format(",{:.9g}", lp.fraction(k, t));
+    out += '\n';
   }
+  return out;
 }
 
 // ---- probes and pressure drop -----------------------------------------------------------------

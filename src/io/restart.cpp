@@ -37,8 +37,13 @@ CheckpointInfo write_checkpoint(MPI_Comm comm, const config::Case& c,
   const std::string dir = c.output.directory + "/checkpoints";
   int rank = 0;
   MPI_Comm_rank(comm, &rank);
-  if (rank == 0) fs::create_directories(dir);
-  MPI_Barrier(comm);
+  std::string err;
+  if (rank == 0) {
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec) err = fmt::format("cannot create the checkpoint folder {}: {}", dir, ec.message());
+  }
+  if (const std::string msg = first_error(comm, err); !msg.empty()) throw OutputError(msg);
   CheckpointInfo info;
   info.path = checkpoint_path(dir, step);
   CheckpointWriter w(comm, info.path);
@@ -130,41 +135,6 @@ std::unique_ptr<CheckpointReader> open_restart(MPI_Comm comm, const config::Case
                  step, moved, c.output.directory);
   }
   return r;
-}
-
-CsvFile open_series(const std::string& path, std::int64_t first, const std::string& header) {
-  const bool resume = first > 0 && std::filesystem::exists(path);
-  if (resume) resume_csv(path, first);
-  CsvFile f(std::fopen(path.c_str(), resume ? "a" : "w"), &std::fclose);
-  if (!f) throw InputError(fmt::format("cannot write {}", path));
-  if (!resume) std::fprintf(f.get(), "%s\n", header.c_str());
-  return f;
-}
-
-void resume_csv(const std::string& path, std::int64_t step) {
-  std::ifstream in(path);
-  if (!in) return;
-  std::vector<std::string> keep;
-  std::string line;
-  bool header = true;
-  while (std::getline(in, line)) {
-    if (header) {
-      keep.push_back(line), header = false;
-      continue;
-    }
-    const auto comma = line.find(',');
-    try {
-      if (std::stoll(line.substr(0, comma)) <= step) keep.push_back(line);
-    } catch (const std::exception&) { // a torn last line of a killed run
-    }
-  }
-  in.close();
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    for (const auto& l : keep) out << l << '\n';
-  }
-  fs::rename(tmp, path);
 }
 
 CheckpointClock::CheckpointClock(MPI_Comm comm, const config::Output& o, std::int64_t first)

@@ -244,18 +244,27 @@ void ParticleExchange::ghost_lists(std::vector<std::int64_t>& counts,
 void ParticleExchange::restore_ghosts(dem::ParticleStore& p,
                                       const std::vector<std::int64_t>& counts,
                                       const std::vector<std::uint32_t>& idx) {
+  // Checked on every rank, then agreed on: a rank that threw alone would leave its neighbours
+  // waiting in send_ghosts().
+  std::string err;
+  std::int64_t sum = 0;
+  for (auto k : counts) sum += k < 0 ? std::int64_t(idx.size()) + 1 : k;
   if (counts.size() != ch_.size())
-    throw InputError(fmt::format("restart: the checkpoint has {} ghost channels on this rank, "
-                                 "this layout {}",
-                                 counts.size(), ch_.size()));
+    err = fmt::format("restart: the checkpoint has {} ghost channels on rank {}, this layout {}",
+                      counts.size(), dec_.rank(), ch_.size());
+  else if (sum != std::int64_t(idx.size()))
+    err = fmt::format("restart: the ghost channel counts of rank {} add up to {}, its send list "
+                      "has {} entries",
+                      dec_.rank(), sum, idx.size());
+  else if (std::any_of(idx.begin(), idx.end(), [&](std::uint32_t i) { return i >= p.n_owned; }))
+    err = fmt::format("restart: a ghost send list of rank {} refers to a particle it does not own",
+                      dec_.rank());
+  if (const std::string e = first_error(dec_.comm(), err); !e.empty()) throw InputError(e);
   std::size_t q = 0;
   for (std::size_t c = 0; c < ch_.size(); ++c) {
     ch_[c].send_idx.assign(idx.begin() + std::ptrdiff_t(q),
                            idx.begin() + std::ptrdiff_t(q + std::size_t(counts[c])));
     q += std::size_t(counts[c]);
-    for (std::uint32_t i : ch_[c].send_idx)
-      if (i >= p.n_owned)
-        throw InputError("restart: a ghost send list refers to a particle this rank does not own");
   }
   p.n_ghost = 0;
   send_ghosts(p);

@@ -29,6 +29,7 @@ dt = {}
 steps = 1
 integrator = "{}"
 gravity = [0, 0, 0]
+allow_unsafe_dt = true # the convergence study runs forward Euler below its safe limit
 [domain]
 size = [0.01, 0.01, 0.01]
 [[particles]]
@@ -198,6 +199,31 @@ TEST(Collision, ThesisEulerGainsEnergyAsPredicted) {
     EXPECT_NEAR(r.restitution, predicted, 1e-9 * predicted) << n << " steps per contact";
     EXPECT_NEAR(r.restitution, std::exp(kPi * wdt / 2), 0.05 * r.restitution);
   }
+}
+
+// The dt rule of every integrator (config::derive: t_c/10; Adams-Bashforth 2 t_c/40; forward
+// Euler t_c/300): a collision run at the largest dt the rule accepts rebounds within 2 % of the
+// law's restitution, for e = 1 and e = 0.9. 2 %: forward Euler's gain exp(pi^2 / (2 N)) is
+// 1.7 % at N = 300; a restitution error of 2 % is 4 % of the rebound energy, the size of the
+// scatter of measured restitution coefficients.
+// Without the rule forward Euler at t_c/20 turns e = 0.9 into 1.15 (issue 14).
+TEST(Collision, EveryIntegratorIsFaithfulAtItsLargestSafeDt) {
+  for (const char* integ : {"velocity-verlet", "adams-bashforth-2", "symplectic-euler", "euler"})
+    for (double e : {1.0, 0.9}) {
+      auto c = load(two_sphere_case(1e-6, integ, e, false, 0.1));
+      const auto d = px::config::derive(c);
+      const double z = zeta(e);
+      const double tc = kPi / (omega0() * std::sqrt(1 - z * z)); // damped half period
+      // derive() uses the undamped pi sqrt(m*/kn): the rule's steps per contact, in tc
+      const int n = int(std::floor(tc / d.dt_max));
+      const auto r = collide(integ, e, false, n, tc);
+      EXPECT_NEAR(r.restitution, e, 0.02 * e) << integ << " e = " << e << ", " << n << " steps";
+      if (std::string(integ) == "euler") {
+        EXPECT_GE(d.min_steps_per_contact, 300);
+        const auto fast = collide(integ, e, false, 20, tc); // what the old t_c/10 rule let by
+        EXPECT_GT(fast.restitution, 1.1 * e) << "forward Euler at 20 steps per contact";
+      }
+    }
 }
 
 namespace {

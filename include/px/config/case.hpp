@@ -154,8 +154,14 @@ struct Case {
 struct Derived {
   double t_contact = 0; ///< pi sqrt(m*_min / kn) over pairs and walls [s] (inf: no particles)
   std::string t_contact_setter; ///< which pair or wall sets it
-  double dt_max = 0;            ///< refuse dt above t_c / 10 [s]
-  double dt_warn = 0;           ///< warn above t_c / 20 [s]
+  /// Steps per contact below which dt is refused, by integrator: 10 for velocity Verlet and
+  /// symplectic Euler; 40 for Adams-Bashforth 2 (its rebound is 7.7 % too fast at 10); 300 for
+  /// the thesis' forward Euler, which multiplies the rebound speed by about exp(pi^2 / (2 N))
+  /// at N steps per contact (1.7 % at 300; 28 % at 20, where a restitution of 0.9 comes out as
+  /// 1.15). tests/verification/test_dem_physics.cpp checks every integrator at its limit.
+  int min_steps_per_contact = 10;
+  double dt_max = 0;  ///< refuse dt above t_c / min_steps_per_contact [s]
+  double dt_warn = 0; ///< warn above dt_max / 2 [s]
   double ghost_cutoff = 0;      ///< d_max + skin [m]
 };
 Derived derive(const Case& c);

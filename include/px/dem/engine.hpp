@@ -22,6 +22,10 @@ class CheckpointWriter;
 class CheckpointReader;
 } // namespace px::io
 
+namespace px::io {
+class Series;
+}
+
 namespace px::dem {
 
 /// The fluid's forces on the particles of a coupled run (coupling::ParticleCoupling implements
@@ -74,6 +78,9 @@ public:
   /// returns false to stop the run after this step. After restore() the diagnostics file is
   /// continued from the checkpoint's step.
   void run(std::int64_t n, const std::function<bool()>& after_step = {});
+  /// Collective: put the rows of diagnostics.csv (and profiles.csv) written so far on disk;
+  /// called before a checkpoint is written (inside run()'s hook). Throws OutputError.
+  void flush_series();
 
   Stats stats() const;
   Counters counters() const; ///< summed over ranks
@@ -169,6 +176,7 @@ private:
   std::int64_t exited_ = 0;        ///< removed at the open top (global)
   double exited_mass_ = 0;         ///< their mass [kg] (global)
   bool resumed_ = false;           ///< restored: run() continues the diagnostics file
+  std::unique_ptr<io::Series> series_, profile_series_; ///< during run() only
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
   /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force
   /// evaluation to the next; never migrated) the new drag state, the slip velocity and the

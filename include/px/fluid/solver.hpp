@@ -58,6 +58,11 @@ struct IterationRecord {
   int ksp_its;
 };
 
+/// --check and set-up: create the pressure and momentum KSPs with the case's types and the
+/// command-line options, and throw InputError naming the key of an unknown KSP or PC type.
+/// Collective over comm.
+void check_solver_types(MPI_Comm comm, const config::Fluid& f);
+
 class Solver {
 public:
   Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec);

@@ -45,10 +45,18 @@ public:
   std::uint64_t commit();
 
 private:
+  /// Collective: every rank passes what failed locally ("" if nothing); if any rank failed, all
+  /// throw the same OutputError (file, cause, free space) and the destructor removes the .tmp.
+  void agree(const std::string& mine);
+  void write_slab(const std::string& name, std::int64_t mem, const void* data, std::uint64_t start,
+                  std::uint64_t n, std::uint64_t total);
   MPI_Comm comm_;
   int rank_ = 0, size_ = 1;
   std::string path_, tmp_;
   std::int64_t file_ = -1, dxpl_ = -1; ///< HDF5 ids (hid_t)
+  bool failed_ = false;
+  int (*old_handler_)(std::int64_t, void*) = nullptr; ///< HDF5's automatic error printing, restored
+  void* old_data_ = nullptr;
 };
 
 class CheckpointReader {
@@ -75,6 +83,9 @@ public:
   /// Block of writer rank `r`.
   template <class T>
   void read_block(const std::string& name, int r, int comp, std::vector<T>& out) const;
+
+  /// Number of values of a 1-D dataset (throws InputError if missing). Collective-safe.
+  std::int64_t extent(const std::string& name) const;
 
 private:
   [[noreturn]] void bad(const std::string& what) const;

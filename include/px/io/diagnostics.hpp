@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <mpi.h>
 #include <petscvec.h>
+#include <string>
 #include <vector>
 
 namespace px::fluid {
@@ -119,8 +120,8 @@ double interpolate_pressure(const fluid::Solver& s, Vec local_pressure, const Ve
 double pressure_drop(const fluid::Solver& s, double bed_height);
 
 /// profiles.csv: header `step,time,layer,z_centre,count_total,fraction_type0,...`, then one row
-/// per layer and evaluation. Rank 0 only; `f` may be null (nothing written).
-void write_profile_header(std::FILE* f, int ntypes);
-void write_profile_rows(std::FILE* f, std::int64_t step, double time, const LayerProfile& lp);
+/// per layer and evaluation (each ending in a newline), for io::Series::lines.
+std::string profile_header(int ntypes);
+std::string profile_rows(std::int64_t step, double time, const LayerProfile& lp);
 
 } // namespace px::io

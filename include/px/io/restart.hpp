@@ -45,17 +45,6 @@ CheckpointInfo write_checkpoint(MPI_Comm comm, const config::Case& c,
 std::unique_ptr<CheckpointReader> open_restart(MPI_Comm comm, const config::Case& c,
                                                const std::string& path);
 
-/// Keep the header and the rows with step <= `step` of a CSV whose first column is the step
-/// (rank 0 only; a missing file is left missing). Used before appending after a restart.
-void resume_csv(const std::string& path, std::int64_t step);
-
-/// A time-series CSV of a run that starts at step `first` (rank 0 only): a restart (first > 0)
-/// with the file present keeps its rows up to `first` and appends; otherwise the file is
-/// written afresh with `header` (one line, no newline). Throws InputError if it cannot be
-/// opened.
-using CsvFile = std::unique_ptr<std::FILE, int (*)(std::FILE*)>;
-CsvFile open_series(const std::string& path, std::int64_t first, const std::string& header);
-
 /// When a checkpoint is due. poll() is collective (one small reduction) so every rank decides
 /// the same at the same step.
 class CheckpointClock {
