@@ -5,7 +5,7 @@ set(PX_TEST_ENV "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_
 
 # ---- serial unit tests ---------------------------------------------------------------------
 add_executable(px_unit_tests unit/test_config.cpp unit/test_kernels.cpp unit/test_placement.cpp
-               unit/test_timeline.cpp unit/test_drag.cpp
+               unit/test_timeline.cpp unit/test_drag.cpp unit/test_series.cpp
                unit/mpi_main.cpp)
 target_link_libraries(px_unit_tests PRIVATE px GTest::gtest)
 target_compile_options(px_unit_tests PRIVATE ${PX_WARNINGS})
@@ -126,6 +126,31 @@ add_test(NAME io_early_signal
                  ${CMAKE_BINARY_DIR}/io-early-signal)
 set_tests_properties(io_early_signal PROPERTIES PROCESSORS 2 TIMEOUT 200 LABELS "io;np2"
                      ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+# a full disk during a checkpoint at 1 and 2 ranks: exit 6, one message, the last good one stays
+add_test(NAME io_full_disk
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_full_disk.py
+                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR}/io-full-disk)
+set_tests_properties(io_full_disk PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
+                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+# output folders that cannot be used: named before any stepping, in --check and in a run
+px_cli_test(output_unwritable "output.directory = ./proc.: cannot write into it"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --output /proc)
+px_cli_test(output_unwritable_check "output.directory = ./proc/px/out.: /proc cannot be written"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --output /proc/px/out)
+px_cli_test(output_under_a_file "output.directory = ./dev/null/out.: cannot be created: /dev/null"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --output /dev/null/out)
+px_cli_test(output_empty "output.directory is empty"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set output.directory="")
+# a misspelt PETSc type is named by --check (case key, or the command-line option)
+px_cli_test(petsc_bad_ksp_type "fluid.pressure_solver.ksp_type = .cgg. is not a PETSc KSP type"
+            ${ver}/ergun-fixed-bed.toml --check --set fluid.pressure_solver.ksp_type="cgg")
+px_cli_test(petsc_bad_pc_type "fluid.momentum_solver.pc_type = .ilux. is not a PETSc PC type"
+            ${ver}/ergun-fixed-bed.toml --check --set fluid.momentum_solver.pc_type="ilux")
+px_cli_test(petsc_bad_option "command-line options -ksp_type / -pc_type for fluid.pressure_solver"
+            ${ver}/ergun-fixed-bed.toml --check -pc_type gammg)
+px_cli_test(fluid_density_absurd "fluid.density = 1e-300 is out of range"
+            ${ver}/ergun-fixed-bed.toml --check --set fluid.density=1e-300)
 # bad restart input on the command line: one message, before any stepping
 px_cli_test(restart_missing "restart file .*none.h5: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --restart ${CMAKE_BINARY_DIR}/none.h5

@@ -16,6 +16,8 @@
 #include "px/timeline/timeline.hpp"
 
 #include <CLI/CLI.hpp>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fmt/format.h>
 #include <memory>
@@ -227,6 +229,14 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     fmt::print(stderr, "px-hpc: internal error: {}\n", e.what());
     MPI_Abort(PETSC_COMM_WORLD, px::kExitInternal);
+  }
+  if (code == px::kExitOutput) {
+    // HDF5 cannot close a file whose metadata flush failed (full disk): its MPI_Finalize hook
+    // crashes on it. Every rank got here together (the error was agreed on), so leave without
+    // finalizing: mpirun reports exit code 6.
+    std::fflush(stdout), std::fflush(stderr);
+    MPI_Barrier(PETSC_COMM_WORLD);
+    std::_Exit(code);
   }
   PetscFinalize();
   return code;

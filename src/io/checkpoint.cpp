@@ -66,11 +66,14 @@ hid_t h5id(hid_t id, const std::string& what) {
 /// MPI_File_write_at_all failed; No space left on device".
 std::string h5_error_text() {
   std::string out;
+  static thread_local int n; // entries taken in this walk
+  n = 0;
   H5Ewalk2(
       H5E_DEFAULT, H5E_WALK_UPWARD,
       [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
         auto& o = *static_cast<std::string*>(data);
-        if (e->desc && *e->desc && o.size() < 600) o += std::string(o.empty() ? "" : "; ") + e->desc;
+        // the three innermost entries: where the failure was detected, and its first callers
+        if (e->desc && *e->desc && n < 3) o += std::string(o.empty() ? "" : "; ") + e->desc, ++n;
         return 0;
       },
       &out);

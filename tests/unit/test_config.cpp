@@ -4,6 +4,7 @@
 #include "px/core/error.hpp"
 
 #include <cmath>
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <numbers>
 
@@ -67,7 +68,7 @@ TEST(Config, WrongTypes) {
 
 TEST(Config, NegativeAndImpossibleValues) {
   const std::string e = error_of({"particles.0.diameter=-1e-3"});
-  EXPECT_NE(e.find("particles[0].diameter = -0.001 is out of range: allowed > 0"),
+  EXPECT_NE(e.find("particles[0].diameter = -0.001 is out of range: allowed [1e-07, 1]"),
             std::string::npos)
       << e;
   EXPECT_NE(error_of({"domain.size=[0.02, -0.01, 0.04]"}).find("out of range"), std::string::npos);
@@ -170,7 +171,7 @@ TEST(Config, MissingSectionsAndConflicts) {
 
 TEST(Config, SetOverridesApply) {
   const auto c = load(base_case_text(), {"run.steps=77", "contact.particle.kn=2000.0",
-                                         "run.integrator=\"adams-bashforth-2\""});
+                                         "run.integrator=\"adams-bashforth-2\"", "run.dt=1e-6"});
   EXPECT_EQ(c.run.steps, 77);
   EXPECT_DOUBLE_EQ(c.contact.pair[0].kn, 2000.0);
   EXPECT_DOUBLE_EQ(c.contact.pair[0].kt, 2000.0 * 2 / 7); // follows kn unless given
@@ -183,4 +184,62 @@ TEST(Config, MessagesNameFileAndLine) {
   const std::string e = error_of({}, text);
   EXPECT_NE(e.find("test.toml:11: particles[0].density = -5 is out of range"), std::string::npos)
       << e;
+}
+
+// Issue 14: overflow and nonsense are refused with the key named, before any allocation.
+TEST(Config, OverflowAndNonsenseAreRefused) {
+  auto has = [](const std::string& e, const std::string& what) {
+    return e.find(what) != std::string::npos;
+  };
+  // run.end_time = 1e30 used to give a negative step count
+  std::string e = error_of({"run.end_time=1e30"}, [] {
+    std::string t = base_case_text();
+    t.erase(t.find("steps = 10"), 10);
+    return t;
+  }());
+  EXPECT_TRUE(has(e, "run.end_time") && has(e, "steps; at most 1e+15")) << e;
+  EXPECT_TRUE(has(error_of({"run.steps=9000000000000000000"}), "run.steps")) << "steps";
+  // a lattice bulk_volume of 1e300 or 1e-30 used to give 0 particles
+  std::string bulk = base_case_text();
+  bulk.replace(bulk.find("count = 100"), 11, "bulk_volume = 1e-30");
+  e = error_of({}, bulk);
+  EXPECT_TRUE(has(e, "bulk_volume") && has(e, "a fill needs 1 to")) << e;
+  bulk.replace(bulk.find("bulk_volume = 1e-30"), 19, "bulk_volume = 1e300");
+  e = error_of({}, bulk);
+  EXPECT_TRUE(has(e, "bulk_volume") && has(e, "a fill needs 1 to")) << e;
+  EXPECT_TRUE(has(error_of({"placement.0.count=1e12"}), "wrong type")) << "count as a real";
+  EXPECT_TRUE(has(error_of({"placement.0.count=2000000000000"}), "placement[0].count")) << "2e12";
+  // absurd material values: the key and the allowed range
+  EXPECT_TRUE(has(error_of({"particles.0.density=1e-300"}), "density = 1e-300 is out of range"));
+  EXPECT_TRUE(has(error_of({"particles.0.diameter=1e300"}), "diameter = 1e+300 is out of range"));
+  const std::string fluid = std::string(pxtest::base_case_text()) + R"(
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+[fluid.inlet]
+velocity = 0.01
+[coupling]
+dtratio = 10
+)";
+  EXPECT_EQ(error_of({}, fluid), "(no error)");
+  EXPECT_TRUE(has(error_of({"fluid.density=1e-300"}, fluid), "fluid.density = 1e-300 is out of"));
+  EXPECT_TRUE(has(error_of({"fluid.density=1e308"}, fluid), "fluid.density = 1e+308 is out of"));
+  EXPECT_TRUE(has(error_of({"fluid.viscosity=1e-30"}, fluid), "fluid.viscosity"));
+  EXPECT_TRUE(has(error_of({"fluid.inlet.velocity=1e30"}, fluid), "fluid.inlet.velocity"));
+}
+
+// Issue 14: forward Euler (the thesis' integrator) needs 300 steps per contact, Adams-Bashforth
+// 2 40: at t_c/20 (what the old t_c/10 rule accepted) both are refused, naming the integrator.
+TEST(Config, DtLimitDependsOnTheIntegrator) {
+  const auto c = load(base_case_text());
+  const double tc = px::config::derive(c).t_contact;
+  const std::string dt = fmt::format("run.dt={}", tc / 20);
+  EXPECT_EQ(error_of({dt}), "(no error)");
+  const std::string e = error_of({dt, "run.integrator=\"euler\""});
+  EXPECT_NE(e.find("exceeds t_c/300"), std::string::npos) << e;
+  EXPECT_NE(e.find("integrator euler"), std::string::npos) << e;
+  EXPECT_NE(error_of({dt, "run.integrator=\"adams-bashforth-2\""}).find("exceeds t_c/40"),
+            std::string::npos);
+  EXPECT_EQ(error_of({fmt::format("run.dt={}", tc / 301), "run.integrator=\"euler\""}),
+            "(no error)");
 }
