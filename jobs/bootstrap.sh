@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-command set-up on Debian 12: install what is missing, build, then
-#   jobs/bootstrap.sh run    run the default case (cases/examples/column.toml) on 2 ranks
+#   jobs/bootstrap.sh run    run the default case (cases/examples/liquid-bed.toml) on 2 ranks
+#                            and plot it (output/liquid-bed/bed.png)
 #   jobs/bootstrap.sh test   run the whole test suite (CTest; MPI tests at 1, 2 and 3 ranks)
 # Works as root (containers, CI) or as a user with sudo.
 set -euo pipefail
@@ -31,8 +32,17 @@ cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$jobs"
 
 if [ "$mode" = run ]; then
-  echo "== default case on 2 ranks"
-  mpirun --oversubscribe -np 2 build/px-hpc cases/examples/column.toml --output output/column
+  echo "== default case on 2 ranks: a small liquid-fluidized bed (about a minute)"
+  mpirun --oversubscribe -np 2 build/px-hpc cases/examples/liquid-bed.toml --output output/liquid-bed
+  echo "== plot of bed height and pressure drop"
+  /usr/bin/python3 jobs/plot_bed.py output/liquid-bed cases/examples/liquid-bed.toml
+  out=$(pwd)/output/liquid-bed
+  echo "== output in $out:"
+  echo "   bed.png                      bed height and bed pressure drop against time"
+  echo "   diagnostics.csv, fluid_diagnostics.csv, voidage_layers.csv   time series (docs/output.md)"
+  echo "   frames/*.h5 + liquid-bed.xdmf   particles and fluid fields, 31 frames"
+  echo "   ParaView: File > Open $out/liquid-bed.xdmf (reader 'Xdmf3 Reader S'), Apply;"
+  echo "   particles: Glyph filter, Sphere, scale by 'radius' (factor 2); fluid: colour by voidage"
 else
   echo "== test suite"
   ctest --test-dir build --output-on-failure -j"$jobs"

@@ -133,6 +133,13 @@ add_test(NAME io_full_disk
                  ${CMAKE_BINARY_DIR}/io-full-disk)
 set_tests_properties(io_full_disk PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
                      ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+# restart files whose per-rank counts disagree: refused at 2 ranks with one message, no hang
+add_test(NAME io_restart_counts
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_restart_counts.py
+                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR}/io-restart-counts)
+set_tests_properties(io_restart_counts PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
+                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
 # output folders that cannot be used: named before any stepping, in --check and in a run
 px_cli_test(output_unwritable "output.directory = ./proc.: cannot write into it"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --output /proc)

@@ -59,6 +59,7 @@ inline std::string drifting_gas(std::int64_t steps, double vx = 1.0,
 dt = 1.8e-6
 steps = {}
 integrator = "{}"
+allow_unsafe_dt = true # t_c/20: within every rule but Adams-Bashforth 2's t_c/40 (not a physics test)
 [domain]
 size = [0.02, 0.01, 0.02]
 periodic = [true, false]

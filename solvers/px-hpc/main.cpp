@@ -138,8 +138,10 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     }
     if (c.output.checkpoint_at_end && last_checkpoint != engine.step_index()) checkpoint();
     if (frames)
-      log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s, HDF5 I/O mode {}), index {}.xdmf",
-                frames->frames(), c.output.directory, frames->seconds(), frames->io_mode(), c.name);
+      log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s, HDF5 I/O mode {}); open {}/{}.xdmf "
+                "in ParaView (File > Open, reader 'Xdmf3 Reader S')",
+                frames->frames(), c.output.directory, frames->seconds(), frames->io_mode(),
+                std::filesystem::absolute(c.output.directory).string(), c.name);
     const auto s = engine.stats();
     const auto k = engine.counters();
     const double loop = engine.loop_seconds();

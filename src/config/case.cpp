@@ -349,8 +349,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
         p.bulk_volume = t.real("bulk_volume", std::nullopt, Range::positive());
         p.packing_fraction = t.real("packing_fraction", 0.6, Range{0.0, 0.74048, true, false});
         // in double first: 1e300 m^3 must not overflow the integer, 1e-30 must not give 0
-        const double n = std::round(p.packing_fraction * p.bulk_volume /
-                                    c.types[p.type].size.mean_volume());
+        const double n =
+            std::round(p.packing_fraction * p.bulk_volume / c.types[p.type].size.mean_volume());
         if (!(n >= 1) || !(n <= kMaxParticles))
           t.fail("bulk_volume",
                  fmt::format("= {} m^3 at packing_fraction {} holds {:.3g} particles of type '{}' "

@@ -10,9 +10,9 @@
 
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <filesystem>
 #include <fmt/format.h>
+#include <limits>
 #include <memory>
 
 namespace px::coupling {
@@ -115,8 +115,9 @@ public:
   /// tau_p / 2.25 and longer unstable; tests/mpi/test_coupled.cpp), as a setting.
   std::string safe_setting() const {
     const double dt = dt_fluid_ / dtratio_, want = tau_p_ / 4;
-    if (dt_fluid_ <= want) return "The fluid step is within tau_p / 4 already: look at the "
-                                  "voidage floor and the drag law of the dense regions";
+    if (dt_fluid_ <= want)
+      return "The fluid step is within tau_p / 4 already: look at the "
+             "voidage floor and the drag law of the dense regions";
     const double r = std::floor(want / dt);
     if (r >= 1)
       return fmt::format("Use a fluid step <= tau_p / 4 = {:.3g} s: coupling.dtratio <= {:.0f}",
@@ -243,8 +244,8 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
                 q, engine.time(), s.step_count(), rep.fluid.iterations, rep.fluid.momentum_residual,
                 rep.fluid.mass_residual, rep.fluid.continuity, rep.fluid.pressure_ksp_its, pb, pt,
                 pin, inflow, pin - (outlet ? s.outlet_pressure() : pt), rep.voidage.min_eps,
-                rep.voidage.clipped, rep.drag_impulse[0], rep.drag_impulse[1],
-                rep.drag_impulse[2], mom[2]);
+                rep.voidage.clipped, rep.drag_impulse[0], rep.drag_impulse[1], rep.drag_impulse[2],
+                mom[2]);
       }
     }
     if (frames && q % c.output.frames_every == 0)
@@ -280,8 +281,10 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   log.info("time per particle phase (max/mean over ranks shows load imbalance):\n" +
            engine.timers().report(comm, dem_loop));
   if (frames)
-    log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s), index {}.xdmf", frames->frames(),
-              c.output.directory, frames->seconds(), c.name);
+    log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s); open {}/{}.xdmf in ParaView (File > "
+              "Open, reader 'Xdmf3 Reader S')",
+              frames->frames(), c.output.directory, frames->seconds(),
+              std::filesystem::absolute(c.output.directory).string(), c.name);
   if (c.output.final_state) engine.write_state_csv(c.output.directory + "/final_particles.csv");
   log.infof("output written to {}/ (diagnostics.csv, fluid_diagnostics.csv{})",
             std::filesystem::absolute(c.output.directory).string(),

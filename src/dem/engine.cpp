@@ -636,8 +636,8 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
   const std::int64_t diag_every = c_.output.diagnostics_every > 0
                                       ? c_.output.diagnostics_every
                                       : std::max<std::int64_t>(1, c_.run.steps / 100);
-  io::BedDiagnostics bed(*dec_, c_); // bed height, voidage, layer profiles (docs/output.md)
-  const bool profiles = c_.ntypes() >= 2;  // profiles.csv: binary (or more) beds only
+  io::BedDiagnostics bed(*dec_, c_);      // bed height, voidage, layer profiles (docs/output.md)
+  const bool profiles = c_.ntypes() >= 2; // profiles.csv: binary (or more) beds only
   // After a restart the files keep their rows up to the checkpoint's step and go on (a new
   // output folder starts them afresh). Every rank holds the series and evaluates each row's
   // values (they are reductions); rank 0 writes.
@@ -656,9 +656,8 @@ void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
   auto write_diag = [&] {
     const Stats s = stats();
     const io::BedSummary b = bed.evaluate(p_);
-    const std::string exits = c_.domain.remove_at_top
-                                  ? fmt::format(",{},{:.9g}", exited_, exited_mass_)
-                                  : std::string();
+    const std::string exits =
+        c_.domain.remove_at_top ? fmt::format(",{},{:.9g}", exited_, exited_mass_) : std::string();
     series_->row("{},{:.9g},{},{:.9g},{:.9g},{:.0f},{:.6f},{:.0f},{:.6g},{:.9g},{:.9g},{:.9g},"
                  "{:.9g}{}",
                  step_, time(), s.n, s.ke_trans, s.ke_rot, s.contacts,

@@ -8,12 +8,16 @@
 #include <fstream>
 #include <numbers>
 #include <sstream>
+#include <unistd.h>
 #include <unordered_map>
 #include <unordered_set>
 
 namespace px::dem {
 
 namespace {
+/// Memory of one particle in the run (docs/performance.md: 713 bytes per particle measured at 1
+/// rank on the dem-bed scene, store + pair list + bins), rounded up.
+constexpr double kBytesPerParticle = 750;
 
 double normal(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
   // Box-Muller from two hashed uniforms.
@@ -277,8 +281,41 @@ double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, st
   return s.d;
 }
 
+void check_memory(const config::Case& c, const grid::Decomposition& dec) {
+  // Lattice fills are counted before anything is allocated; a count no rank of this job could
+  // hold even if the particles spread evenly is refused (file placements hold what their file
+  // holds and are read as they come).
+  double total = 0;
+  std::size_t largest = 0;
+  for (std::size_t k = 0; k < c.placement.size(); ++k)
+    if (c.placement[k].method == config::PlacementMethod::Lattice) {
+      total += double(c.placement[k].count);
+      if (c.placement[k].count > c.placement[largest].count ||
+          c.placement[largest].method != config::PlacementMethod::Lattice)
+        largest = k;
+    }
+  if (total == 0) return;
+  MPI_Comm node;
+  MPI_Comm_split_type(dec.comm(), MPI_COMM_TYPE_SHARED, dec.rank(), MPI_INFO_NULL, &node);
+  int on_node = 1;
+  MPI_Comm_size(node, &on_node);
+  MPI_Comm_free(&node);
+  const double phys = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGESIZE));
+  double per_rank = phys / on_node, least = 0;
+  MPI_Allreduce(&per_rank, &least, 1, MPI_DOUBLE, MPI_MIN, dec.comm());
+  const double need = total * kBytesPerParticle / dec.size();
+  if (need > least)
+    throw InputError(fmt::format(
+        "placement[{}].count = {}: the lattice fills ask for {:.4g} particles, about {:.3g} GB "
+        "per rank at {:.0f} bytes per particle even if spread evenly over {} ranks; this node "
+        "has {:.3g} GB per rank ({} ranks on it): lower the count or run on more ranks",
+        largest, c.placement[largest].count, total, need / 1e9, kBytesPerParticle, dec.size(),
+        least / 1e9, on_node));
+}
+
 std::int64_t place_particles(const config::Case& c, const grid::Decomposition& dec,
                              ParticleStore& p) {
+  check_memory(c, dec);
   std::int64_t base = 0;
   for (std::size_t k = 0; k < c.placement.size(); ++k) {
     const auto& pl = c.placement[k];

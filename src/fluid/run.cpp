@@ -111,8 +111,8 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
         csv.row("{},{:.9g},{},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.10g},{:.10g},{:.6e},"
                 "{:.10g}",
                 q, s.time(), r.iterations, r.momentum_residual, r.mass_residual, r.continuity,
-                r.pressure_ksp_its, r.momentum_ksp_its, r.pressure_seconds, r.momentum_seconds,
-                pb, pt, inflow, dp);
+                r.pressure_ksp_its, r.momentum_ksp_its, r.pressure_seconds, r.momentum_seconds, pb,
+                pt, inflow, dp);
     }
     if (due.write) checkpoint(q);
     if (due.stop) {
@@ -126,8 +126,10 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
   const double loop =
       MPI_Wtime() - t0 - (frames ? frames->seconds() - frames0 : 0.0) - checkpoint_seconds;
   if (frames)
-    log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s), index {}.xdmf", frames->frames(),
-              c.output.directory, frames->seconds(), c.name);
+    log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s); open {}/{}.xdmf in ParaView (File > "
+              "Open, reader 'Xdmf3 Reader S')",
+              frames->frames(), c.output.directory, frames->seconds(),
+              std::filesystem::absolute(c.output.directory).string(), c.name);
   log.infof("done: {} fluid steps in {:.3f} s: {:.2f} SIMPLE iterations and {:.1f} pressure KSP "
             "iterations per step",
             n - first, loop, n > first ? double(simple_total) / double(n - first) : 0.0,

@@ -118,7 +118,8 @@ void check_solver_types(MPI_Comm comm, const config::Fluid& f) {
     PC pc = nullptr;
     if (w.prefix) KSPSetOptionsPrefix(ksp, w.prefix);
     if (KSPSetType(ksp, w.o.ksp_type.c_str()))
-      bad = fmt::format("fluid.{}.ksp_type = \"{}\" is not a PETSc KSP type", w.table, w.o.ksp_type);
+      bad =
+          fmt::format("fluid.{}.ksp_type = \"{}\" is not a PETSc KSP type", w.table, w.o.ksp_type);
     else if (KSPGetPC(ksp, &pc) || PCSetType(pc, w.o.pc_type.c_str()))
       bad = fmt::format("fluid.{}.pc_type = \"{}\" is not a PETSc PC type (or PETSc was built "
                         "without it)",
@@ -130,8 +131,9 @@ void check_solver_types(MPI_Comm comm, const config::Fluid& f) {
     PetscPopErrorHandler();
     KSPDestroy(&ksp);
     if (!bad.empty())
-      throw InputError(bad + " (KSP types: cg, gmres, bcgs, richardson, ...; PC types: gamg, hypre, "
-                             "jacobi, bjacobi, sor, ilu, none, ...; see the PETSc manual)");
+      throw InputError(bad +
+                       " (KSP types: cg, gmres, bcgs, richardson, ...; PC types: gamg, hypre, "
+                       "jacobi, bjacobi, sor, ilu, none, ...; see the PETSc manual)");
   }
 }
 

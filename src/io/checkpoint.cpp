@@ -192,10 +192,9 @@ void CheckpointWriter::agree(const std::string& mine) {
   if (e.empty()) return;
   failed_ = true;
   const long long avail = free_bytes(tmp_);
-  throw OutputError(fmt::format("cannot write checkpoint {}: {}{}", tmp_, e,
-                                avail >= 0 ? fmt::format(" ({} bytes free on its file system)",
-                                                         avail)
-                                           : std::string()));
+  throw OutputError(fmt::format(
+      "cannot write checkpoint {}: {}{}", tmp_, e,
+      avail >= 0 ? fmt::format(" ({} bytes free on its file system)", avail) : std::string()));
 }
 
 namespace {
@@ -286,7 +285,8 @@ void CheckpointWriter::write_slab(const std::string& name, std::int64_t mem, con
     throw;
   }
   static const double dummy = 0;
-  err = attempt([&] { h5check(H5Dwrite(d, mem, ms, fs, dxpl_, n ? data : &dummy), "write " + name); });
+  err = attempt(
+      [&] { h5check(H5Dwrite(d, mem, ms, fs, dxpl_, n ? data : &dummy), "write " + name); });
   close();
   agree(err);
 }
@@ -540,8 +540,8 @@ void CheckpointReader::read_block(const std::string& name, int r, int comp,
     sum += k;
   }
   if (const std::int64_t have = extent(name); have != sum * comp)
-    bad(fmt::format("'{}' holds {} values, its per-rank counts ({} ranks) add up to {} x {}",
-                    name, have, c.size(), sum, comp));
+    bad(fmt::format("'{}' holds {} values, its per-rank counts ({} ranks) add up to {} x {}", name,
+                    have, c.size(), sum, comp));
   std::int64_t start = 0;
   for (int q = 0; q < r; ++q) start += c[std::size_t(q)];
   read(name, start, c[std::size_t(r)], comp, out);

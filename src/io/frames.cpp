@@ -4,12 +4,15 @@
 #include "px/fluid/solver.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fcntl.h>
 #include <filesystem>
 #include <fmt/format.h>
 #include <hdf5.h>
 #include <numbers>
+#include <optional>
 #include <unistd.h>
 
 namespace px::io {
@@ -41,28 +44,50 @@ void attribute(hid_t obj, const char* name, hid_t type, const void* v) {
   check(H5Awrite(a, type, v), name);
 }
 
+/// Run f (HDF5 calls that throw on failure) on every rank, then agree: if any rank failed, all
+/// throw the same OutputError naming the frame file (a rank that threw alone would leave the
+/// others waiting in the next collective call).
+template <class F> void agreed(MPI_Comm comm, const std::string& file, F&& f) {
+  std::string err;
+  try {
+    f();
+  } catch (const std::exception& e) {
+    err = e.what();
+  }
+  if (const std::string msg = first_error(comm, err); !msg.empty())
+    throw OutputError(fmt::format("cannot write frame {}: {}", file, msg));
+}
+
 /// Collective write of this rank's block of a dataset of global shape `dims`, the block being
-/// [start, start + count) (count all zero on a rank with nothing to write).
-void write_block(hid_t loc, const char* name, hid_t file_type, hid_t mem_type,
-                 const std::vector<hsize_t>& dims, const std::vector<hsize_t>& start,
-                 const std::vector<hsize_t>& count, const void* data, hid_t dxpl) {
+/// [start, start + count) (count all zero on a rank with nothing to write). The ranks agree
+/// after the dataset is created and after the write.
+void write_block(MPI_Comm comm, const std::string& file, hid_t loc, const char* name,
+                 hid_t file_type, hid_t mem_type, const std::vector<hsize_t>& dims,
+                 const std::vector<hsize_t>& start, const std::vector<hsize_t>& count,
+                 const void* data, hid_t dxpl) {
   const int rank = int(dims.size());
-  H fspace(H5Screate_simple(rank, dims.data(), nullptr), H5Sclose);
-  H dset(H5Dcreate2(loc, name, file_type, fspace, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+  std::optional<H> fspace, dset, mspace;
   hsize_t n = 1;
   for (hsize_t c : count) n *= c;
+  agreed(comm, file, [&] {
+    fspace.emplace(H5Screate_simple(rank, dims.data(), nullptr), H5Sclose);
+    dset.emplace(H5Dcreate2(loc, name, file_type, *fspace, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                 H5Dclose);
+    if (n == 0) {
+      check(H5Sselect_none(*fspace), "select none");
+      mspace.emplace(H5Scopy(*fspace), H5Sclose);
+      check(H5Sselect_none(*mspace), "select none");
+    } else {
+      check(H5Sselect_hyperslab(*fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(),
+                                nullptr),
+            "hyperslab");
+      mspace.emplace(H5Screate_simple(rank, count.data(), nullptr), H5Sclose);
+    }
+  });
   static const double dummy = 0; // a rank that selects nothing still passes a buffer
-  if (n == 0) {
-    check(H5Sselect_none(fspace), "select none");
-    H mspace(H5Scopy(fspace), H5Sclose);
-    check(H5Sselect_none(mspace), "select none");
-    check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, &dummy), name);
-    return;
-  }
-  check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
-        "hyperslab");
-  H mspace(H5Screate_simple(rank, count.data(), nullptr), H5Sclose);
-  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data), name);
+  agreed(comm, file, [&] {
+    check(H5Dwrite(*dset, mem_type, *mspace, *fspace, dxpl, n ? data : &dummy), name);
+  });
 }
 
 const char* mode_name(H5D_mpio_actual_io_mode_t m) {
@@ -89,8 +114,9 @@ FrameWriter::FrameWriter(MPI_Comm comm, const config::Case& c) : comm_(comm), c_
   cells_ = c.domain.cells;
   has_fluid_ = c.fluid.enabled;
   has_particles_ = c.ntypes() > 0;
-  if (rank_ == 0) std::filesystem::create_directories(dir_ + "/frames");
-  MPI_Barrier(comm);
+  agreed(comm, dir_ + "/frames", [&] {
+    if (rank_ == 0) std::filesystem::create_directories(dir_ + "/frames");
+  });
 }
 
 void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore* p,
@@ -102,13 +128,16 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
   const hid_t real_mem = c_.output.float32 ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE;
   std::int64_t n_global = 0;
   {
-    H fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    check(H5Pset_fapl_mpio(fapl, comm_, MPI_INFO_NULL), "fapl_mpio");
-    H file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose);
-    H dxpl(H5Pcreate(H5P_DATASET_XFER), H5Pclose);
-    check(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), "dxpl_mpio");
-    attribute(file, "step", H5T_NATIVE_INT64, &step);
-    attribute(file, "time", H5T_NATIVE_DOUBLE, &time);
+    std::optional<H> fapl, file, dxpl;
+    agreed(comm_, tmp, [&] {
+      fapl.emplace(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+      check(H5Pset_fapl_mpio(*fapl, comm_, MPI_INFO_NULL), "fapl_mpio");
+      file.emplace(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, *fapl), H5Fclose);
+      dxpl.emplace(H5Pcreate(H5P_DATASET_XFER), H5Pclose);
+      check(H5Pset_dxpl_mpio(*dxpl, H5FD_MPIO_COLLECTIVE), "dxpl_mpio");
+      attribute(*file, "step", H5T_NATIVE_INT64, &step);
+      attribute(*file, "time", H5T_NATIVE_DOUBLE, &time);
+    });
     // Floating-point data are converted into a buffer of the file's precision first: HDF5
     // would otherwise convert itself and fall back to independent I/O (pitfalls.md).
     auto reals = [&](const double* src, std::size_t n) -> const void* {
@@ -123,74 +152,92 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
       MPI_Exscan(&n, &offset, 1, MPI_INT64_T, MPI_SUM, comm_);
       if (rank_ == 0) offset = 0;
       MPI_Allreduce(&n, &n_global, 1, MPI_INT64_T, MPI_SUM, comm_);
-      H g(H5Gcreate2(file, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      std::optional<H> g;
+      agreed(comm_, tmp, [&] {
+        g.emplace(H5Gcreate2(*file, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      });
       const std::vector<hsize_t> d1{hsize_t(n_global)}, s1{hsize_t(offset)}, c1{hsize_t(n)};
       const std::vector<hsize_t> d3{hsize_t(n_global), 3}, s3{hsize_t(offset), 0},
           c3{hsize_t(n), 3};
-      write_block(g, "id", H5T_STD_I64LE, H5T_NATIVE_INT64, d1, s1, c1, p->id.data(), dxpl);
+      write_block(comm_, tmp, *g, "id", H5T_STD_I64LE, H5T_NATIVE_INT64, d1, s1, c1, p->id.data(),
+                  *dxpl);
       H5D_mpio_actual_io_mode_t mode;
-      check(H5Pget_mpio_actual_io_mode(dxpl, &mode), "actual io mode");
+      H5Pget_mpio_actual_io_mode(*dxpl, &mode);
       io_mode_ = mode_name(mode);
-      write_block(g, "type", H5T_STD_I32LE, H5T_NATIVE_INT32, d1, s1, c1, p->type.data(), dxpl);
+      write_block(comm_, tmp, *g, "type", H5T_STD_I32LE, H5T_NATIVE_INT32, d1, s1, c1,
+                  p->type.data(), *dxpl);
       for (const auto& [field, vec] :
            {std::pair{"position", &p->x}, {"velocity", &p->v}, {"omega", &p->w}}) {
         buf_d_.resize(3 * std::size_t(n));
         for (std::int64_t i = 0; i < n; ++i)
           for (int k = 0; k < 3; ++k) buf_d_[3 * i + k] = (*vec)[i][k];
-        write_block(g, field, real_file, real_mem, d3, s3, c3, reals(buf_d_.data(), buf_d_.size()),
-                    dxpl);
+        write_block(comm_, tmp, *g, field, real_file, real_mem, d3, s3, c3,
+                    reals(buf_d_.data(), buf_d_.size()), *dxpl);
       }
-      write_block(g, "radius", real_file, real_mem, d1, s1, c1, reals(p->radius.data(), n), dxpl);
+      write_block(comm_, tmp, *g, "radius", real_file, real_mem, d1, s1, c1,
+                  reals(p->radius.data(), n), *dxpl);
       buf_d_.resize(std::size_t(n));
       for (std::int64_t i = 0; i < n; ++i) {
         const double r = p->radius[i];
         buf_d_[i] = p->mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
       }
-      write_block(g, "density", real_file, real_mem, d1, s1, c1, reals(buf_d_.data(), n), dxpl);
+      write_block(comm_, tmp, *g, "density", real_file, real_mem, d1, s1, c1,
+                  reals(buf_d_.data(), n), *dxpl);
       for (const auto& field : c_.output.particle_fields) { // optional, in the case's order
         if (field == "mass") {
-          write_block(g, "mass", real_file, real_mem, d1, s1, c1, reals(p->mass.data(), n), dxpl);
+          write_block(comm_, tmp, *g, "mass", real_file, real_mem, d1, s1, c1,
+                      reals(p->mass.data(), n), *dxpl);
           continue;
         }
         const auto& vec = field == "force" ? p->f : p->t;
         buf_d_.resize(3 * std::size_t(n));
         for (std::int64_t i = 0; i < n; ++i)
           for (int k = 0; k < 3; ++k) buf_d_[3 * i + k] = vec[i][k];
-        write_block(g, field.c_str(), real_file, real_mem, d3, s3, c3,
-                    reals(buf_d_.data(), buf_d_.size()), dxpl);
+        write_block(comm_, tmp, *g, field.c_str(), real_file, real_mem, d3, s3, c3,
+                    reals(buf_d_.data(), buf_d_.size()), *dxpl);
       }
     }
     if (f) {
       std::vector<double> eps, pr, u;
       f->pack_cell_fields(eps, pr, u);
       const auto& b = f->grid().cells();
-      H g(H5Gcreate2(file, "fluid", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      std::optional<H> g;
+      agreed(comm_, tmp, [&] {
+        g.emplace(H5Gcreate2(*file, "fluid", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      });
       // slowest first: (z, y, x), as XDMF and h5py expect
       const std::vector<hsize_t> d{hsize_t(cells_[2]), hsize_t(cells_[1]), hsize_t(cells_[0])};
       const std::vector<hsize_t> s{hsize_t(b.lo[2]), hsize_t(b.lo[1]), hsize_t(b.lo[0])};
       const std::vector<hsize_t> cnt{hsize_t(b.hi[2] - b.lo[2]), hsize_t(b.hi[1] - b.lo[1]),
                                      hsize_t(b.hi[0] - b.lo[0])};
-      write_block(g, "voidage", real_file, real_mem, d, s, cnt, reals(eps.data(), eps.size()),
-                  dxpl);
-      write_block(g, "pressure", real_file, real_mem, d, s, cnt, reals(pr.data(), pr.size()), dxpl);
-      write_block(g, "velocity", real_file, real_mem, {d[0], d[1], d[2], 3}, {s[0], s[1], s[2], 0},
-                  {cnt[0], cnt[1], cnt[2], 3}, reals(u.data(), u.size()), dxpl);
+      write_block(comm_, tmp, *g, "voidage", real_file, real_mem, d, s, cnt,
+                  reals(eps.data(), eps.size()), *dxpl);
+      write_block(comm_, tmp, *g, "pressure", real_file, real_mem, d, s, cnt,
+                  reals(pr.data(), pr.size()), *dxpl);
+      write_block(comm_, tmp, *g, "velocity", real_file, real_mem, {d[0], d[1], d[2], 3},
+                  {s[0], s[1], s[2], 0}, {cnt[0], cnt[1], cnt[2], 3}, reals(u.data(), u.size()),
+                  *dxpl);
     }
-  } // collective close
-  MPI_Barrier(comm_);
-  if (rank_ == 0) {
+    agreed(comm_, tmp, [&] { // collective close: the metadata flush can fail (full disk)
+      const hid_t id = file->id;
+      file->id = -1;
+      check(H5Fclose(id), "close (metadata flush)");
+    });
+  }
+  frames_.push_back({step, time, name, n_global});
+  agreed(comm_, tmp, [&] { // rank 0 alone: fsync, rename, the XDMF index
+    if (rank_ != 0) return;
     if (fsync_) {
       const int fd = ::open(tmp.c_str(), O_RDONLY);
-      if (fd < 0 || ::fsync(fd) != 0) throw RuntimeFailure(fmt::format("cannot fsync {}", tmp));
+      if (fd < 0 || ::fsync(fd) != 0)
+        throw RuntimeFailure(fmt::format("cannot fsync {}: {}", tmp, std::strerror(errno)));
       ::close(fd);
     }
     if (std::rename(tmp.c_str(), path.c_str()) != 0)
       throw RuntimeFailure(fmt::format("cannot rename {} to {}", tmp, path));
     last_bytes_ = std::filesystem::file_size(path);
-  }
-  frames_.push_back({step, time, name, n_global});
-  if (rank_ == 0) write_xdmf();
-  MPI_Barrier(comm_);
+    write_xdmf();
+  });
   seconds_ += MPI_Wtime() - t0;
 }
 

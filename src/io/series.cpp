@@ -27,8 +27,8 @@ bool is_step(std::string_view f) {
 }
 } // namespace
 
-std::string truncate_series(const std::string& text, const std::string& header,
-                            std::int64_t step, int& dropped) {
+std::string truncate_series(const std::string& text, const std::string& header, std::int64_t step,
+                            int& dropped) {
   dropped = 0;
   const auto commas = std::count(header.begin(), header.end(), ',');
   std::string out = header + '\n';
@@ -77,8 +77,8 @@ Series::Series(MPI_Comm comm, std::string path, std::int64_t first, const std::s
       const std::string kept = truncate_series(read_all(path_), header, first, dropped);
       const std::string tmp = path_ + ".tmp";
       std::FILE* t = std::fopen(tmp.c_str(), "w");
-      if (!t || std::fwrite(kept.data(), 1, kept.size(), t) != kept.size() ||
-          std::fflush(t) != 0 || ::fsync(fileno(t)) != 0)
+      if (!t || std::fwrite(kept.data(), 1, kept.size(), t) != kept.size() || std::fflush(t) != 0 ||
+          ::fsync(fileno(t)) != 0)
         err = fmt::format("cannot rewrite {} for the restart: {}", path_, std::strerror(errno));
       if (t) std::fclose(t);
       if (err.empty() && std::rename(tmp.c_str(), path_.c_str()) != 0)
@@ -161,8 +161,7 @@ void prepare_output_folder(MPI_Comm comm, const std::string& dir, bool create) {
         err = fmt::format("{}: cannot write into it: {}", key, w);
     } else { // --check creates nothing: the nearest existing folder must take new files
       fs::path p = fs::absolute(dir, ec);
-      while (!fs::exists(p, ec) && p.has_parent_path() && p != p.parent_path())
-        p = p.parent_path();
+      while (!fs::exists(p, ec) && p.has_parent_path() && p != p.parent_path()) p = p.parent_path();
       if (!fs::is_directory(p, ec))
         err = fmt::format("{}: cannot be created: {} is not a folder", key, p.string());
       else if (const std::string w = probe_write(p); !w.empty())

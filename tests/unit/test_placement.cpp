@@ -4,8 +4,8 @@
 #include "px/dem/placement.hpp"
 
 #include <cmath>
-#include <gtest/gtest.h>
 #include <fstream>
+#include <gtest/gtest.h>
 #include <map>
 
 namespace {
@@ -83,9 +83,7 @@ namespace {
 std::string placement_error(const std::string& name, const std::string& file_text,
                             const std::string& extra, const std::string& density = "2500.0") {
   const std::string path = ::testing::TempDir() + name;
-  {
-    std::ofstream(path) << file_text;
-  }
+  { std::ofstream(path) << file_text; }
   std::string text = bed_case(extra);
   text.replace(text.find("cases/tests/small-bed.data"), 26, path);
   text.replace(text.find("density = 2500.0"), 16, "density = " + density);
@@ -125,8 +123,7 @@ TEST(Placement, BadParticleFilesAreRefusedWithFileAndLine) {
                       std::string(kLammpsHead) +
                           "1 1 0.001 2500 0.001 0.001 0.001\n2 1 0.0004 2500 0.003 0.001 0.001\n",
                       "");
-  EXPECT_TRUE(has(e, "particle 2 has diameter 0.0004 m, smaller than the smallest diameter"))
-      << e;
+  EXPECT_TRUE(has(e, "particle 2 has diameter 0.0004 m, smaller than the smallest diameter")) << e;
   e = placement_error("light.data",
                       std::string(kLammpsHead) +
                           "1 1 0.001 2500 0.001 0.001 0.001\n2 1 0.001 1000 0.003 0.001 0.001\n",

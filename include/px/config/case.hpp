@@ -160,9 +160,9 @@ struct Derived {
   /// at N steps per contact (1.7 % at 300; 28 % at 20, where a restitution of 0.9 comes out as
   /// 1.15). tests/verification/test_dem_physics.cpp checks every integrator at its limit.
   int min_steps_per_contact = 10;
-  double dt_max = 0;  ///< refuse dt above t_c / min_steps_per_contact [s]
-  double dt_warn = 0; ///< warn above dt_max / 2 [s]
-  double ghost_cutoff = 0;      ///< d_max + skin [m]
+  double dt_max = 0;       ///< refuse dt above t_c / min_steps_per_contact [s]
+  double dt_warn = 0;      ///< warn above dt_max / 2 [s]
+  double ghost_cutoff = 0; ///< d_max + skin [m]
 };
 Derived derive(const Case& c);
 

@@ -173,9 +173,9 @@ private:
   std::int64_t step_ = 0, n_global_ = 0;
   double bin_ = 0, max_overlap_ = 0, loop_seconds_ = 0;
   std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
-  std::int64_t exited_ = 0;        ///< removed at the open top (global)
-  double exited_mass_ = 0;         ///< their mass [kg] (global)
-  bool resumed_ = false;           ///< restored: run() continues the diagnostics file
+  std::int64_t exited_ = 0; ///< removed at the open top (global)
+  double exited_mass_ = 0;  ///< their mass [kg] (global)
+  bool resumed_ = false;    ///< restored: run() continues the diagnostics file
   std::unique_ptr<io::Series> series_, profile_series_; ///< during run() only
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
   /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force

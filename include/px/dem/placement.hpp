@@ -17,7 +17,12 @@ using px::hash_uniform;
 /// One diameter drawn from a size distribution for particle `id` [m].
 double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id);
 
-/// Place all particles of the case into `p` (owned ones only). Returns the global count.
+/// Refuse lattice fills that no rank of this job could hold, even spread evenly (InputError
+/// naming the count, the memory per rank needed and the node's). Collective over dec.comm().
+void check_memory(const config::Case& c, const grid::Decomposition& dec);
+
+/// Place all particles of the case into `p` (owned ones only), after check_memory(). Returns
+/// the global count. Collective.
 std::int64_t place_particles(const config::Case& c, const grid::Decomposition& dec,
                              ParticleStore& p);
 

@@ -52,8 +52,8 @@ private:
 /// Rows kept by a restart at `step`: the file's text with the header (if it equals `header`)
 /// and the complete rows whose first field is a step <= `step` and whose column count matches
 /// the header's. `dropped` counts the lines removed. Pure function (tested on its own).
-std::string truncate_series(const std::string& text, const std::string& header,
-                            std::int64_t step, int& dropped);
+std::string truncate_series(const std::string& text, const std::string& header, std::int64_t step,
+                            int& dropped);
 
 } // namespace px::io
 
