@@ -9,7 +9,8 @@ applies 1-3 random mutations of its TOML text: a number replaced by an extreme o
 (0, -1, 1e300, -1e300, 1e-300, nan, inf, 2^63, a string, an array), a key deleted or misspelt, a
 line duplicated or deleted, a table header renamed, the file truncated at a random byte, or a
 particle file it names replaced by a mutated copy (nan, duplicate ids, huge or tiny sizes, torn
-rows). It then runs `px-hpc CASE --check` at 1 rank (every --run-every-th trial: at 2 ranks,
+rows; 30 % of the trials are a small case around the repository's bed file, as LAMMPS data or
+CSV, whose file is mutated). It then runs `px-hpc CASE --check` at 1 rank (every --run-every-th trial: at 2 ranks,
 and a run of 5 steps when --check accepts the case).
 
 Allowed outcomes: exit 0 (valid), 2 (input error: one message naming a key, file or line),
@@ -29,6 +30,25 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# the case of a particle-file trial (30 % of them): a 4 x 2 x 10 mm box around small-bed.data
+FILE_CASE = """[run]
+dt = 4e-6
+steps = 5
+[domain]
+size = [0.004, 0.002, 0.01]
+[[particles]]
+name = "glass"
+density = 2500.0
+diameter = 1.0e-3
+[contact.particle]
+kn = 1000.0
+restitution = 0.9
+friction = 0.3
+[[placement]]
+method = "file"
+format = "{fmt}"
+path = "{path}"
+"""
 VALUES = ["0", "-1", "1e300", "-1e300", "1e-300", "nan", "inf", "-inf", "9223372036854775807",
           "-9223372036854775808", "\"text\"", "[]", "[1, 2]", "true", "1e12", "0.5", "1e-12"]
 NUM = re.compile(r"(?<![\w.\"-])-?\d+(\.\d*)?([eE][-+]?\d+)?(?![\w.\"])")
@@ -120,7 +140,7 @@ def main():
     ap.add_argument("--mpiexec", default="mpirun")
     ap.add_argument("--n", type=int, default=400)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--run-every", type=int, default=10)
+    ap.add_argument("--run-every", type=int, default=5)
     ap.add_argument("--out", default=os.path.join(ROOT, "build", "fuzz"))
     a = ap.parse_args()
     rng = random.Random(a.seed)
@@ -130,14 +150,30 @@ def main():
     table = collections.Counter()
     kinds = collections.Counter()
     findings = 0
+    bed = os.path.join(ROOT, "cases", "tests", "small-bed.data")
     for trial in range(a.n):
-        src = rng.choice(cases)
-        text = open(src).read()
         d = os.path.join(a.out, f"t{trial}")
         os.makedirs(d)
         desc = []
-        # particle files named by the case are copied next to it (and maybe mutated)
-        for m in re.finditer(r'path\s*=\s*"([^"]+)"', text):
+        if rng.random() < 0.3:  # a particle-file case: the repository's small bed, or it as CSV
+            src = os.path.join(d, "file-bed.toml")
+            fmt = rng.choice(["lammps-data", "csv"])
+            pf = os.path.join(d, "bed.data" if fmt == "lammps-data" else "bed.csv")
+            rows = [l.split() for l in open(bed).read().split("\n")]
+            atoms = [r for r in rows if len(r) == 7 and r[0].isdigit()]
+            body = (open(bed).read() if fmt == "lammps-data" else
+                    "\n".join(f"{r[4]}, {r[5]}, {r[6]}, {r[2]}, 0.1, 0, 0" for r in atoms) + "\n")
+            open(pf, "w").write(body)
+            if rng.random() < 0.8:
+                body, kd = mutate_particle_file(rng, pf, "csv" if fmt == "csv" else "data")
+                desc.append(kd)
+                open(pf, "w").write(body)
+            text = FILE_CASE.format(path=os.path.basename(pf), fmt=fmt)
+        else:
+            src = rng.choice(cases)
+            text = open(src).read()
+        # particle files named by a shipped case are copied next to it (and maybe mutated)
+        for m in re.finditer(r'path\s*=\s*"([^"]+)"', text if not src.startswith(d) else ""):
             rel = m.group(1)
             pf = os.path.join(os.path.dirname(src), rel)
             if not os.path.exists(pf) or os.path.getsize(pf) > 2_000_000:
@@ -151,12 +187,14 @@ def main():
             else:
                 shutil.copy(pf, dst)
             text = text.replace(f'"{rel}"', f'"{os.path.basename(rel)}"')
-        for _ in range(rng.randint(1, 3)):
+        # shipped cases: 1-3 text mutations; particle-file trials: their file is the target,
+        # the case text is mutated in 30 % of them
+        for _ in range(rng.randint(1, 3) if not src.startswith(d) or rng.random() < 0.3 else 0):
             text, kd = mutate_text(rng, text)
             desc.append(kd)
         for kd in desc:
             kinds[kd] += 1
-        case = os.path.join(d, os.path.basename(src))
+        case = src if src.startswith(d) else os.path.join(d, os.path.basename(src))
         open(case, "w").write(text)
         np = 2 if trial % a.run_every == 0 else 1
         base = [a.mpiexec, "-np", str(np), "--oversubscribe", a.exe, case, "--output",

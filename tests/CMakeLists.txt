@@ -156,6 +156,11 @@ px_cli_test(petsc_bad_pc_type "fluid.momentum_solver.pc_type = .ilux. is not a P
             ${ver}/ergun-fixed-bed.toml --check --set fluid.momentum_solver.pc_type="ilux")
 px_cli_test(petsc_bad_option "command-line options -ksp_type / -pc_type for fluid.pressure_solver"
             ${ver}/ergun-fixed-bed.toml --check -pc_type gammg)
+# a lattice count no rank could hold is refused before any allocation (--check places particles)
+px_cli_test(count_beyond_memory "placement.0..count = 500000000: the lattice fills ask for"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --set domain.size=[1,1,1]
+            --set domain.cells=[10,10,10] --set placement.0.region_hi=[1,1,1]
+            --set placement.0.count=500000000)
 px_cli_test(fluid_density_absurd "fluid.density = 1e-300 is out of range"
             ${ver}/ergun-fixed-bed.toml --check --set fluid.density=1e-300)
 # bad restart input on the command line: one message, before any stepping

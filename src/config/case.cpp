@@ -265,6 +265,14 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     }
     auto cells = t.integers("cells", 3, def, Range{1, 1e9});
     for (int k = 0; k < 3; ++k) c.domain.cells[k] = int(cells[k]);
+    // PETSc (Debian: 32-bit indices) numbers the cells, and the faces of the staggered grid, with
+    // an int: the grid must stay below 2^31 points.
+    const double total = double(cells[0] + 1) * double(cells[1] + 1) * double(cells[2] + 1);
+    if (total > 2147483647.0)
+      t.fail("cells", fmt::format("= [{}, {}, {}]{} gives {:.3g} grid points; PETSc's 32-bit "
+                                  "indices hold at most 2^31 - 1: give coarser cells",
+                                  cells[0], cells[1], cells[2],
+                                  t.has("cells") ? "" : " (the default: cells of 3 d_max)", total));
     t.finish();
   }
 

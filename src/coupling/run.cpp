@@ -18,9 +18,9 @@
 namespace px::coupling {
 
 namespace {
-/// Watchdog of a coupled run, evaluated after every fluid step (docs/design.md, "Stability"): the
-/// particle-side and the fluid-side symptoms of an unstable exchange, with a reference scale that
-/// no fluidized bed reaches.
+/// Watchdog of a coupled run, evaluated after every fluid step (docs/design.md, "Coupling
+/// watchdog"): the particle-side and the fluid-side symptoms of an unstable exchange, with a
+/// reference scale that no fluidized bed reaches.
 ///  - U_ref = sqrt(2 g H) + U_in / eps_min: the speed of a particle falling the whole column plus
 ///    the interstitial inlet speed at the densest packing; E_ref = M U_ref^2 / 2 for the particle
 ///    mass M. The kinetic energy of the particles may not exceed E_ref (rms speed above U_ref),
@@ -112,7 +112,7 @@ public:
   }
 
   /// The fluid step <= tau_p / 4 (measured on a bed at solid fraction 0.45: tau_p / 4.5 stable,
-  /// tau_p / 2.25 and longer unstable; tests/mpi/test_coupled.cpp), as a setting.
+  /// tau_p / 2.25 and longer unstable; cases/tests/stiff-suspension.toml), as a setting.
   std::string safe_setting() const {
     const double dt = dt_fluid_ / dtratio_, want = tau_p_ / 4;
     if (dt_fluid_ <= want)

@@ -718,11 +718,15 @@ void Engine::write_state_csv(const std::string& path) const {
   if (rank_ == 0) off = 0;
   MPI_File fh;
   if (MPI_File_open(comm_, path.c_str(), MPI_MODE_CREATE | MPI_MODE_WRONLY, MPI_INFO_NULL, &fh) !=
-      MPI_SUCCESS)
-    throw std::runtime_error("cannot open " + path + " for writing");
-  MPI_File_set_size(fh, 0);
-  MPI_File_write_at_all(fh, off, buf.data(), int(buf.size()), MPI_CHAR, MPI_STATUS_IGNORE);
-  MPI_File_close(&fh);
+      MPI_SUCCESS) // collective: the same verdict on every rank
+    throw OutputError(fmt::format("cannot open {} for writing", path));
+  int ok = MPI_File_set_size(fh, 0) == MPI_SUCCESS &&
+           MPI_File_write_at_all(fh, off, buf.data(), int(buf.size()), MPI_CHAR,
+                                 MPI_STATUS_IGNORE) == MPI_SUCCESS;
+  ok = MPI_File_close(&fh) == MPI_SUCCESS && ok;
+  int all = 0;
+  MPI_Allreduce(&ok, &all, 1, MPI_INT, MPI_MIN, comm_);
+  if (!all) throw OutputError(fmt::format("cannot write {} (full disk?)", path));
 }
 
 } // namespace px::dem

@@ -209,6 +209,9 @@ TEST(Config, OverflowAndNonsenseAreRefused) {
   EXPECT_TRUE(has(e, "bulk_volume") && has(e, "a fill needs 1 to")) << e;
   EXPECT_TRUE(has(error_of({"placement.0.count=1e12"}), "wrong type")) << "count as a real";
   EXPECT_TRUE(has(error_of({"placement.0.count=2000000000000"}), "placement[0].count")) << "2e12";
+  // a 10 m column of 1 mm particles: the default cells of 3 d are 3333^3, beyond PETSc's indices
+  e = error_of({"domain.size=[10,10,10]"});
+  EXPECT_TRUE(has(e, "domain.cells") && has(e, "32-bit")) << e;
   // absurd material values: the key and the allowed range
   EXPECT_TRUE(has(error_of({"particles.0.density=1e-300"}), "density = 1e-300 is out of range"));
   EXPECT_TRUE(has(error_of({"particles.0.diameter=1e300"}), "diameter = 1e+300 is out of range"));

@@ -217,6 +217,11 @@ TEST(Collision, EveryIntegratorIsFaithfulAtItsLargestSafeDt) {
       // derive() uses the undamped pi sqrt(m*/kn): the rule's steps per contact, in tc
       const int n = int(std::floor(tc / d.dt_max));
       const auto r = collide(integ, e, false, n, tc);
+      int rank = 0;
+      MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+      if (rank == 0)
+        std::printf("| %s | %.1f | t_c/%d | %d | %.5f | %+.2f %% |\n", integ, e,
+                    d.min_steps_per_contact, n, r.restitution, 100 * (r.restitution / e - 1));
       EXPECT_NEAR(r.restitution, e, 0.02 * e) << integ << " e = " << e << ", " << n << " steps";
       if (std::string(integ) == "euler") {
         EXPECT_GE(d.min_steps_per_contact, 300);

@@ -21,7 +21,8 @@ namespace px::io {
 class Series {
 public:
   /// Collective over `comm`. Rank 0 opens (restart: truncates) the file; an error is thrown as
-  /// InputError on every rank, naming the file and the cause.
+  /// OutputError on every rank, naming the file and the cause (the folder itself was checked
+  /// before any stepping, prepare_output_folder()).
   Series(MPI_Comm comm, std::string path, std::int64_t first, const std::string& header);
   ~Series();
   Series(const Series&) = delete;
