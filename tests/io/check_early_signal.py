@@ -2,7 +2,7 @@
 """SIGUSR1 during set-up (issue 14): a stop signal that reaches the ranks before the time loop
 starts must not kill them; it is honoured once the loop runs: a checkpoint, exit code 5, and
 `--restart latest` continues. The signal goes to the ranks as soon as each of them has a
-handler for it (SigCgt in /proc), i.e. early in main(), long before PETSc and the case are set
+handler for it (SigCgt in /proc), i.e. from early in main(), before the case is loaded and set
 up; the test checks that the log shows no step before the stop.
 
 usage: check_early_signal.py MPIEXEC PX_HPC SOURCE_DIR WORK_DIR"""
