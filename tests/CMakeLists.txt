@@ -103,6 +103,15 @@ find_program(PX_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT PX_SYSTEM_PYTHON)
   find_program(PX_SYSTEM_PYTHON python3 REQUIRED)
 endif()
+# A Python check of the executable at 2 ranks: SCRIPT MPIEXEC PX_HPC SOURCE_DIR WORK_DIR
+function(px_script_test name script)
+  add_test(NAME ${name}
+           COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script}
+                   ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_BINARY_DIR}/${name})
+  set_tests_properties(${name} PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
+                       ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+endfunction()
 add_test(NAME io_frames_h5py
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_frames.py
                  ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
@@ -120,26 +129,11 @@ add_test(NAME io_signal_restart
 set_tests_properties(io_signal_restart PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
                      ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
 # SIGUSR1 during set-up: not a kill; honoured at the first step (checkpoint, exit 5)
-add_test(NAME io_early_signal
-         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_early_signal.py
-                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
-                 ${CMAKE_BINARY_DIR}/io-early-signal)
-set_tests_properties(io_early_signal PROPERTIES PROCESSORS 2 TIMEOUT 200 LABELS "io;np2"
-                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+px_script_test(io_early_signal io/check_early_signal.py)
 # a full disk during a checkpoint at 1 and 2 ranks: exit 6, one message, the last good one stays
-add_test(NAME io_full_disk
-         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_full_disk.py
-                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
-                 ${CMAKE_BINARY_DIR}/io-full-disk)
-set_tests_properties(io_full_disk PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
-                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+px_script_test(io_full_disk io/check_full_disk.py)
 # restart files whose per-rank counts disagree: refused at 2 ranks with one message, no hang
-add_test(NAME io_restart_counts
-         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_restart_counts.py
-                 ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:px-hpc> ${PROJECT_SOURCE_DIR}
-                 ${CMAKE_BINARY_DIR}/io-restart-counts)
-set_tests_properties(io_restart_counts PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "io;np2"
-                     ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+px_script_test(io_restart_counts io/check_restart_counts.py)
 # output folders that cannot be used: named before any stepping, in --check and in a run
 px_cli_test(output_unwritable "output.directory = ./proc.: cannot write into it"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --output /proc)
