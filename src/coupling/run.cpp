@@ -186,6 +186,8 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   for (int layer = 0; layer < g.n(2); ++layer)
     header += fmt::format(",z{:.6g}", (layer + 0.5) * g.h(2));
   io::Series vcsv(comm, c.output.directory + "/voidage_layers.csv", first, header);
+  // probes.csv: every output.probe_every particle steps, the pressure of the last fluid step
+  io::ProbeSeries probes(comm, c, first, s);
   const std::int64_t diag_every = c.output.diagnostics_every > 0
                                       ? c.output.diagnostics_every
                                       : std::max<std::int64_t>(1, c.run.steps / 100);
@@ -199,7 +201,7 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   std::int64_t last_checkpoint = first;
   auto checkpoint = [&] {
     engine.flush_series(); // the rows up to this step are on disk before the checkpoint is
-    csv.flush(), vcsv.flush();
+    csv.flush(), vcsv.flush(), probes.flush();
     const auto info = io::write_checkpoint(comm, c, engine.decomposition(), engine.step_index(),
                                            engine.time(), &engine, &s);
     log.infof("checkpoint: {} ({:.3g} MB, {:.3f} s)", info.path, double(info.bytes) / 1e6,
@@ -248,6 +250,7 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
                 mom[2]);
       }
     }
+    if (q % c.output.probe_every == 0) probes.sample(q, engine.time(), s);
     if (frames && q % c.output.frames_every == 0)
       frames->write(q, engine.time(), &engine.particles(), &s);
     const auto due = clock.poll(q);
@@ -258,7 +261,7 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   fluid::RunOutcome out;
   out.stop_signal = stopped;
   out.loop_seconds = MPI_Wtime() - t0;
-  csv.flush(), vcsv.flush();
+  csv.flush(), vcsv.flush(), probes.flush();
   if (stopped) {
     log.warnf("stopped on signal {} after step {}: continue with --restart {}", stopped,
               engine.step_index(),

@@ -45,21 +45,7 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
                  "p_top,inflow,pressure_drop");
   // probes.csv: step 0, then every output.probe_every steps (docs/output.md); a restart keeps
   // the rows up to its step and appends
-  const io::Probes probes(c);
-  std::unique_ptr<io::Series> pcsv;
-  auto sample_probes = [&](std::int64_t q) {
-    if (!pcsv) return;
-    const std::vector<double> v = probes.sample(s); // collective
-    std::string line = fmt::format("{},{:.9g}", q, s.time());
-    for (double x : v) line += fmt::format(",{:.12g}", x);
-    pcsv->row("{}", line);
-  };
-  if (!c.output.probes.empty()) {
-    std::string header = "step,time";
-    for (const auto& p : c.output.probes) header += "," + p.name;
-    pcsv = std::make_unique<io::Series>(comm, c.output.directory + "/probes.csv", first, header);
-    if (!pcsv->resumed()) sample_probes(first);
-  }
+  io::ProbeSeries probes(comm, c, first, s);
   std::int64_t n = c.run.steps;
   const std::int64_t every =
       c.output.progress_every > 0 ? c.output.progress_every : std::max<std::int64_t>(1, n / 20);
@@ -77,7 +63,7 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
   double checkpoint_seconds = 0;
   auto checkpoint = [&](std::int64_t q) {
     csv.flush(); // the rows up to this step are on disk before the checkpoint is
-    if (pcsv) pcsv->flush();
+    probes.flush();
     const auto info = io::write_checkpoint(comm, c, dec, q, s.time(), nullptr, &s);
     log.infof("checkpoint: {} ({:.3g} MB, {:.3f} s)", info.path, double(info.bytes) / 1e6,
               info.seconds);
@@ -90,7 +76,7 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
   for (std::int64_t q = first + 1; q <= n; ++q) {
     const StepReport r = s.step(c.run.dt);
     if (frames && q % c.output.frames_every == 0) frames->write(q, s.time(), nullptr, &s);
-    if (q % c.output.probe_every == 0) sample_probes(q);
+    if (q % c.output.probe_every == 0) probes.sample(q, s.time(), s);
     simple_total += r.iterations;
     pits_total += r.pressure_ksp_its;
     // The row of this step comes before a checkpoint at it, so the checkpoint's rows are on disk
@@ -136,7 +122,7 @@ RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::strin
             n > first ? double(pits_total) / double(n - first) : 0.0);
   out.loop_seconds = loop;
   csv.flush();
-  if (pcsv) pcsv->flush();
+  probes.flush();
   return out;
 }
 

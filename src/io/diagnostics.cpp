@@ -2,6 +2,7 @@
 
 #include "px/fluid/access.hpp"
 #include "px/fluid/solver.hpp"
+#include "px/io/series.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -301,6 +302,30 @@ std::string profile_rows(std::int64_t step, double time, const LayerProfile& lp)
 }
 
 // ---- probes and pressure drop -----------------------------------------------------------------
+
+ProbeSeries::ProbeSeries(MPI_Comm comm, const config::Case& c, std::int64_t first,
+                         const fluid::Solver& s)
+    : probes_(c) {
+  if (c.output.probes.empty()) return;
+  std::string header = "step,time";
+  for (const auto& p : c.output.probes) header += "," + p.name;
+  series_ = std::make_unique<Series>(comm, c.output.directory + "/probes.csv", first, header);
+  if (!series_->resumed()) sample(first, s.time(), s);
+}
+
+ProbeSeries::~ProbeSeries() = default;
+
+void ProbeSeries::sample(std::int64_t q, double t, const fluid::Solver& s) {
+  if (!series_) return;
+  const std::vector<double> v = probes_.sample(s); // collective
+  std::string line = fmt::format("{},{:.9g}", q, t);
+  for (double x : v) line += fmt::format(",{:.12g}", x);
+  series_->row("{}", line);
+}
+
+void ProbeSeries::flush() {
+  if (series_) series_->flush();
+}
 
 double interpolate_pressure(const fluid::Solver& s, Vec local_pressure, const Vec3& x) {
   const auto& g = s.grid();

@@ -144,6 +144,13 @@ def main():
             print(f"FAIL {rel} at {np} rank(s): crashed\n{text[-3000:]}")
             ok = False
         outs.append(out)
+    for name in entry.get("files", []) if ok else []:
+        for o in outs:
+            path = os.path.join(o, name)
+            rows = len(open(path).read().splitlines()) if os.path.exists(path) else 0
+            if rows < (2 if name.endswith(".csv") else 1):
+                print(f"FAIL {rel}: {os.path.basename(o)} has no {name} with data ({rows} lines)")
+                ok = False
     if ok and expect == "ok":
         for line in compare(*outs):
             print("FAIL " + line)

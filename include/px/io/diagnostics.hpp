@@ -16,6 +16,7 @@
 #include <array>
 #include <cstdint>
 #include <cstdio>
+#include <memory>
 #include <mpi.h>
 #include <petscvec.h>
 #include <string>
@@ -26,6 +27,8 @@ class Solver;
 }
 
 namespace px::io {
+
+class Series;
 
 /// Bed summary of one evaluation (identical on every rank).
 struct BedSummary {
@@ -109,6 +112,23 @@ public:
 
 private:
   const config::Case& c_;
+};
+
+/// probes.csv of a fluid or coupled run (docs/output.md): `step,time,<probe name>...`, a row at
+/// the run's first step (unless a restart kept it) and whenever sample() is called. Nothing is
+/// opened when the case has no [[output.probe]]. Collective.
+class ProbeSeries {
+public:
+  ProbeSeries(MPI_Comm comm, const config::Case& c, std::int64_t first, const fluid::Solver& s);
+  ~ProbeSeries();
+  /// Sample the probes (collective) and write a row for step q at time t [s].
+  void sample(std::int64_t q, double t, const fluid::Solver& s);
+  void flush(); ///< collective; before checkpoints and at the end
+  bool enabled() const { return series_ != nullptr; }
+
+private:
+  Probes probes_;
+  std::unique_ptr<Series> series_;
 };
 
 /// Pressure at point x [m] from the cell-centre pressure (local rank only): valid on the rank
