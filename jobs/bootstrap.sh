@@ -39,7 +39,7 @@ if [ "$mode" = run ]; then
   out=$(pwd)/output/liquid-bed
   echo "== output in $out:"
   echo "   bed.png                      bed height and bed pressure drop against time"
-  echo "   diagnostics.csv, fluid_diagnostics.csv, voidage_layers.csv   time series (docs/output.md)"
+  echo "   diagnostics.csv, fluid_diagnostics.csv, voidage_layers.csv, probes.csv   time series (docs/output.md)"
   echo "   frames/*.h5 + liquid-bed.xdmf   particles and fluid fields, 30 frames (every 0.05 s)"
   echo "   ParaView: File > Open $out/liquid-bed.xdmf (reader 'Xdmf3 Reader S'), Apply;"
   echo "   particles: Glyph filter, Sphere, scale by 'radius' (factor 2); fluid: colour by voidage"
