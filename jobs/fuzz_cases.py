@@ -31,24 +31,7 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # the case of a particle-file trial (30 % of them): a 4 x 2 x 10 mm box around small-bed.data
-FILE_CASE = """[run]
-dt = 4e-6
-steps = 5
-[domain]
-size = [0.004, 0.002, 0.01]
-[[particles]]
-name = "glass"
-density = 2500.0
-diameter = 1.0e-3
-[contact.particle]
-kn = 1000.0
-restitution = 0.9
-friction = 0.3
-[[placement]]
-method = "file"
-format = "{fmt}"
-path = "{path}"
-"""
+FILE_CASE = os.path.join(ROOT, "cases", "tests", "file-bed.toml")
 VALUES = ["0", "-1", "1e300", "-1e300", "1e-300", "nan", "inf", "-inf", "9223372036854775807",
           "-9223372036854775808", "\"text\"", "[]", "[1, 2]", "true", "1e12", "0.5", "1e-12"]
 NUM = re.compile(r"(?<![\w.\"-])-?\d+(\.\d*)?([eE][-+]?\d+)?(?![\w.\"])")
@@ -150,7 +133,7 @@ def main():
     table = collections.Counter()
     kinds = collections.Counter()
     findings = 0
-    bed = os.path.join(ROOT, "cases", "tests", "small-bed.data")
+    bed = os.path.join(os.path.dirname(FILE_CASE), "small-bed.data")
     for trial in range(a.n):
         d = os.path.join(a.out, f"t{trial}")
         os.makedirs(d)
@@ -168,7 +151,8 @@ def main():
                 body, kd = mutate_particle_file(rng, pf, "csv" if fmt == "csv" else "data")
                 desc.append(kd)
                 open(pf, "w").write(body)
-            text = FILE_CASE.format(path=os.path.basename(pf), fmt=fmt)
+            text = open(FILE_CASE).read().replace('"lammps-data"', f'"{fmt}"').replace(
+                '"small-bed.data"', f'"{os.path.basename(pf)}"')
         else:
             src = rng.choice(cases)
             text = open(src).read()

@@ -14,6 +14,7 @@
 #include <fmt/format.h>
 #include <limits>
 #include <memory>
+#include <numbers>
 
 namespace px::coupling {
 
@@ -38,21 +39,19 @@ namespace {
 /// the known cause of this instability, and the setting that avoids it (fluid step <= tau_p/4).
 class Watchdog {
 public:
-  Watchdog(const config::Case& c, double particle_mass) {
+  /// particle_mass [kg], solid_volume [m^3]: of all particles at set-up.
+  Watchdog(const config::Case& c, double particle_mass, double solid_volume)
+      : mass_(particle_mass), solid_volume_(solid_volume) {
     const double g = c.run.gravity.norm(), H = c.domain.size[2];
     fall_ = std::sqrt(2 * g * H), eps_min_ = std::max(0.26, c.coupling.voidage_floor);
-    mass_ = particle_mass, area_ = c.domain.size[0] * c.domain.size[1], rho_ = c.fluid.density;
-    dp_ref_ = c.fluid.density * g * H + particle_mass * g / (c.domain.size[0] * c.domain.size[1]);
+    area_ = c.domain.size[0] * c.domain.size[1], rho_ = c.fluid.density;
+    dp_ref_ = rho_ * g * H + mass_ * g / area_;
     mu_ = c.fluid.viscosity, d_ = c.smallest_diameter();
-    double rho_p = 0;
-    for (const auto& t : c.types) rho_p = std::max(rho_p, t.density);
-    solid_volume_ = particle_mass / rho_p; // at least the particles' volume of the densest type
     tau_p_ = std::numeric_limits<double>::infinity();
     for (const auto& t : c.types) // Stokes relaxation time of the smallest particle
       tau_p_ = std::min(tau_p_, t.density * t.size.smallest() * t.size.smallest() /
                                     (18 * c.fluid.viscosity));
-    dt_fluid_ = c.coupling.dtratio * c.run.dt;
-    dtratio_ = c.coupling.dtratio;
+    dt_ = c.run.dt, dt_fluid_ = c.coupling.dtratio * c.run.dt;
   }
   /// ke: particle kinetic energy [J]; dp: inlet minus outlet pressure [Pa]; inflow: the inlet's
   /// mass flow now [kg/s] (the largest so far sets U_in). Same values on all ranks.
@@ -114,11 +113,11 @@ public:
   /// The fluid step <= tau_p / 4 (measured on a bed at solid fraction 0.45: tau_p / 4.5 stable,
   /// tau_p / 2.25 and longer unstable; cases/tests/stiff-suspension.toml), as a setting.
   std::string safe_setting() const {
-    const double dt = dt_fluid_ / dtratio_, want = tau_p_ / 4;
+    const double want = tau_p_ / 4;
     if (dt_fluid_ <= want)
       return "The fluid step is within tau_p / 4 already: look at the "
              "voidage floor and the drag law of the dense regions";
-    const double r = std::floor(want / dt);
+    const double r = std::floor(want / dt_);
     if (r >= 1)
       return fmt::format("Use a fluid step <= tau_p / 4 = {:.3g} s: coupling.dtratio <= {:.0f}",
                          want, r);
@@ -130,11 +129,11 @@ public:
   double tau_p() const { return tau_p_; }
 
 private:
-  double fall_ = 0, eps_min_ = 1, mass_ = 0, area_ = 1, rho_ = 1, u_in_ = 0, mu_ = 0, d_ = 1;
-  double solid_volume_ = 0;
-  double u_ref_ = 0, e_ref_ = 0, dp_ref_ = 0, tau_p_ = 0, dt_fluid_ = 0, ke_last_ = 0;
+  double mass_ = 0, solid_volume_ = 0;
+  double fall_ = 0, eps_min_ = 1, area_ = 1, rho_ = 1, u_in_ = 0, mu_ = 0, d_ = 1;
+  double u_ref_ = 0, e_ref_ = 0, dp_ref_ = 0, tau_p_ = 0, dt_ = 0, dt_fluid_ = 0, ke_last_ = 0;
   double dp_last_ = 0, change_last_ = 0;
-  int dtratio_ = 1, growing_ = 0, swinging_ = 0;
+  int growing_ = 0, swinging_ = 0;
   std::int64_t fluid_steps_ = 0;
 };
 
@@ -213,10 +212,13 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
   long simple_total = 0, fluid_steps = 0;
   // pressure_drop: inlet face to the outlet pressure, or to the top layer of a closed column
   const bool outlet = c.fluid.bc[5] == config::FaceBC::Outlet;
-  double mass = 0;
-  for (std::size_t i = 0; i < engine.particles().n_owned; ++i) mass += engine.particles().mass[i];
-  MPI_Allreduce(MPI_IN_PLACE, &mass, 1, MPI_DOUBLE, MPI_SUM, comm);
-  Watchdog watchdog(c, mass);
+  double solid[2] = {0, 0}; // particle mass [kg] and volume [m^3]
+  for (std::size_t i = 0; i < engine.particles().n_owned; ++i) {
+    const double r = engine.particles().radius[i];
+    solid[0] += engine.particles().mass[i], solid[1] += 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  }
+  MPI_Allreduce(MPI_IN_PLACE, solid, 2, MPI_DOUBLE, MPI_SUM, comm);
+  Watchdog watchdog(c, solid[0], solid[1]);
   if (watchdog.fluid_step_long())
     log.warnf("the fluid step {:.3g} s is longer than tau_p / 4 = {:.3g} s (Stokes relaxation time "
               "of the smallest particle): a dense region may turn unstable, which the coupling "
@@ -227,20 +229,20 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
     const std::int64_t q = engine.step_index();
     if (q % k.dtratio == 0) {
       cs.fluid_step();
-      const double pin = cs.inlet_pressure(); // collective
+      // collective, every fluid step: the watchdog's inputs, reused by the diagnostics row
+      const double pin = cs.inlet_pressure(), inflow = s.inflow();
+      const double pt = s.layer_mean_pressure(g.n(2) - 1);
       watchdog.check(q, engine.time(), kinetic_energy(comm, engine.particles()),
-                     pin - (outlet ? s.outlet_pressure() : s.layer_mean_pressure(g.n(2) - 1)),
-                     s.inflow());
+                     pin - (outlet ? s.outlet_pressure() : pt), inflow);
       const auto& rep = cs.last_exchange();
       simple_total += rep.fluid.iterations, ++fluid_steps;
       if (q % diag_every == 0 || q == c.run.steps) {
-        const double pb = s.layer_mean_pressure(0), pt = s.layer_mean_pressure(g.n(2) - 1);
+        const double pb = s.layer_mean_pressure(0);
         const std::vector<double> eps = cs.layer_voidage();
         std::string layers = fmt::format("{},{:.9g}", q, engine.time());
         for (double e : eps) layers += fmt::format(",{:.8g}", e);
         vcsv.row("{}", layers);
         const Vec3 mom = cs.fluid_momentum();
-        const double inflow = s.inflow(); // collective: evaluated on every rank
         csv.row("{},{:.9g},{},{},{:.6e},{:.6e},{:.6e},{},{:.10g},{:.10g},{:.10g},{:.6e},{:.10g},"
                 "{:.6g},{},{:.9e},{:.9e},{:.9e},{:.9e}",
                 q, engine.time(), s.step_count(), rep.fluid.iterations, rep.fluid.momentum_residual,

@@ -285,15 +285,13 @@ void check_memory(const config::Case& c, const grid::Decomposition& dec) {
   // Lattice fills are counted before anything is allocated; a count no rank of this job could
   // hold even if the particles spread evenly is refused (file placements hold what their file
   // holds and are read as they come).
+  // (a file placement's count is 0 until its file is read)
   double total = 0;
   std::size_t largest = 0;
-  for (std::size_t k = 0; k < c.placement.size(); ++k)
-    if (c.placement[k].method == config::PlacementMethod::Lattice) {
-      total += double(c.placement[k].count);
-      if (c.placement[k].count > c.placement[largest].count ||
-          c.placement[largest].method != config::PlacementMethod::Lattice)
-        largest = k;
-    }
+  for (std::size_t k = 0; k < c.placement.size(); ++k) {
+    total += double(c.placement[k].count);
+    if (c.placement[k].count > c.placement[largest].count) largest = k;
+  }
   if (total == 0) return;
   MPI_Comm node;
   MPI_Comm_split_type(dec.comm(), MPI_COMM_TYPE_SHARED, dec.rank(), MPI_INFO_NULL, &node);

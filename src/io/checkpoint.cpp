@@ -65,19 +65,17 @@ hid_t h5id(hid_t id, const std::string& what) {
 /// The HDF5 error stack of the last failed call, innermost last ("; "-joined), e.g. "...;
 /// MPI_File_write_at_all failed; No space left on device".
 std::string h5_error_text() {
-  std::string out;
-  static thread_local int n; // entries taken in this walk
-  n = 0;
+  // the three innermost entries: where the failure was detected, and its first callers
+  std::vector<std::string> entries;
   H5Ewalk2(
       H5E_DEFAULT, H5E_WALK_UPWARD,
       [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
-        auto& o = *static_cast<std::string*>(data);
-        // the three innermost entries: where the failure was detected, and its first callers
-        if (e->desc && *e->desc && n < 3) o += std::string(o.empty() ? "" : "; ") + e->desc, ++n;
+        auto& v = *static_cast<std::vector<std::string>*>(data);
+        if (e->desc && *e->desc && v.size() < 3) v.emplace_back(e->desc);
         return 0;
       },
-      &out);
-  return out;
+      &entries);
+  return fmt::format("{}", fmt::join(entries, "; "));
 }
 
 /// Free bytes on the file system that holds `path` (-1 if unknown).
@@ -210,34 +208,31 @@ template <class F> std::string attempt(F&& f) {
 }
 } // namespace
 
-void CheckpointWriter::attr(const std::string& name, std::int64_t v) {
+void CheckpointWriter::scalar_attr(const std::string& name, std::int64_t file_type,
+                                   std::int64_t mem_type, const void* v) {
   agree(attempt([&] {
-    const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
+    const hid_t sp = h5id(H5Screate(H5S_SCALAR), "space");
     const hid_t a =
-        h5id(H5Acreate2(file_, name.c_str(), H5T_STD_I64LE, s, H5P_DEFAULT, H5P_DEFAULT), name);
-    h5check(H5Awrite(a, H5T_NATIVE_INT64, &v), name);
-    H5Aclose(a), H5Sclose(s);
+        h5id(H5Acreate2(file_, name.c_str(), file_type, sp, H5P_DEFAULT, H5P_DEFAULT), name);
+    h5check(H5Awrite(a, mem_type, v), name);
+    H5Aclose(a), H5Sclose(sp);
   }));
+}
+void CheckpointWriter::attr(const std::string& name, std::int64_t v) {
+  scalar_attr(name, H5T_STD_I64LE, H5T_NATIVE_INT64, &v);
 }
 void CheckpointWriter::attr(const std::string& name, double v) {
-  agree(attempt([&] {
-    const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
-    const hid_t a =
-        h5id(H5Acreate2(file_, name.c_str(), H5T_IEEE_F64LE, s, H5P_DEFAULT, H5P_DEFAULT), name);
-    h5check(H5Awrite(a, H5T_NATIVE_DOUBLE, &v), name);
-    H5Aclose(a), H5Sclose(s);
-  }));
+  scalar_attr(name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &v);
 }
 void CheckpointWriter::attr(const std::string& name, const std::string& v) {
+  hid_t t = -1;
   agree(attempt([&] {
-    const hid_t t = h5id(H5Tcopy(H5T_C_S1), "string type");
+    t = h5id(H5Tcopy(H5T_C_S1), "string type");
     h5check(H5Tset_size(t, std::max<std::size_t>(1, v.size())), "string size");
-    const hid_t s = h5id(H5Screate(H5S_SCALAR), "space");
-    const hid_t a = h5id(H5Acreate2(file_, name.c_str(), t, s, H5P_DEFAULT, H5P_DEFAULT), name);
-    std::string padded = v.empty() ? std::string(1, '\0') : v;
-    h5check(H5Awrite(a, t, padded.data()), name);
-    H5Aclose(a), H5Sclose(s), H5Tclose(t);
   }));
+  const std::string padded = v.empty() ? std::string(1, '\0') : v;
+  scalar_attr(name, t, t, padded.data());
+  H5Tclose(t);
 }
 
 namespace {

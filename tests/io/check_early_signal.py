@@ -13,17 +13,12 @@ import subprocess
 import sys
 import time
 
+from checks import check, finish  # tests/io/checks.py
+
 mpiexec, exe, src, work = sys.argv[1:5]
 case = os.path.join(src, "cases", "tests", "signal-gas.toml")
 out = os.path.join(work, "early")
 shutil.rmtree(out, ignore_errors=True)
-failures = []
-
-
-def check(ok, what):
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
 
 
 def ranks_of(parent):
@@ -79,4 +74,4 @@ r = subprocess.run([*cmd, "--restart", "latest", "--set", "run.steps=200"], capt
                    text=True)
 check(r.returncode == 0 and "restart:" in r.stdout,
       f"--restart latest continues to the end (rc {r.returncode})")
-sys.exit(1 if failures else 0)
+finish()

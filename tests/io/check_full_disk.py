@@ -11,15 +11,10 @@ import shutil
 import subprocess
 import sys
 
+from checks import check, finish  # tests/io/checks.py
+
 mpiexec, exe, src, work = sys.argv[1:5]
 case = os.path.join(src, "cases", "tests", "frames-dem.toml")
-failures = []
-
-
-def check(ok, what):
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
 
 
 for np in (1, 2):
@@ -55,4 +50,4 @@ for np in (1, 2):
     check(steps == sorted(set(steps)) and steps[-1] == 30,
           f"{np} rank(s): diagnostics.csv continues without gaps or repeats ({len(rows)} -> "
           f"{len(steps) + 1} lines)")
-sys.exit(1 if failures else 0)
+finish()

@@ -18,15 +18,10 @@ import zlib
 import h5py
 import numpy as np
 
+from checks import check, finish  # tests/io/checks.py
+
 mpiexec, exe, src, work = sys.argv[1:5]
 case = os.path.join(src, "cases", "tests", "frames-dem.toml")
-failures = []
-
-
-def check(ok, what):
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
 
 
 def reseal(path):
@@ -90,4 +85,4 @@ for name, edit, want in (("type counts", edit_type_count, "per-rank counts disag
     check(r.returncode == 2 and want in text and text.count("input error") == 1,
           f"{name}: refused with exit 2 and one message naming it (rc {r.returncode})\n"
           + (text[-1500:] if r.returncode != 2 or want not in text else ""))
-sys.exit(1 if failures else 0)
+finish()

@@ -48,6 +48,9 @@ private:
   /// Collective: every rank passes what failed locally ("" if nothing); if any rank failed, all
   /// throw the same OutputError (file, cause, free space) and the destructor removes the .tmp.
   void agree(const std::string& mine);
+  /// A scalar root attribute of HDF5 types file_type / mem_type (hid_t), agreed on.
+  void scalar_attr(const std::string& name, std::int64_t file_type, std::int64_t mem_type,
+                   const void* v);
   void write_slab(const std::string& name, std::int64_t mem, const void* data, std::uint64_t start,
                   std::uint64_t n, std::uint64_t total);
   MPI_Comm comm_;
