@@ -11,6 +11,7 @@ endif()
 option(PX_NATIVE "Optimise for the build machine (-march=native); OFF for portable binaries or valgrind" ON)
 option(PX_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(PX_BUILD_TESTS "Build the test suite" ON)
+option(PX_LONG_TESTS "Also register the long validation tier (label long, minutes per test)" OFF)
 
 set(PX_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
 if(PX_NATIVE)
@@ -77,6 +78,7 @@ add_library(px
   src/dem/placement.cpp
   src/dem/engine.cpp
   src/dem/engine_checkpoint.cpp
+  src/dem/field_io.cpp
   src/fluid/access.cpp
   src/fluid/inlet.cpp
   src/fluid/solver.cpp

@@ -53,16 +53,16 @@ def timed_cmd(d, np, exe_args):
     return ["mpirun", "--bind-to", "core", "-np", str(np), "sh", "-c", inner]
 
 
-def run_px(a, size, np, rep):
-    d = os.path.join(a.out, f"px_{size}_np{np}_r{rep}")
+def run_px(a, size, np, rep, exe=None, code="px-hpc"):
+    d = os.path.join(a.out, f"{code}_{size}_np{np}_r{rep}")
     shutil.rmtree(d, ignore_errors=True)
     os.makedirs(d)
     case = os.path.join(ROOT, "cases", "bench", f"dem-bed-{size}.toml")
-    out = sh(timed_cmd(d, np, [a.px, case, "--output", d]))
+    out = sh(timed_cmd(d, np, [exe or a.px, case, "--output", d]))
     open(os.path.join(d, "out.txt"), "w").write(out)
     n, steps = SIZES[size][2], SIZES[size][1]
     loop = float(re.search(r"in ([0-9.]+) s loop time", out).group(1))
-    r = dict(code="px-hpc", size=size, np=np, rep=rep, loop_s=loop, psps=n * steps / loop,
+    r = dict(code=code, size=size, np=np, rep=rep, loop_s=loop, psps=n * steps / loop,
              Z=float(re.search(r"contacts/particle ([0-9.]+)", out).group(1)),
              ztop=float(re.search(r"top centre ([0-9.e+-]+) m", out).group(1)),
              ekp=float(re.search(r"translational ([0-9.e+-]+) J/particle", out).group(1)),
@@ -144,6 +144,8 @@ def main():
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--liggghts-reps", type=int, default=1)
     p.add_argument("--px", default=os.path.join(ROOT, "build", "px-hpc"))
+    p.add_argument("--px-before", default="", help="a second px-hpc binary (e.g. the previous "
+                   "main): every pair becomes before, px, LAMMPS, and a before/after table is added")
     p.add_argument("--callgrind-px", default="", help="px-hpc built with -DPX_NATIVE=OFF (valgrind "
                    "3.19 cannot run AVX-512 code); empty: skip instruction counts")
     p.add_argument("--out", default=os.path.join(ROOT, "build", "bench"))
@@ -169,8 +171,13 @@ def main():
     for s in sizes:
         for np in [int(x) for x in a.ranks.split(",")]:
             for rep in range(1, a.reps + 1):
-                for code in ("px-hpc", "lammps"):
-                    r = run_px(a, s, np, rep) if code == "px-hpc" else run_peer(a, "lammps", s, np, rep)
+                for code in (("px-before",) if a.px_before else ()) + ("px-hpc", "lammps"):
+                    if code == "px-before":
+                        r = run_px(a, s, np, rep, os.path.abspath(a.px_before), code)
+                    elif code == "px-hpc":
+                        r = run_px(a, s, np, rep)
+                    else:
+                        r = run_peer(a, "lammps", s, np, rep)
                     runs.append(r)
                     print(f"[{code} {s} np={np} rep={rep}] {r['psps'] / 1e6:.3f} M particle-steps/s, "
                           f"Z {r['Z']:.4f}, ztop {r['ztop']:.6g}, ekp {r['ekp']:.4g}, rebuilds {r['rebuilds']}",
@@ -217,6 +224,22 @@ def main():
                 f"{'yes' if valid else 'NO'} | " + " / ".join(f"{ph.get(k, 0):.1f}" for k in
                 ["neighbour search", "contacts", "walls", "integration", "communication"]) + " |")
     extra = {}
+    if a.px_before:
+        lines.append("\nBefore/after (the same bed, the three codes alternating; paired ratios, median (min-max)):\n")
+        lines.append("| N | ranks | before M/s | after M/s | before/LAMMPS | after/LAMMPS | after/before | RSS before / after [MiB] |")
+        lines.append("|" + "---|" * 8)
+        def paired(x, y):
+            x, y = sorted(x, key=lambda r: r["rep"]), sorted(y, key=lambda r: r["rep"])
+            q = [u["psps"] / v["psps"] for u, v in zip(x, y)]
+            return f"{med(q):.3f} ({min(q):.3f}-{max(q):.3f})"
+        for s in sizes:
+            for np in [int(x) for x in a.ranks.split(",")]:
+                sel = lambda c: [r for r in runs if r["code"] == c and r["size"] == s and r["np"] == np]
+                b, px, lm = sel("px-before"), sel("px-hpc"), sel("lammps")
+                lines.append(f"| {s} | {np} | {med([r['psps'] for r in b]) / 1e6:.2f} | "
+                             f"{med([r['psps'] for r in px]) / 1e6:.2f} | {paired(b, lm)} | {paired(px, lm)} | "
+                             f"{paired(px, b)} | {med([r['rss_mib'] for r in b]):.1f} / "
+                             f"{med([r['rss_mib'] for r in px]):.1f} |")
     one = {r["size"]: r for r in rows if r["np"] == 1}
     if "25k" in one and "400k" in one:
         for code, idx in (("px-hpc", 0), ("LAMMPS", 1)):

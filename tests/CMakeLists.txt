@@ -14,26 +14,43 @@ add_test(NAME unit COMMAND px_unit_tests)
 set_tests_properties(unit PROPERTIES LABELS unit TIMEOUT 120 ENVIRONMENT "${PX_TEST_ENV}")
 
 # ---- MPI tests: any rank count; registered at 1, 2 and 3 ranks -------------------------------
+# SHARDS n splits the binary's tests into n CTest tests (gtest sharding: every rank of a run
+# gets the same shard), so no single CTest test runs past the 90 s budget of the suite.
 function(px_mpi_test name)
-  cmake_parse_arguments(A "" "TIMEOUT;LABEL" "SOURCES;RANKS" ${ARGN})
+  cmake_parse_arguments(A "" "TIMEOUT;LABEL;SHARDS" "SOURCES;RANKS" ${ARGN})
+  if(NOT A_SHARDS)
+    set(A_SHARDS 1)
+  endif()
   add_executable(${name} ${A_SOURCES} unit/mpi_main.cpp)
   target_link_libraries(${name} PRIVATE px GTest::gtest)
   target_compile_options(${name} PRIVATE ${PX_WARNINGS})
-  target_compile_definitions(${name} PRIVATE PX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(${name} PRIVATE PX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                           PX_BINARY_DIR="${CMAKE_BINARY_DIR}")
   foreach(np ${A_RANKS})
     set(extra "")
     if(np GREATER 2)
       set(extra "--oversubscribe")
     endif()
-    add_test(NAME ${name}_np${np}
-             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} ${extra}
-                     ${MPIEXEC_PREFLAGS} $<TARGET_FILE:${name}> ${MPIEXEC_POSTFLAGS})
-    set_tests_properties(${name}_np${np} PROPERTIES PROCESSORS ${np} TIMEOUT ${A_TIMEOUT}
-                         LABELS "${A_LABEL};np${np}" ENVIRONMENT "${PX_TEST_ENV}")
+    math(EXPR last "${A_SHARDS} - 1")
+    foreach(shard RANGE ${last})
+      set(tname ${name}_np${np})
+      set(env "${PX_TEST_ENV}")
+      if(A_SHARDS GREATER 1)
+        set(tname ${name}_np${np}_${shard})
+        list(APPEND env "GTEST_TOTAL_SHARDS=${A_SHARDS}" "GTEST_SHARD_INDEX=${shard}")
+      endif()
+      add_test(NAME ${tname}
+               COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} ${extra}
+                       ${MPIEXEC_PREFLAGS} $<TARGET_FILE:${name}> ${MPIEXEC_POSTFLAGS})
+      set_tests_properties(${tname} PROPERTIES PROCESSORS ${np} TIMEOUT ${A_TIMEOUT}
+                           LABELS "${A_LABEL};np${np}" ENVIRONMENT "${env}")
+    endforeach()
   endforeach()
 endfunction()
 
 px_mpi_test(px_parallel_tests SOURCES mpi/test_parallel.cpp RANKS 1 2 3 TIMEOUT 600 LABEL mpi)
+# the particle field table: every field through every communication and restart path
+px_mpi_test(px_field_tests SOURCES mpi/test_fields.cpp RANKS 1 2 3 TIMEOUT 120 LABEL mpi)
 px_mpi_test(px_diagnostics_tests SOURCES mpi/test_diagnostics.cpp RANKS 1 2 3 TIMEOUT 300
             LABEL mpi)
 px_mpi_test(px_verification_tests SOURCES verification/test_dem_physics.cpp RANKS 1 2
@@ -50,6 +67,16 @@ endfunction()
 px_cli_test(help "--check" --help)
 px_cli_test(version "PETSc 3\\.18" --version)
 px_cli_test(check "largest safe dt.*OK" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check)
+# frame fields come from the particle field table: a coupled run's drag rate is not a field of a
+# particle-only case (refused by --check, naming the key and the allowed fields); a coupled case
+# takes it
+px_cli_test(output_field_of_other_model
+            "output.particle_fields has 'drag_rate', which is not an optional particle field of this case; allowed: mass, force, torque"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check
+            --set "output.particle_fields=[\"drag_rate\"]")
+px_cli_test(output_field_coupled "OK"
+            ${PROJECT_SOURCE_DIR}/cases/verification/homogeneous-bed.toml --check
+            --set "output.particle_fields=[\"drag_rate\", \"force\"]")
 px_cli_test(timeline_check "timeline   \\[0\\] gravity_x: from 0 .*m/s\\^2 over the event.*OK"
             ${PROJECT_SOURCE_DIR}/cases/examples/timeline-gravity.toml --check)
 px_cli_test(misspelt_key "densty.*did you mean 'density'" ${bad}/bad-misspelt-key.toml --check)
@@ -73,7 +100,7 @@ px_cli_test(petsc_options "Option left: name:-my_petsc_flag value: 3"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --set run.end_time=4e-5 --output
             ${CMAKE_BINARY_DIR}/cli-out -my_petsc_flag 3 -options_left)
 set_tests_properties(cli_petsc_options PROPERTIES FAIL_REGULAR_EXPRESSION "input error|MPI_ABORT|Segmentation")
-px_mpi_test(px_fluid_tests SOURCES verification/test_fluid.cpp RANKS 1 2 TIMEOUT 600
+px_mpi_test(px_fluid_tests SOURCES verification/test_fluid.cpp RANKS 1 2 TIMEOUT 600 SHARDS 3
             LABEL verification)
 
 # ---- fluid: command line, PETSc options and case-file errors ----------------------------------
@@ -120,7 +147,7 @@ set_tests_properties(io_frames_h5py PROPERTIES PROCESSORS 2 TIMEOUT 300 LABELS "
                      ENVIRONMENT "${PX_TEST_ENV}" FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
 
 # ---- checkpoint/restart: bit-for-bit continuation, other rank counts, damaged files ----------
-px_mpi_test(px_restart_tests SOURCES mpi/test_restart.cpp RANKS 1 2 TIMEOUT 600 LABEL io)
+px_mpi_test(px_restart_tests SOURCES mpi/test_restart.cpp RANKS 1 2 TIMEOUT 600 SHARDS 2 LABEL io)
 # SIGUSR1 / SIGTERM sent to mpiexec mid-run: a usable checkpoint, identical continuation
 add_test(NAME io_signal_restart
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_signal.py
@@ -176,10 +203,17 @@ px_cli_test(top_exit_needs_open_top "domain.top_exit.*applies to an open top onl
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check
             --set "domain.top_exit=\"remove\"")
 # ---- two-way coupled solver: conservation, stiff and extreme cases (issue 4) ------------------
-px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 LABEL coupling)
+px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 SHARDS 3
+            LABEL coupling)
 # validation cases 6a-6c of issue 4 at 2 ranks: jobs/validate.py runs px-hpc on the case file and
-# fails when an error exceeds its tolerance (docs/validation.md); the records land in the build
-foreach(v 6a 6b 6c)
+# fails when an error exceeds its tolerance (docs/validation.md); the records land in the build.
+# 6b and 6c take 85-100 s each on 2 cores: they are the long tier (label "long", registered with
+# -DPX_LONG_TESTS=ON; jobs/long_tests.sh builds and runs that tier).
+set(PX_VALIDATIONS 6a)
+if(PX_LONG_TESTS)
+  list(APPEND PX_VALIDATIONS 6b 6c)
+endif()
+foreach(v ${PX_VALIDATIONS})
   add_test(NAME validation_${v}
            COMMAND ${PX_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/jobs/validate.py run ${v} --np 2
                    --check --exe $<TARGET_FILE:px-hpc> --mpiexec ${MPIEXEC_EXECUTABLE}
@@ -187,6 +221,9 @@ foreach(v 6a 6b 6c)
   set_tests_properties(validation_${v} PROPERTIES PROCESSORS 2 TIMEOUT 600
                        LABELS "validation;np2" ENVIRONMENT "${PX_TEST_ENV}"
                        FAIL_REGULAR_EXPRESSION "FAIL |Traceback")
+  if(NOT v STREQUAL "6a")
+    set_tests_properties(validation_${v} PROPERTIES LABELS "validation;long;np2")
+  endif()
 endforeach()
 # the evaluators behind docs/validation.md (6d reference, 6e surface-velocity fit) on known inputs
 add_test(NAME validate_evaluators

@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
       fluid.initialize();
       px::config::Case both = dem; // the frame layout of a coupled run: particles and fields
       both.fluid = flu.fluid;
-      px::io::FrameWriter w(comm, both);
+      px::io::FrameWriter w(comm, both, &engine.particles());
       w.set_fsync(true);
       std::vector<double> t;
       std::uintmax_t bytes = 0;

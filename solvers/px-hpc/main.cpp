@@ -51,6 +51,8 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       px::grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
       if (c.ntypes() > 0) {
         px::dem::ParticleStore store;
+        px::dem::declare_fields(c, store); // the enabled models' fields: output names too
+        px::dem::check_output_fields(c, store);
         const auto n = px::dem::place_particles(c, dec, store);
         log.infof("placement  {} particles in all", n);
       }
@@ -106,7 +108,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     const std::int64_t first = engine.step_index();
     std::unique_ptr<px::io::FrameWriter> frames;
     if (c.output.frames_every > 0) {
-      frames = std::make_unique<px::io::FrameWriter>(comm, c);
+      frames = std::make_unique<px::io::FrameWriter>(comm, c, &engine.particles());
       frames->resume(first > 0 ? first : -1); // from step 0: an earlier run's frames go
       if (first == 0)
         frames->write(engine.step_index(), engine.time(), &engine.particles(), nullptr);

@@ -412,16 +412,10 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     c.output.frames_every = t.integer("frames_every", 0, Range::nonnegative());
     c.output.float32 = t.choice("precision", "float32", {"float32", "float64"}) == "float32";
     if (t.has("particle_fields")) {
-      const std::vector<std::string> allowed = {"force", "torque", "mass"};
+      // the names are checked against the particle field table when the particles are set up
+      // (dem::check_output_fields, also by --check): the table knows the enabled models' fields
       c.output.particle_fields = t.strings("particle_fields");
       for (const auto& f : c.output.particle_fields) {
-        if (std::find(allowed.begin(), allowed.end(), f) == allowed.end()) {
-          const std::string near = nearest(f, allowed);
-          t.fail("particle_fields",
-                 fmt::format("has '{}', which is not an optional particle field{}; allowed: "
-                             "force, torque, mass",
-                             f, near.empty() ? "" : fmt::format(" (did you mean '{}'?)", near)));
-        }
         if (std::count(c.output.particle_fields.begin(), c.output.particle_fields.end(), f) > 1)
           t.fail("particle_fields", fmt::format("lists '{}' twice", f));
       }

@@ -192,7 +192,7 @@ fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
                                       : std::max<std::int64_t>(1, c.run.steps / 100);
   std::unique_ptr<io::FrameWriter> frames;
   if (c.output.frames_every > 0) {
-    frames = std::make_unique<io::FrameWriter>(comm, c);
+    frames = std::make_unique<io::FrameWriter>(comm, c, &engine.particles());
     frames->resume(first > 0 ? first : -1);
     if (first == 0) frames->write(0, 0.0, &engine.particles(), &s);
   }

@@ -35,11 +35,28 @@ const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
                                    "the bottom wall z = 0", "the top wall z = H"};
 } // namespace
 
+void declare_fields(const config::Case& c, ParticleStore& p) {
+  if (c.run.integrator == Integrator::AdamsBashforth2) declare_ab2_history(p);
+  if (c.coupling.enabled) declare_drag_state(p);
+}
+
+void check_output_fields(const config::Case& c, const ParticleStore& p) {
+  std::vector<std::string> optional;
+  for (const Field& f : p.fields())
+    if (!f.spec.output.empty() && !f.spec.output_always) optional.push_back(f.spec.output);
+  for (const auto& name : c.output.particle_fields)
+    if (std::find(optional.begin(), optional.end(), name) == optional.end())
+      throw InputError(fmt::format("{}: output.particle_fields has '{}', which is not an optional "
+                                   "particle field of this case; allowed: {}",
+                                   c.file, name, fmt::join(optional, ", ")));
+}
+
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
-      p_(c.run.integrator == Integrator::AdamsBashforth2, c.coupling.enabled),
       laws_(c.contact, c.ntypes()) {
   MPI_Comm_rank(comm, &rank_);
+  declare_fields(c, p_);
+  check_output_fields(c, p_);
   active_wall_[0] = active_wall_[1] = !c.domain.periodic[0];
   active_wall_[2] = active_wall_[3] = !c.domain.periodic[1];
   active_wall_[4] = true;
@@ -705,14 +722,39 @@ void Engine::flush_series() {
 }
 
 void Engine::write_state_csv(const std::string& path) const {
+  // the columns: the fields with state_csv, in table order (a Vec3 "v" is vx, vy, vz; a
+  // position x, y, z)
+  std::vector<const Field*> cols;
+  for (const Field& f : p_.fields())
+    if (f.spec.state_csv) cols.push_back(&f);
   std::string buf;
-  if (rank_ == 0) buf = "id,type,x,y,z,vx,vy,vz,wx,wy,wz,radius,mass\n";
-  for (std::size_t i = 0; i < p_.n_owned; ++i)
-    buf += fmt::format("{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},"
-                       "{:.17g},{:.17g},{:.17g}\n",
-                       p_.id[i], p_.type[i], p_.x[i][0], p_.x[i][1], p_.x[i][2], p_.v[i][0],
-                       p_.v[i][1], p_.v[i][2], p_.w[i][0], p_.w[i][1], p_.w[i][2], p_.radius[i],
-                       p_.mass[i]);
+  if (rank_ == 0) {
+    std::vector<std::string> head;
+    for (const Field* f : cols) {
+      if (f->components() == 1)
+        head.push_back(f->spec.name);
+      else
+        for (const char* k : {"x", "y", "z"})
+          head.push_back(f->spec.position ? std::string(k) : f->spec.name + k);
+    }
+    buf = fmt::format("{}\n", fmt::join(head, ","));
+  }
+  for (std::size_t i = 0; i < p_.n_owned; ++i) {
+    for (std::size_t q = 0; q < cols.size(); ++q) {
+      if (q) buf += ',';
+      with_array(*cols[q], [&](const auto& a) {
+        using T = typename std::remove_cvref_t<decltype(a)>::value_type;
+        if constexpr (std::is_same_v<T, Vec3>)
+          fmt::format_to(std::back_inserter(buf), "{:.17g},{:.17g},{:.17g}", a[i][0], a[i][1],
+                         a[i][2]);
+        else if constexpr (std::is_same_v<T, double>)
+          fmt::format_to(std::back_inserter(buf), "{:.17g}", a[i]);
+        else
+          fmt::format_to(std::back_inserter(buf), "{}", a[i]);
+      });
+    }
+    buf += '\n';
+  }
   long long len = static_cast<long long>(buf.size()), off = 0;
   MPI_Exscan(&len, &off, 1, MPI_LONG_LONG, MPI_SUM, comm_);
   if (rank_ == 0) off = 0;

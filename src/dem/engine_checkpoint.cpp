@@ -1,6 +1,7 @@
 /// Engine::save / Engine::restore: the particle part of a checkpoint (io/checkpoint.hpp).
 #include "px/core/error.hpp"
 #include "px/dem/engine.hpp"
+#include "px/dem/field_io.hpp"
 #include "px/io/checkpoint.hpp"
 
 #include <algorithm>
@@ -23,28 +24,7 @@ void Engine::save(io::CheckpointWriter& w) const {
   const std::size_t n = p_.n_owned;
   w.attr("dem.step", step_);
   w.attr("dem.n_global", n_global_);
-  w.block("dem/id", p_.id.data(), n);
-  w.block("dem/type", p_.type.data(), n);
-  w.block("dem/radius", p_.radius.data(), n);
-  w.block("dem/mass", p_.mass.data(), n);
-  w.block("dem/inv_mass", p_.inv_mass.data(), n);
-  w.block("dem/inv_inertia", p_.inv_inertia.data(), n);
-  const std::pair<const char*, const std::vector<Vec3>*> vecs[] = {
-      {"x", &p_.x}, {"v", &p_.v}, {"w", &p_.w}, {"f", &p_.f}, {"t", &p_.t}, {"x0", &p_.x0}};
-  for (const auto& [name, v] : vecs) w.block(fmt::format("dem/{}", name), flat(*v), n, 3);
-  if (p_.ab2()) {
-    const std::pair<const char*, const std::vector<Vec3>*> hist[] = {{"a_prev", &p_.a_prev},
-                                                                     {"v_prev", &p_.v_prev},
-                                                                     {"alpha_prev", &p_.alpha_prev},
-                                                                     {"w_prev", &p_.w_prev}};
-    for (const auto& [name, v] : hist) w.block(fmt::format("dem/{}", name), flat(*v), n, 3);
-  }
-  if (p_.fluid()) { // drag state of a coupled run
-    const std::pair<const char*, const std::vector<Vec3>*> fl[] = {
-        {"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}};
-    for (const auto& [name, v] : fl) w.block(fmt::format("dem/{}", name), flat(*v), n, 3);
-    w.block("dem/fl_k", p_.fl_k.data(), n);
-  }
+  write_fields(w, p_); // every checkpointed field of the table
   // lists of this layout, slot by slot
   w.block("dem/pair_i", pairs_.i);
   w.block("dem/pair_j", pairs_.j);
@@ -99,15 +79,7 @@ void Engine::save(io::CheckpointWriter& w) const {
 bool Engine::restore(const io::CheckpointReader& r) {
   dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, derived_.ghost_cutoff);
   ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, derived_.ghost_cutoff);
-  if (r.has("dem/fl_k") != p_.fluid())
-    throw InputError(fmt::format("restart file {}: it was written by a {} run, this case is {}",
-                                 r.path(), p_.fluid() ? "particle-only" : "coupled",
-                                 p_.fluid() ? "coupled" : "particle-only"));
-  if (r.has("dem/a_prev") != p_.ab2())
-    throw InputError(fmt::format("restart file {}: it was written with {} Adams-Bashforth "
-                                 "history, this case's integrator is {}",
-                                 r.path(), p_.ab2() ? "no" : "an",
-                                 config::name(c_.run.integrator)));
+  check_fields(r, p_); // the same models on both sides
   step_ = r.attr_int("dem.step");
   n_global_ = r.attr_int("dem.n_global");
   exited_ = 0, exited_mass_ = 0;
@@ -152,39 +124,8 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
                         r.path(), me, got, what, want);
     return got == want;
   };
-  r.read_block("dem/id", me, 1, p_.id);
-  const std::size_t n = p_.id.size();
-  p_.n_owned = n, p_.n_ghost = 0;
-  p_.ensure_capacity(n);
-  r.read_block("dem/type", me, 1, p_.type);
-  need("dem/type", p_.type.size(), n);
-  for (const auto& [name, v] : std::vector<std::pair<const char*, std::vector<double>*>>{
-           {"dem/radius", &p_.radius},
-           {"dem/mass", &p_.mass},
-           {"dem/inv_mass", &p_.inv_mass},
-           {"dem/inv_inertia", &p_.inv_inertia}}) {
-    r.read_block(name, me, 1, *v);
-    need(name, v->size(), n);
-  }
-  p_.resize(n);
-  std::vector<std::pair<const char*, std::vector<Vec3>*>> vecs = {
-      {"x", &p_.x}, {"v", &p_.v}, {"w", &p_.w}, {"f", &p_.f}, {"t", &p_.t}, {"x0", &p_.x0}};
-  if (p_.ab2())
-    vecs.insert(vecs.end(), {{"a_prev", &p_.a_prev},
-                             {"v_prev", &p_.v_prev},
-                             {"alpha_prev", &p_.alpha_prev},
-                             {"w_prev", &p_.w_prev}});
-  if (p_.fluid()) {
-    vecs.insert(
-        vecs.end(),
-        {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
-    r.read_block("dem/fl_k", me, 1, d);
-    if (need("dem/fl_k", d.size(), n)) std::copy(d.begin(), d.end(), p_.fl_k.begin());
-  }
-  for (const auto& [name, v] : vecs) {
-    r.read_block(fmt::format("dem/{}", name), me, 3, d);
-    if (need(name, d.size(), 3 * n)) unflat(d, *v, 0, n);
-  }
+  err = read_fields_exact(r, me, p_);
+  const std::size_t n = p_.n_owned;
   if (const std::string e = first_error(comm_, err); !e.empty()) throw InputError(e);
   std::vector<std::int64_t> counts, ghost_id;
   std::vector<std::uint32_t> idx;
@@ -247,60 +188,9 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
   // lies in its cells: nothing is gathered, memory stays one chunk above the owned particles.
   const std::int64_t total = n_global_;
   constexpr std::int64_t kChunk = 1 << 16;
-  std::vector<std::int64_t> id;
-  std::vector<std::int32_t> type;
-  std::vector<double> x, buf;
-  std::vector<std::size_t> keep;
-  p_.n_owned = 0, p_.n_ghost = 0;
-  std::vector<std::pair<const char*, std::vector<Vec3>*>> vecs = {
-      {"v", &p_.v}, {"w", &p_.w}, {"f", &p_.f}, {"t", &p_.t}, {"x0", &p_.x0}};
-  if (p_.ab2())
-    vecs.insert(vecs.end(), {{"a_prev", &p_.a_prev},
-                             {"v_prev", &p_.v_prev},
-                             {"alpha_prev", &p_.alpha_prev},
-                             {"w_prev", &p_.w_prev}});
-  std::vector<std::pair<const char*, std::vector<double>*>> scal = {
-      {"radius", &p_.radius},
-      {"mass", &p_.mass},
-      {"inv_mass", &p_.inv_mass},
-      {"inv_inertia", &p_.inv_inertia}};
-  if (p_.fluid()) {
-    vecs.insert(
-        vecs.end(),
-        {{"fl_v0", &p_.fl_v0}, {"fl_a0", &p_.fl_a0}, {"fl_ku", &p_.fl_ku}, {"fl_j", &p_.fl_j}});
-    scal.push_back({"fl_k", &p_.fl_k});
-  }
-  for (std::int64_t a = 0; a < total; a += kChunk) {
-    const std::int64_t m = std::min(kChunk, total - a);
-    r.read("dem/x", a, m, 3, x);
-    keep.clear();
-    for (std::int64_t q = 0; q < m; ++q)
-      if (dec_->owner(Vec3(x[3 * q], x[3 * q + 1], x[3 * q + 2])) == dec_->rank())
-        keep.push_back(std::size_t(q));
-    const std::size_t first = p_.n_owned, k = keep.size();
-    p_.ensure_capacity(first + k);
-    p_.resize(first + k);
-    p_.n_owned = first + k;
-    for (std::size_t q = 0; q < k; ++q) {
-      const std::size_t s = keep[q];
-      p_.x[first + q] = Vec3(x[3 * s], x[3 * s + 1], x[3 * s + 2]);
-    }
-    r.read("dem/id", a, m, 1, id);
-    r.read("dem/type", a, m, 1, type);
-    for (std::size_t q = 0; q < k; ++q)
-      p_.id[first + q] = id[keep[q]], p_.type[first + q] = type[keep[q]];
-    for (const auto& [name, v] : scal) {
-      r.read(fmt::format("dem/{}", name), a, m, 1, buf);
-      for (std::size_t q = 0; q < k; ++q) (*v)[first + q] = buf[keep[q]];
-    }
-    for (const auto& [name, v] : vecs) {
-      r.read(fmt::format("dem/{}", name), a, m, 3, buf);
-      for (std::size_t q = 0; q < k; ++q) {
-        const std::size_t s = keep[q];
-        (*v)[first + q] = Vec3(buf[3 * s], buf[3 * s + 1], buf[3 * s + 2]);
-      }
-    }
-  }
+  std::vector<double> buf;
+  read_fields_portable(r, total, [&](const Vec3& x) { return dec_->owner(x) == dec_->rank(); },
+                       p_);
   // Contact history by ids: keep the entries that name an owned particle.
   std::vector<std::int64_t> owned(p_.id.begin(), p_.id.begin() + std::ptrdiff_t(p_.n_owned));
   std::sort(owned.begin(), owned.end());

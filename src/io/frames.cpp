@@ -108,12 +108,23 @@ const char* mode_name(H5D_mpio_actual_io_mode_t m) {
 
 } // namespace
 
-FrameWriter::FrameWriter(MPI_Comm comm, const config::Case& c) : comm_(comm), c_(c) {
+FrameWriter::FrameWriter(MPI_Comm comm, const config::Case& c, const dem::ParticleStore* p)
+    : comm_(comm), c_(c) {
   MPI_Comm_rank(comm, &rank_);
   dir_ = c.output.directory;
   cells_ = c.domain.cells;
   has_fluid_ = c.fluid.enabled;
   has_particles_ = c.ntypes() > 0;
+  if (has_particles_ && !p)
+    throw std::logic_error("FrameWriter: a case with particles needs the particle store");
+  if (p) { // the table's output fields: the fixed ones, density, then the case's choice
+    for (const dem::Field& f : p->fields())
+      if (!f.spec.output.empty() && f.spec.output_always) columns_.push_back({&f});
+    columns_.push_back({nullptr});
+    for (const auto& name : c.output.particle_fields)
+      for (const dem::Field& f : p->fields())
+        if (f.spec.output == name) columns_.push_back({&f});
+  }
   agreed(comm, dir_ + "/frames", [&] {
     if (rank_ == 0) std::filesystem::create_directories(dir_ + "/frames");
   });
@@ -159,42 +170,45 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
       const std::vector<hsize_t> d1{hsize_t(n_global)}, s1{hsize_t(offset)}, c1{hsize_t(n)};
       const std::vector<hsize_t> d3{hsize_t(n_global), 3}, s3{hsize_t(offset), 0},
           c3{hsize_t(n), 3};
-      write_block(comm_, tmp, *g, "id", H5T_STD_I64LE, H5T_NATIVE_INT64, d1, s1, c1, p->id.data(),
-                  *dxpl);
-      H5D_mpio_actual_io_mode_t mode;
-      H5Pget_mpio_actual_io_mode(*dxpl, &mode);
-      io_mode_ = mode_name(mode);
-      write_block(comm_, tmp, *g, "type", H5T_STD_I32LE, H5T_NATIVE_INT32, d1, s1, c1,
-                  p->type.data(), *dxpl);
-      for (const auto& [field, vec] :
-           {std::pair{"position", &p->x}, {"velocity", &p->v}, {"omega", &p->w}}) {
-        buf_d_.resize(3 * std::size_t(n));
-        for (std::int64_t i = 0; i < n; ++i)
-          for (int k = 0; k < 3; ++k) buf_d_[3 * i + k] = (*vec)[i][k];
-        write_block(comm_, tmp, *g, field, real_file, real_mem, d3, s3, c3,
-                    reals(buf_d_.data(), buf_d_.size()), *dxpl);
-      }
-      write_block(comm_, tmp, *g, "radius", real_file, real_mem, d1, s1, c1,
-                  reals(p->radius.data(), n), *dxpl);
-      buf_d_.resize(std::size_t(n));
-      for (std::int64_t i = 0; i < n; ++i) {
-        const double r = p->radius[i];
-        buf_d_[i] = p->mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
-      }
-      write_block(comm_, tmp, *g, "density", real_file, real_mem, d1, s1, c1,
-                  reals(buf_d_.data(), n), *dxpl);
-      for (const auto& field : c_.output.particle_fields) { // optional, in the case's order
-        if (field == "mass") {
-          write_block(comm_, tmp, *g, "mass", real_file, real_mem, d1, s1, c1,
-                      reals(p->mass.data(), n), *dxpl);
+      bool first = true;
+      for (const Column& col : columns_) {
+        if (!col.field) { // density: derived from mass and radius
+          buf_d_.resize(std::size_t(n));
+          for (std::int64_t i = 0; i < n; ++i) {
+            const double r = p->radius[i];
+            buf_d_[i] = p->mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
+          }
+          write_block(comm_, tmp, *g, "density", real_file, real_mem, d1, s1, c1,
+                      reals(buf_d_.data(), std::size_t(n)), *dxpl);
           continue;
         }
-        const auto& vec = field == "force" ? p->f : p->t;
-        buf_d_.resize(3 * std::size_t(n));
-        for (std::int64_t i = 0; i < n; ++i)
-          for (int k = 0; k < 3; ++k) buf_d_[3 * i + k] = vec[i][k];
-        write_block(comm_, tmp, *g, field.c_str(), real_file, real_mem, d3, s3, c3,
-                    reals(buf_d_.data(), buf_d_.size()), *dxpl);
+        const dem::Field& fl = *col.field;
+        const char* ds = fl.spec.output.c_str();
+        const void* data = dem::field_bytes(fl, 0);
+        switch (fl.type) {
+        case dem::FieldType::Int64:
+          write_block(comm_, tmp, *g, ds, H5T_STD_I64LE, H5T_NATIVE_INT64, d1, s1, c1, data,
+                      *dxpl);
+          break;
+        case dem::FieldType::Int32:
+          write_block(comm_, tmp, *g, ds, H5T_STD_I32LE, H5T_NATIVE_INT32, d1, s1, c1, data,
+                      *dxpl);
+          break;
+        case dem::FieldType::Real:
+          write_block(comm_, tmp, *g, ds, real_file, real_mem, d1, s1, c1,
+                      reals(static_cast<const double*>(data), std::size_t(n)), *dxpl);
+          break;
+        case dem::FieldType::Vec3:
+          write_block(comm_, tmp, *g, ds, real_file, real_mem, d3, s3, c3,
+                      reals(static_cast<const double*>(data), 3 * std::size_t(n)), *dxpl);
+          break;
+        }
+        if (first) { // the mode HDF5 chose for the first dataset
+          H5D_mpio_actual_io_mode_t mode;
+          H5Pget_mpio_actual_io_mode(*dxpl, &mode);
+          io_mode_ = mode_name(mode);
+          first = false;
+        }
       }
     }
     if (f) {
@@ -306,25 +320,22 @@ void FrameWriter::write_xdmf() const {
                  "NumberType=\"Float\" Precision=\"{}\" Format=\"HDF\">{}:/particles/position"
                  "</DataItem></Geometry>\n",
                  fr.time, n, n, prec, fr.file);
-      // one floating-point particle attribute: a vector (N x 3) or a scalar (N)
-      auto attribute = [&](const std::string& v, bool vector) {
+      for (const Column& col : columns_) {
+        const dem::Field* f = col.field;
+        if (f && f->spec.position) continue; // the geometry
+        const std::string name = f ? f->spec.output : "density";
+        const bool vector = f && f->type == dem::FieldType::Vec3;
+        const bool integer =
+            f && (f->type == dem::FieldType::Int64 || f->type == dem::FieldType::Int32);
+        const char* precision = integer ? (f->type == dem::FieldType::Int64 ? "8" : "4") : prec;
         fmt::print(out,
                    "  <Attribute Name=\"{0}\" AttributeType=\"{4}\" Center=\"Node\"><DataItem "
-                   "Dimensions=\"{1}{5}\" NumberType=\"Float\" Precision=\"{2}\" "
+                   "Dimensions=\"{1}{5}\" NumberType=\"{6}\" Precision=\"{2}\" "
                    "Format=\"HDF\">{3}:/particles/{0}</DataItem></Attribute>\n",
-                   v, n, prec, fr.file, vector ? "Vector" : "Scalar", vector ? " 3" : "");
-      };
-      attribute("velocity", true), attribute("omega", true);
-      for (const auto& v : c_.output.particle_fields) attribute(v, v != "mass");
-      attribute("radius", false), attribute("density", false);
-      fmt::print(out,
-                 "  <Attribute Name=\"id\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem "
-                 "Dimensions=\"{0}\" NumberType=\"Int\" Precision=\"8\" Format=\"HDF\">"
-                 "{1}:/particles/id</DataItem></Attribute>\n"
-                 "  <Attribute Name=\"type\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem "
-                 "Dimensions=\"{0}\" NumberType=\"Int\" Precision=\"4\" Format=\"HDF\">"
-                 "{1}:/particles/type</DataItem></Attribute>\n </Grid>\n",
-                 n, fr.file);
+                   name, n, precision, fr.file, vector ? "Vector" : "Scalar", vector ? " 3" : "",
+                   integer ? "Int" : "Float");
+      }
+      fmt::print(out, " </Grid>\n");
     }
     fmt::print(out, "</Grid>\n");
   }

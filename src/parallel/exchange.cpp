@@ -77,6 +77,7 @@ ParticleExchange::ParticleExchange(const grid::Decomposition& dec, double cutoff
   std::sort(neighbours_.begin(), neighbours_.end());
   neighbours_.erase(std::unique(neighbours_.begin(), neighbours_.end()), neighbours_.end());
   sbuf_.resize(ch_.size()), rbuf_.resize(ch_.size());
+  cbuf_s_.resize(ch_.size()), cbuf_r_.resize(ch_.size());
   mbuf_s_.resize(neighbours_.size()), mbuf_r_.resize(neighbours_.size());
 }
 
@@ -110,6 +111,9 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
   p.n_ghost = 0; // ghosts are rebuilt after migration
   for (auto& b : mbuf_s_) b.clear();
   keep_.clear();
+  moving_.clear();
+  for (const dem::Field& f : p.fields())
+    if (f.spec.migrate) moving_.push_back(&f);
   std::size_t sent = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const int o = dest[i];
@@ -119,15 +123,13 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
       continue;
     }
     auto it = std::lower_bound(neighbours_.begin(), neighbours_.end(), o);
-    Packer pk{mbuf_s_[it - neighbours_.begin()]};
-    pk.put(p.id[i]), pk.put(p.type[i]), pk.put(p.radius[i]), pk.put(p.mass[i]);
-    pk.put(p.inv_mass[i]), pk.put(p.inv_inertia[i]);
-    pk.put(p.x[i]), pk.put(p.v[i]), pk.put(p.w[i]), pk.put(p.f[i]), pk.put(p.t[i]);
-    if (p.ab2())
-      pk.put(p.a_prev[i]), pk.put(p.v_prev[i]), pk.put(p.alpha_prev[i]), pk.put(p.w_prev[i]);
-    if (p.fluid())
-      pk.put(p.fl_v0[i]), pk.put(p.fl_a0[i]), pk.put(p.fl_k[i]), pk.put(p.fl_ku[i]),
-          pk.put(p.fl_j[i]);
+    auto& b = mbuf_s_[std::size_t(it - neighbours_.begin())];
+    for (const dem::Field* f : moving_) {
+      const std::size_t at = b.size(), nb = f->bytes();
+      b.resize(at + nb);
+      std::memcpy(b.data() + at, dem::field_bytes(*f, i), nb);
+    }
+    Packer pk{b};
     const std::int64_t hb = hist.offset[i], he = hist.offset[i + 1];
     pk.put(std::int64_t(he - hb));
     for (auto q = hb; q < he; ++q) pk.put(hist.partner[q]), pk.put(hist.shear[q]);
@@ -178,35 +180,37 @@ std::size_t ParticleExchange::migrate(dem::ParticleStore& p, dem::HistoryRows& h
   }
   MPI_Waitall(int(req.size()), req.data(), MPI_STATUSES_IGNORE);
 
-  std::size_t incoming = 0; // bytes -> upper bound on particles: reserve once, no doubling
-  for (std::size_t k = 0; k < nn; ++k) incoming += mbuf_r_[k].size();
-  p.ensure_capacity(p.n_owned + incoming / (sizeof(std::int64_t) + 4 + 4 * 8 + 15 * 8));
+  // Count the arriving particles (records are the migrating fields, then the history rows),
+  // make room once, then unpack in buffer order.
+  const std::size_t record = p.migrate_bytes();
+  std::size_t arriving = 0;
+  for (std::size_t k = 0; k < nn; ++k)
+    for (const char *b = mbuf_r_[k].data(), *end = b + mbuf_r_[k].size(); b < end; ++arriving) {
+      std::int64_t nh = 0;
+      std::memcpy(&nh, b + record, sizeof nh);
+      b += record + sizeof nh + std::size_t(nh) * (sizeof(std::int64_t) + sizeof(Vec3));
+    }
+  const std::size_t first = p.n_owned;
+  p.ensure_capacity(first + arriving);
+  p.resize(first + arriving);
+  std::size_t i = first;
   for (std::size_t k = 0; k < nn; ++k) {
     Unpacker u{mbuf_r_[k].data()};
     const char* end = mbuf_r_[k].data() + mbuf_r_[k].size();
-    while (u.p < end) {
-      const std::size_t i = p.n_owned;
-      p.resize(i + 1);
-      p.id[i] = u.get<std::int64_t>(), p.type[i] = u.get<std::int32_t>();
-      p.radius[i] = u.get<double>(), p.mass[i] = u.get<double>();
-      p.inv_mass[i] = u.get<double>(), p.inv_inertia[i] = u.get<double>();
-      p.x[i] = u.vec(), p.v[i] = u.vec(), p.w[i] = u.vec(), p.f[i] = u.vec(), p.t[i] = u.vec();
-      if (p.ab2())
-        p.a_prev[i] = u.vec(), p.v_prev[i] = u.vec(), p.alpha_prev[i] = u.vec(),
-        p.w_prev[i] = u.vec();
-      if (p.fluid())
-        p.fl_v0[i] = u.vec(), p.fl_a0[i] = u.vec(), p.fl_k[i] = u.get<double>(),
-        p.fl_ku[i] = u.vec(), p.fl_j[i] = u.vec();
+    for (; u.p < end; ++i) {
+      for (const dem::Field* f : moving_) {
+        std::memcpy(dem::field_bytes(*f, i), u.p, f->bytes());
+        u.p += f->bytes();
+      }
       const auto nh = u.get<std::int64_t>();
       for (std::int64_t h = 0; h < nh; ++h) {
         hist.partner.push_back(u.get<std::int64_t>());
         hist.shear.push_back(u.vec());
       }
       hist.offset.push_back(std::int64_t(hist.partner.size()));
-      ++p.n_owned;
     }
   }
-  p.resize(p.n_owned);
+  p.n_owned = i;
   return sent;
 }
 
@@ -298,49 +302,70 @@ void ParticleExchange::send_ghosts(dem::ParticleStore& p) {
   p.ensure_capacity(n + total);
   p.resize(n + total);
   p.n_ghost = total;
-  // static data: id, type, radius, mass as doubles (ids < 2^53 are exact in a double)
-  constexpr int kStatic = 4;
+  // fields a ghost gets when it is made, as raw bytes, field after field
+  setup_.clear(), refresh_.clear(), summed_.clear();
+  std::size_t record = 0;
+  for (const dem::Field& f : p.fields()) {
+    if (f.spec.ghost == dem::GhostPolicy::AtSetup) setup_.push_back(&f), record += f.bytes();
+    if (f.spec.ghost == dem::GhostPolicy::EveryStep) refresh_.push_back(&f);
+    if (f.spec.ghost == dem::GhostPolicy::SumBack) summed_.push_back(&f);
+  }
   req.clear();
   for (std::size_t c = 0; c < ch_.size(); ++c) {
     if (ch_[c].recv_rank < 0 || !ch_[c].recv_count) continue;
-    rbuf_[c].resize(kStatic * ch_[c].recv_count);
+    cbuf_r_[c].resize(record * ch_[c].recv_count);
     req.emplace_back();
-    MPI_Irecv(rbuf_[c].data(), int(rbuf_[c].size()), MPI_DOUBLE, ch_[c].recv_rank,
+    MPI_Irecv(cbuf_r_[c].data(), int(cbuf_r_[c].size()), MPI_BYTE, ch_[c].recv_rank,
               kTagData + int(c), comm, &req.back());
   }
   for (std::size_t c = 0; c < ch_.size(); ++c) {
     if (ch_[c].send_rank < 0 || ch_[c].send_idx.empty()) continue;
-    auto& b = sbuf_[c];
-    b.clear();
-    for (std::uint32_t i : ch_[c].send_idx)
-      b.push_back(double(p.id[i])), b.push_back(p.type[i]), b.push_back(p.radius[i]),
-          b.push_back(p.mass[i]);
+    auto& b = cbuf_s_[c];
+    b.resize(record * ch_[c].send_idx.size());
+    char* o = b.data();
+    for (const dem::Field* f : setup_) {
+      const std::size_t nb = f->bytes();
+      for (std::uint32_t i : ch_[c].send_idx) std::memcpy(o, dem::field_bytes(*f, i), nb), o += nb;
+    }
     req.emplace_back();
-    MPI_Isend(b.data(), int(b.size()), MPI_DOUBLE, ch_[c].send_rank, kTagData + int(c), comm,
+    MPI_Isend(b.data(), int(b.size()), MPI_BYTE, ch_[c].send_rank, kTagData + int(c), comm,
               &req.back());
   }
   MPI_Waitall(int(req.size()), req.data(), MPI_STATUSES_IGNORE);
   for (std::size_t c = 0; c < ch_.size(); ++c) {
-    for (std::size_t k = 0; k < ch_[c].recv_count; ++k) {
-      const std::size_t g = ch_[c].recv_start + k;
-      const double* s = rbuf_[c].data() + kStatic * k;
-      p.id[g] = std::int64_t(s[0]), p.type[g] = std::int32_t(s[1]);
-      p.radius[g] = s[2], p.mass[g] = s[3];
-      p.inv_mass[g] = 1.0 / s[3];
-      p.inv_inertia[g] = 1.0 / (0.4 * s[3] * s[2] * s[2]);
+    const char* s = cbuf_r_[c].data();
+    for (const dem::Field* f : setup_) {
+      const std::size_t nb = f->bytes();
+      char* dst = dem::field_bytes(*f, ch_[c].recv_start);
+      std::memcpy(dst, s, nb * ch_[c].recv_count);
+      s += nb * ch_[c].recv_count;
     }
   }
   forward(p);
 }
 
+namespace {
+/// Doubles per particle of the given real fields.
+std::size_t reals(const std::vector<const dem::Field*>& fs) {
+  std::size_t k = 0;
+  for (const dem::Field* f : fs) k += std::size_t(f->components());
+  return k;
+}
+const double* reals_of(const dem::Field& f) {
+  return reinterpret_cast<const double*>(dem::field_bytes(f, 0));
+}
+double* reals_of_mut(const dem::Field& f) { return reinterpret_cast<double*>(dem::field_bytes(f, 0)); }
+} // namespace
+
 void ParticleExchange::forward(dem::ParticleStore& p) {
+  (void)p; // the fields are reached through the table (refresh_, made by send_ghosts)
   MPI_Comm comm = dec_.comm();
-  constexpr int kDyn = 9;
+  const std::size_t per = reals(refresh_);
   MPI_Request req[52];
   int nr = 0;
   for (std::size_t c = 0; c < ch_.size(); ++c) {
     if (ch_[c].recv_rank < 0 || !ch_[c].recv_count) continue;
-    rbuf_[c].resize(kDyn * ch_[c].recv_count);
+    rbuf_[c].resize(per * ch_[c].recv_count);
     MPI_Irecv(rbuf_[c].data(), int(rbuf_[c].size()), MPI_DOUBLE, ch_[c].recv_rank,
               kTagData + 100 + int(c), comm, &req[nr++]);
   }
@@ -348,14 +373,19 @@ void ParticleExchange::forward(dem::ParticleStore& p) {
     const Channel& ch = ch_[c];
     if (ch.send_rank < 0 || ch.send_idx.empty()) continue;
     auto& b = sbuf_[c];
-    b.resize(kDyn * ch.send_idx.size());
+    b.resize(per * ch.send_idx.size());
     double* o = b.data();
-    for (std::uint32_t i : ch.send_idx) {
-      const Vec3 xs = p.x[i] + ch.shift;
-      o[0] = xs[0], o[1] = xs[1], o[2] = xs[2];
-      o[3] = p.v[i][0], o[4] = p.v[i][1], o[5] = p.v[i][2];
-      o[6] = p.w[i][0], o[7] = p.w[i][1], o[8] = p.w[i][2];
-      o += kDyn;
+    for (const dem::Field* f : refresh_) { // field after field
+      const double* a = reals_of(*f);
+      if (f->components() == 1) {
+        for (std::uint32_t i : ch.send_idx) *o++ = a[i];
+      } else if (f->spec.position) {
+        for (std::uint32_t i : ch.send_idx)
+          for (int k = 0; k < 3; ++k) *o++ = a[3 * i + std::size_t(k)] + ch.shift[k];
+      } else {
+        for (std::uint32_t i : ch.send_idx)
+          for (int k = 0; k < 3; ++k) *o++ = a[3 * i + std::size_t(k)];
+      }
     }
     MPI_Isend(b.data(), int(b.size()), MPI_DOUBLE, ch.send_rank, kTagData + 100 + int(c), comm,
               &req[nr++]);
@@ -363,11 +393,51 @@ void ParticleExchange::forward(dem::ParticleStore& p) {
   MPI_Waitall(nr, req, MPI_STATUSES_IGNORE);
   for (std::size_t c = 0; c < ch_.size(); ++c) {
     const double* s = rbuf_[c].data();
-    for (std::size_t k = 0; k < ch_[c].recv_count; ++k, s += kDyn) {
-      const std::size_t g = ch_[c].recv_start + k;
-      p.x[g] = Vec3(s[0], s[1], s[2]);
-      p.v[g] = Vec3(s[3], s[4], s[5]);
-      p.w[g] = Vec3(s[6], s[7], s[8]);
+    for (const dem::Field* f : refresh_) {
+      const std::size_t m = std::size_t(f->components()) * ch_[c].recv_count;
+      std::copy(s, s + m, reals_of_mut(*f) + std::size_t(f->components()) * ch_[c].recv_start);
+      s += m;
+    }
+  }
+}
+
+void ParticleExchange::reverse(dem::ParticleStore& p) {
+  (void)p;
+  if (summed_.empty()) return;
+  MPI_Comm comm = dec_.comm();
+  const std::size_t per = reals(summed_);
+  MPI_Request req[52];
+  int nr = 0;
+  // the ghosts of channel c came from its recv_rank: their values go back there, and the values
+  // of this rank's particles sent on channel c come back from its send_rank
+  for (std::size_t c = 0; c < ch_.size(); ++c) {
+    if (ch_[c].send_rank < 0 || ch_[c].send_idx.empty()) continue;
+    sbuf_[c].resize(per * ch_[c].send_idx.size());
+    MPI_Irecv(sbuf_[c].data(), int(sbuf_[c].size()), MPI_DOUBLE, ch_[c].send_rank,
+              kTagData + 200 + int(c), comm, &req[nr++]);
+  }
+  for (std::size_t c = 0; c < ch_.size(); ++c) {
+    if (ch_[c].recv_rank < 0 || !ch_[c].recv_count) continue;
+    auto& b = rbuf_[c];
+    b.resize(per * ch_[c].recv_count);
+    double* o = b.data();
+    for (const dem::Field* f : summed_) {
+      const std::size_t m = std::size_t(f->components()) * ch_[c].recv_count;
+      const double* a = reals_of(*f) + std::size_t(f->components()) * ch_[c].recv_start;
+      o = std::copy(a, a + m, o);
+    }
+    MPI_Isend(b.data(), int(b.size()), MPI_DOUBLE, ch_[c].recv_rank, kTagData + 200 + int(c),
+              comm, &req[nr++]);
+  }
+  MPI_Waitall(nr, req, MPI_STATUSES_IGNORE);
+  for (std::size_t c = 0; c < ch_.size(); ++c) { // fixed channel order: a canonical sum
+    if (ch_[c].send_rank < 0 || ch_[c].send_idx.empty()) continue;
+    const double* s = sbuf_[c].data();
+    for (const dem::Field* f : summed_) {
+      double* a = reals_of_mut(*f);
+      const std::size_t nc = std::size_t(f->components());
+      for (std::uint32_t i : ch_[c].send_idx)
+        for (std::size_t k = 0; k < nc; ++k) a[nc * i + k] += *s++;
     }
   }
 }

@@ -40,6 +40,12 @@ public:
                         Vec3* fp) = 0;
 };
 
+/// Declare the fields of the models this case enables (integrator history, drag state).
+void declare_fields(const config::Case& c, ParticleStore& p);
+/// output.particle_fields against the optional output fields of the store's table; throws
+/// InputError naming the key, the value and what is allowed.
+void check_output_fields(const config::Case& c, const ParticleStore& p);
+
 /// Global scalars of the particle state (collective to compute).
 struct Stats {
   std::int64_t n = 0;              ///< particles

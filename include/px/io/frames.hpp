@@ -3,7 +3,8 @@
 /// plus an XDMF index so ParaView opens the time series. One file per frame,
 /// `<output>/frames/frame_<step>.h5`, written under a temporary name and renamed after the
 /// collective close. Layout (docs/output.md):
-///   /particles/{id, type, position, velocity, omega, radius, density}   (N, N x 3)
+///   /particles/{id, type, position, velocity, omega, radius, density, and the output fields
+///               the case names}   (N, N x 3): the particle field table's output fields
 ///   /fluid/{voidage, pressure, velocity}   (nz, ny, nx[, 3]), cell centres
 /// with attributes step and time on the root group. No rank gathers anything: each writes its
 /// own hyperslab, and a rank without particles selects nothing but still takes part.
@@ -23,7 +24,9 @@ namespace px::io {
 
 class FrameWriter {
 public:
-  FrameWriter(MPI_Comm comm, const config::Case& c);
+  /// `p`: the particle store of a case with particles (its field table sets the particle
+  /// datasets: the output fields with output_always, density, then output.particle_fields).
+  FrameWriter(MPI_Comm comm, const config::Case& c, const dem::ParticleStore* p = nullptr);
   /// After each frame, fsync the file (rank 0) so the timing covers the disk, not the page
   /// cache (benchmarks; checkpoints).
   void set_fsync(bool on) { fsync_ = on; }
@@ -48,6 +51,10 @@ private:
     std::int64_t particles;
   };
   void write_xdmf() const;
+  struct Column {
+    const dem::Field* field; ///< nullptr: density (mass over volume)
+  };
+  std::vector<Column> columns_;
   MPI_Comm comm_;
   int rank_ = 0;
   const config::Case& c_;

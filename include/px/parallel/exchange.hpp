@@ -2,7 +2,8 @@
 /// \file Particle communication between the blocks of a Decomposition: migration of owned
 /// particles to their new owner (with contact and integrator history), creation of ghost
 /// particles within the cutoff of a block face (26 neighbour channels, periodic images with a
-/// shift, also on one rank), and the per-step refresh of ghost positions and velocities.
+/// shift, also on one rank), and the per-step refresh of ghost fields; which fields travel is
+/// the store's field table (dem/particles.hpp), never a list here.
 /// Message order and receive order are fixed by the channel list, so no result depends on
 /// message arrival order.
 #include "px/dem/particles.hpp"
@@ -28,8 +29,13 @@ public:
   std::size_t migrate(dem::ParticleStore& p, dem::HistoryRows& hist, const std::vector<int>& dest);
   /// Rebuild the ghost lists and append ghosts (clears old ghosts).
   void build_ghosts(dem::ParticleStore& p);
-  /// Refresh positions, velocities and angular velocities of all ghosts.
+  /// Refresh the fields with ghost policy EveryStep (positions with the periodic image shift,
+  /// velocities, angular velocities) of all ghosts.
   void forward(dem::ParticleStore& p);
+  /// Add the ghosts' values of the fields with ghost policy SumBack onto their owners, channel
+  /// after channel in a fixed order (the same sum on any message timing). Does nothing without
+  /// such a field.
+  void reverse(dem::ParticleStore& p);
   /// The ghost send lists of the last build, channel after channel (checkpoints).
   void ghost_lists(std::vector<std::int64_t>& counts, std::vector<std::uint32_t>& idx) const;
   /// Recreate the ghosts from stored send lists (restart on the same layout): the same ghosts
@@ -53,7 +59,9 @@ private:
   std::vector<Channel> ch_;
   std::vector<int> neighbours_; ///< unique ranks of all channels (not self), sorted
   std::vector<std::vector<double>> sbuf_, rbuf_;
-  std::vector<std::vector<char>> mbuf_s_, mbuf_r_;
+  std::vector<std::vector<char>> mbuf_s_, mbuf_r_, cbuf_s_, cbuf_r_;
+  /// The store's fields by policy, listed at each ghost build / migration (not per step).
+  std::vector<const dem::Field*> moving_, setup_, refresh_, summed_;
   std::vector<std::uint32_t> keep_;
 };
 
