@@ -82,18 +82,18 @@ add_library(px
   src/fluid/access.cpp
   src/fluid/inlet.cpp
   src/fluid/solver.cpp
-  src/fluid/run.cpp
   src/fluid/checkpoint.cpp
   src/coupling/drag.cpp
   src/coupling/voidage.cpp
   src/coupling/sampler.cpp
   src/coupling/coupled.cpp
-  src/coupling/run.cpp
+  src/coupling/watchdog.cpp
   src/io/frames.cpp
   src/io/checkpoint.cpp
   src/io/restart.cpp
   src/io/series.cpp
   src/io/diagnostics.cpp
+  src/run/driver.cpp
 )
 target_include_directories(px PUBLIC include ${CMAKE_BINARY_DIR}/generated)
 target_compile_options(px PRIVATE ${PX_WARNINGS})

@@ -68,7 +68,7 @@ def main():
             log = run(cmd)
             done = re.search(r"fluid steps of (\d+) particles in ([\d.]+) s: ([\d.e+]+) particle-steps/s", log)
             cost = re.search(r"particles \(DEM \+ fluid forces\) ([\d.]+) s, voidage and exchange "
-                             r"([\d.]+) s, fluid ([\d.]+) s, other \(output, diagnostics\) "
+                             r"([\d.]+) s, fluid ([\d.]+) s, other \([^)]*\) "
                              r"(-?[\d.]+) s", log)
             rows.append([float(done.group(2)), float(done.group(3))] +
                         [float(cost.group(k)) for k in range(1, 5)])

@@ -53,8 +53,9 @@ int main(int argc, char** argv) {
       dem.output.directory = outdir;
       px::dem::Engine engine(comm, dem, true);
       engine.setup();
-      engine.run(steps);
-      const double step_s = engine.loop_seconds() / steps;
+      const double t0 = MPI_Wtime();
+      for (int q = 0; q < steps; ++q) engine.step();
+      const double step_s = (MPI_Wtime() - t0) / steps;
       const auto d = px::config::derive(flu);
       px::grid::Decomposition dec(comm, flu.domain, dem.ranks, d.ghost_cutoff);
       px::fluid::Solver fluid(comm, flu, dec);

@@ -10,7 +10,7 @@
 #include "px/dem/placement.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/grid/staggered.hpp"
-#include "px/io/frames.hpp"
+#include "px/run/driver.hpp"
 #include "px/io/restart.hpp"
 #include "px/io/series.hpp"
 #include "px/timeline/timeline.hpp"
@@ -75,96 +75,21 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     log.info(px::about());
     for (const auto& w : timeline_warnings) log.warn(w);
     if (c.fluid.enabled) px::fluid::check_solver_types(comm, c.fluid); // before any set-up
-    if (c.fluid.enabled && !c.coupling.enabled) {
-      const auto r = px::fluid::run_fluid_case(comm, c, restart);
-      return r.stop_signal ? px::kExitStopped : px::kExitOk;
+    if (px::run::kind_of(c) != px::run::Kind::Fluid) {
+      if (c.run.dt > d.dt_max)
+        log.warnf("run.dt = {} s is above t_c/{} = {:.4g} s ({}): running only because "
+                  "run.allow_unsafe_dt = true",
+                  c.run.dt, d.min_steps_per_contact, d.dt_max, px::config::name(c.run.integrator));
+      else if (c.run.dt > d.dt_warn)
+        log.warnf("run.dt = {} s gives only {:.1f} steps per contact (t_c = {:.4g} s, set by {}); "
+                  "{} or more are recommended for {}",
+                  c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter,
+                  2 * d.min_steps_per_contact, px::config::name(c.run.integrator));
     }
-    if (c.run.dt > d.dt_max)
-      log.warnf("run.dt = {} s is above t_c/{} = {:.4g} s ({}): running only because "
-                "run.allow_unsafe_dt = true",
-                c.run.dt, d.min_steps_per_contact, d.dt_max, px::config::name(c.run.integrator));
-    else if (c.run.dt > d.dt_warn)
-      log.warnf("run.dt = {} s gives only {:.1f} steps per contact (t_c = {:.4g} s, set by {}); "
-                "{} or more are recommended for {}",
-                c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter,
-                2 * d.min_steps_per_contact, px::config::name(c.run.integrator));
-    if (c.coupling.enabled) {
-      const auto r = px::coupling::run_coupled_case(comm, c, restart);
-      return r.stop_signal ? px::kExitStopped : px::kExitOk;
-    }
-    px::dem::Engine engine(comm, c);
-    if (restart.empty()) {
-      engine.setup();
-    } else {
-      const auto r = px::io::open_restart(comm, c, restart);
-      const bool exact = engine.restore(*r);
-      log.infof("restart: {} at step {} (t = {:.9g} s), written by {} rank(s): {}", r->path(),
-                engine.step_index(), engine.time(), r->attr_int("ranks"),
-                exact ? "same layout, storage order, lists and ghosts read back (the run continues "
-                        "bit for bit)"
-                      : "other layout, particles sent to their owners, lists rebuilt, contact "
-                        "history matched by particle ids");
-    }
-    const std::int64_t first = engine.step_index();
-    std::unique_ptr<px::io::FrameWriter> frames;
-    if (c.output.frames_every > 0) {
-      frames = std::make_unique<px::io::FrameWriter>(comm, c, &engine.particles());
-      frames->resume(first > 0 ? first : -1); // from step 0: an earlier run's frames go
-      if (first == 0)
-        frames->write(engine.step_index(), engine.time(), &engine.particles(), nullptr);
-    }
-    px::io::CheckpointClock clock(comm, c.output, first);
-    std::int64_t last_checkpoint = first;
-    auto checkpoint = [&] {
-      const auto info = px::io::write_checkpoint(
-          comm, c, engine.decomposition(), engine.step_index(), engine.time(), &engine, nullptr);
-      log.infof("checkpoint: {} ({:.3g} MB, {:.3f} s)", info.path, double(info.bytes) / 1e6,
-                info.seconds);
-      last_checkpoint = engine.step_index();
-      clock.reset();
-    };
-    int stopped = 0;
-    engine.run(c.run.steps - first, [&] {
-      if (frames && engine.step_index() % c.output.frames_every == 0)
-        frames->write(engine.step_index(), engine.time(), &engine.particles(), nullptr);
-      const auto due = clock.poll(engine.step_index());
-      if (due.write) checkpoint();
-      if (due.stop) stopped = due.signal;
-      return !due.stop;
-    });
-    if (stopped) {
-      log.warnf("stopped on signal {} after step {}: continue with --restart {}", stopped,
-                engine.step_index(),
-                px::io::checkpoint_path(c.output.directory + "/checkpoints", engine.step_index()));
-      return px::kExitStopped;
-    }
-    if (c.output.checkpoint_at_end && last_checkpoint != engine.step_index()) checkpoint();
-    if (frames)
-      log.infof("frames: {} HDF5 frames in {}/frames ({:.3f} s, HDF5 I/O mode {}); open {}/{}.xdmf "
-                "in ParaView (File > Open, reader 'Xdmf3 Reader S')",
-                frames->frames(), c.output.directory, frames->seconds(), frames->io_mode(),
-                std::filesystem::absolute(c.output.directory).string(), c.name);
-    const auto s = engine.stats();
-    const auto k = engine.counters();
-    const double loop = engine.loop_seconds();
-    const double steps = double(c.run.steps - first);
-    log.infof("done: {} steps of {} particles in {:.3f} s loop time: {:.4g} particle-steps/s",
-              c.run.steps - first, engine.global_count(), loop,
-              loop > 0 ? steps * double(engine.global_count()) / loop : 0.0);
-    const double n = double(std::max<std::int64_t>(1, s.n));
-    log.infof("final: KE {:.6g} J (translational {:.6g} J/particle, rotational {:.6g} J/particle), "
-              "contacts/particle {:.4f}, top centre {:.6g} m, top (z + r) {:.6g} m, largest "
-              "overlap {:.4g} d, neighbour rebuilds {}, migrations {}",
-              s.ke_trans + s.ke_rot, s.ke_trans / n, s.ke_rot / n, 2 * s.contacts / n, s.top_centre,
-              s.top, s.max_overlap, k.rebuilds, k.migrations);
-    const std::string timers = engine.timers().report(comm, loop);
-    log.info("time per phase (max/mean over ranks shows load imbalance):\n" + timers);
-    if (c.output.final_state) engine.write_state_csv(c.output.directory + "/final_particles.csv");
-    log.infof("output written to {}/ (diagnostics.csv{}{}{})",
-              std::filesystem::absolute(c.output.directory).string(),
-              c.ntypes() >= 2 ? ", profiles.csv" : "",
-              c.output.final_state ? ", final_particles.csv" : "",
-              last_checkpoint > first ? ", checkpoints/" : "");
+    px::run::Driver driver(comm, c);
+    driver.start(restart);
+    const auto r = driver.run();
+    if (r.stop_signal) return px::kExitStopped;
     return px::kExitOk;
   } catch (const px::InputError& e) {
     if (rank == 0) fmt::print(stderr, "px-hpc: input error: {}\n", e.what());

@@ -306,13 +306,6 @@ void CoupledSolver::fluid_step() {
   engine_.refresh_fluid();
 }
 
-bool CoupledSolver::step() {
-  engine_.step();
-  if (engine_.step_index() % dtratio_ != 0) return false;
-  fluid_step();
-  return true;
-}
-
 std::vector<double> CoupledSolver::layer_voidage() const {
   const auto& g = fluid_->grid();
   const auto& b = g.cells();

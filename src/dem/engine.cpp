@@ -3,9 +3,6 @@
 #include "px/core/error.hpp"
 #include "px/coupling/relaxation.hpp"
 #include "px/dem/placement.hpp"
-#include "px/io/diagnostics.hpp"
-#include "px/io/restart.hpp"
-#include "px/io/series.hpp"
 
 #include <algorithm>
 #include <array>
@@ -644,81 +641,6 @@ Counters Engine::counters() const {
   c.empty_rank_steps = glob[4];
   c.sliding = glob[5];
   return c;
-}
-
-void Engine::run(std::int64_t n, const std::function<bool()>& after_step) {
-  const std::int64_t every =
-      c_.output.progress_every > 0 ? c_.output.progress_every : std::max<std::int64_t>(1, n / 20);
-  // rows at multiples of the absolute step, so a restarted run writes the same rows
-  const std::int64_t diag_every = c_.output.diagnostics_every > 0
-                                      ? c_.output.diagnostics_every
-                                      : std::max<std::int64_t>(1, c_.run.steps / 100);
-  io::BedDiagnostics bed(*dec_, c_);      // bed height, voidage, layer profiles (docs/output.md)
-  const bool profiles = c_.ntypes() >= 2; // profiles.csv: binary (or more) beds only
-  // After a restart the files keep their rows up to the checkpoint's step and go on (a new
-  // output folder starts them afresh). Every rank holds the series and evaluates each row's
-  // values (they are reductions); rank 0 writes.
-  const std::int64_t from = resumed_ ? step_ : 0;
-  resumed_ = false;
-  series_ = std::make_unique<io::Series>(
-      comm_, c_.output.directory + "/diagnostics.csv", from,
-      std::string("step,time_s,particles,ke_trans_J,ke_rot_J,contacts,contacts_per_particle,"
-                  "wall_contacts,max_overlap_ratio,top_m,bed_height_m,bed_height_topcell_m,"
-                  "mean_voidage") +
-          (c_.domain.remove_at_top ? ",exited,exited_mass_kg" : ""));
-  if (profiles)
-    profile_series_ = std::make_unique<io::Series>(comm_, c_.output.directory + "/profiles.csv",
-                                                   from, io::profile_header(c_.ntypes()));
-  const bool resume = series_->resumed();
-  auto write_diag = [&] {
-    const Stats s = stats();
-    const io::BedSummary b = bed.evaluate(p_);
-    const std::string exits =
-        c_.domain.remove_at_top ? fmt::format(",{},{:.9g}", exited_, exited_mass_) : std::string();
-    series_->row("{},{:.9g},{},{:.9g},{:.9g},{:.0f},{:.6f},{:.0f},{:.6g},{:.9g},{:.9g},{:.9g},"
-                 "{:.9g}{}",
-                 step_, time(), s.n, s.ke_trans, s.ke_rot, s.contacts,
-                 s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts, s.max_overlap, s.top,
-                 b.height, b.height_topcell, b.mean_voidage, exits);
-    if (profiles) profile_series_->lines(io::profile_rows(step_, time(), bed.profile(p_)));
-  };
-  if (!resume) write_diag(); // a restart has the row of its step already
-  const double t0 = MPI_Wtime(), diag0 = timers_.get(Phase::Diagnostics);
-  const std::int64_t first = step_;
-  double hook_seconds = 0;
-  bool go_on = true;
-  for (std::int64_t k = 1; k <= n && go_on; ++k) {
-    step();
-    // The row of this step comes before the hook, so a checkpoint the hook writes at this step
-    // has it on disk (flush_series()); a restart from it continues with the next row.
-    if (step_ % diag_every == 0 || k == n) {
-      ScopedPhase s(timers_, Phase::Diagnostics);
-      write_diag();
-    }
-    if (after_step) {
-      const double h0 = MPI_Wtime();
-      go_on = after_step();
-      hook_seconds += MPI_Wtime() - h0;
-    }
-    if (k % every == 0 || k == n || !go_on) {
-      const double el = MPI_Wtime() - t0;
-      const double sps = double(k) / el;
-      log_.infof("step {:>9}/{} ({:5.1f}%)  t = {:.6g} s  {:.0f} steps/s  {:.3g} particle-steps/s "
-                 " ETA {:.1f} s",
-                 step_, first + n, 100.0 * double(k) / double(n), time(), sps,
-                 sps * double(n_global_), double(n - k) / sps);
-    }
-  }
-  // Loop time excludes the diagnostics rows (their reductions and file writes): it is the time
-  // the benchmark compares, and the diagnostics phase is reported on its own.
-  loop_seconds_ = MPI_Wtime() - t0 - (timers_.get(Phase::Diagnostics) - diag0) - hook_seconds;
-  flush_series();
-  series_.reset(), profile_series_.reset();
-}
-
-void Engine::flush_series() {
-  if (series_) series_->flush();
-  if (profile_series_) profile_series_->flush();
 }
 
 void Engine::write_state_csv(const std::string& path) const {

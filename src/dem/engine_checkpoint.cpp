@@ -97,7 +97,6 @@ bool Engine::restore(const io::CheckpointReader& r) {
     const auto& mine = dec_->ranges()[a];
     same = stored.size() == mine.size() && std::equal(mine.begin(), mine.end(), stored.begin());
   }
-  resumed_ = true;
   if (same)
     restore_exact(r);
   else

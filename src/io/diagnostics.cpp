@@ -1,5 +1,7 @@
 #include "px/io/diagnostics.hpp"
 
+#include "px/dem/engine.hpp"
+
 #include "px/fluid/access.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/io/series.hpp"
@@ -388,6 +390,44 @@ double pressure_drop(const fluid::Solver& s, double bed_height) {
   const int nz = g.n(2);
   const int top = bed_height > 0 ? clamp_index(bed_height / g.h(2), nz) : nz - 1;
   return s.layer_mean_pressure(0) - s.layer_mean_pressure(top);
+}
+
+ParticleSeries::ParticleSeries(MPI_Comm comm, const config::Case& c,
+                               const grid::Decomposition& dec, std::int64_t from)
+    : c_(c), bed_(std::make_unique<BedDiagnostics>(dec, c)) {
+  series_ = std::make_unique<Series>(
+      comm, c.output.directory + "/diagnostics.csv", from,
+      std::string("step,time_s,particles,ke_trans_J,ke_rot_J,contacts,contacts_per_particle,"
+                  "wall_contacts,max_overlap_ratio,top_m,bed_height_m,bed_height_topcell_m,"
+                  "mean_voidage") +
+          (c.domain.remove_at_top ? ",exited,exited_mass_kg" : ""));
+  if (c.ntypes() >= 2) // profiles.csv: binary (or more) beds only
+    profiles_ = std::make_unique<Series>(comm, c.output.directory + "/profiles.csv", from,
+                                         profile_header(c.ntypes()));
+}
+
+ParticleSeries::~ParticleSeries() = default;
+
+bool ParticleSeries::resumed() const { return series_->resumed(); }
+
+void ParticleSeries::row(const dem::Engine& e) {
+  const dem::Stats s = e.stats();
+  const BedSummary b = bed_->evaluate(e.particles());
+  const std::string exits = c_.domain.remove_at_top
+                                ? fmt::format(",{},{:.9g}", e.exited_count(), e.exited_mass())
+                                : std::string();
+  series_->row("{},{:.9g},{},{:.9g},{:.9g},{:.0f},{:.6f},{:.0f},{:.6g},{:.9g},{:.9g},{:.9g},"
+               "{:.9g}{}",
+               e.step_index(), e.time(), s.n, s.ke_trans, s.ke_rot, s.contacts,
+               s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts, s.max_overlap, s.top,
+               b.height, b.height_topcell, b.mean_voidage, exits);
+  if (profiles_)
+    profiles_->lines(profile_rows(e.step_index(), e.time(), bed_->profile(e.particles())));
+}
+
+void ParticleSeries::flush() {
+  series_->flush();
+  if (profiles_) profiles_->flush();
 }
 
 } // namespace px::io

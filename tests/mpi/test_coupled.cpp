@@ -10,6 +10,7 @@
 #include "px/config/case.hpp"
 #include "px/core/error.hpp"
 #include "px/coupling/coupled.hpp"
+#include "px/run/driver.hpp"
 #include "px/coupling/drag.hpp"
 
 #include <cmath>
@@ -19,6 +20,39 @@
 
 // The solver object writes no files; the cases name a folder anyway (output.directory).
 #define PX_TEST_OUTPUT "/tmp/px-coupled-tests"
+
+namespace {
+/// A coupled case run by the production loop (run::Driver), its files in a folder of its own
+/// per rank count and test (the 1- and 2-rank runs of a test may run at the same time), without
+/// a final checkpoint.
+struct Loop {
+  px::config::Case c;
+  px::run::Driver drv;
+  static px::config::Case own_folder(px::config::Case c) {
+    static int runs = 0;
+    c.output.directory =
+        fmt::format("{}/coupled-tests/np{}/{}-{}", PX_BINARY_DIR, pxtest::world_size(),
+                    ::testing::UnitTest::GetInstance()->current_test_info()->name(), runs++);
+    c.output.checkpoint_at_end = false;
+    return c;
+  }
+  explicit Loop(const px::config::Case& text_case)
+      : c(own_folder(text_case)), drv(MPI_COMM_WORLD, c, true) {
+    drv.start();
+  }
+  px::coupling::CoupledSolver& cs() { return *drv.coupled(); }
+  /// Steps to `last`; body(step) after every fluid step (or every step with every_step).
+  template <class F> void run(std::int64_t last, F&& body, bool every_step = false) {
+    drv.run(
+        [&](const px::run::StepEvent& e) {
+          if (every_step || e.fluid_step) body(e.step);
+          return true;
+        },
+        last);
+  }
+  void run(std::int64_t last) { drv.run({}, last); }
+};
+} // namespace
 
 using px::Vec3;
 using px::coupling::CoupledSolver;
@@ -98,11 +132,11 @@ TEST(Coupled, NeutrallyBuoyantSphereStaysPut) {
         single_sphere(1000.0, 0.025, 0.0137, 0.0561, kWater,
                       fmt::format("[coupling]\nvoidage_method = \"{}\"\n", method)),
         "neutral.toml");
-    CoupledSolver cs(MPI_COMM_WORLD, c, true);
-    cs.setup();
+    Loop loop(c);
+    CoupledSolver& cs = loop.cs();
     const auto s0 = state_of(cs.engine(), 0, MPI_COMM_WORLD);
     ASSERT_TRUE(s0.found);
-    for (int k = 0; k < 1000; ++k) cs.step();
+    loop.run(1000);
     const auto s1 = state_of(cs.engine(), 0, MPI_COMM_WORLD);
     const double d = 2.5e-3, dx = (s1.x - s0.x).norm();
     PRINT0("  %s: |dx| after 1000 steps = %.3e d, |v| = %.3e m/s\n", method, dx / d, s1.v.norm());
@@ -162,14 +196,13 @@ directory = "{}"
 )",
                                        PX_TEST_OUTPUT "/coupled-box");
   const auto c = px::config::load_case_text(text, "box.toml");
-  CoupledSolver cs(MPI_COMM_WORLD, c, true);
-  cs.setup();
+  Loop loop(c);
+  CoupledSolver& cs = loop.cs();
   const Totals t0 = particle_totals(cs.engine());
   const double Mf = 1000.0 * (0.012 * 0.008 * 0.012 - t0.volume);
   const Vec3 P0 = t0.momentum + cs.fluid_momentum();
   double worst[2] = {0, 0}, scale = 0;
-  for (int k = 1; k <= 400; ++k) {
-    if (!cs.step()) continue;
+  loop.run(400, [&](std::int64_t k) {
     const Totals t = particle_totals(cs.engine());
     const Vec3 P = t.momentum + cs.fluid_momentum();
     const double time = k * c.run.dt;
@@ -177,7 +210,7 @@ directory = "{}"
     worst[0] = std::max(worst[0], std::abs(P[0] - expect_x));
     worst[1] = std::max(worst[1], std::abs(P[1] - P0[1]));
     scale = std::max(scale, std::abs(t.momentum[0]) + std::abs(t.momentum[1]));
-  }
+  });
   const Totals t = particle_totals(cs.engine());
   PRINT0("  particle momentum %.4e %.4e kg m/s; largest |P - expected|: x %.3e, y %.3e "
          "kg m/s (%.2e, %.2e of the particle momentum)\n",
@@ -259,13 +292,12 @@ directory = "{}"
 )",
                                    dt, steps, rho_p, d, fluid, PX_TEST_OUTPUT "/coupled-stiff");
     const auto c = px::config::load_case_text(text, "stiff.toml");
-    CoupledSolver cs(MPI_COMM_WORLD, c, true);
-    cs.setup();
+    Loop loop(c);
+    CoupledSolver& cs = loop.cs();
     Run r;
-    for (int k = 0; k < steps; ++k) {
-      cs.step();
-      r.vz.push_back(state_of(cs.engine(), 0, MPI_COMM_WORLD).v[2]);
-    }
+    loop.run(
+        steps, [&](std::int64_t) { r.vz.push_back(state_of(cs.engine(), 0, MPI_COMM_WORLD).v[2]); },
+        true);
     // slip against the fluid the sphere sees, and the voidage there (owner rank, then a sum)
     const auto& p = cs.engine().particles();
     double loc[2] = {0, 0}, g[2];
@@ -361,8 +393,8 @@ top = "free-slip"
 dtratio = 200
 )";
   const auto c = px::config::load_case_text(text, "gas.toml");
-  CoupledSolver cs(MPI_COMM_WORLD, c, true);
-  cs.setup();
+  Loop loop(c);
+  CoupledSolver& cs = loop.cs();
   const Totals t0 = particle_totals(cs.engine());
   const double V = std::pow(0.0012, 3), phi = t0.volume / V, eps = 1 - phi;
   const double Mf = 1.2 * (V - t0.volume);
@@ -372,12 +404,11 @@ dtratio = 200
   const double stiff = 200 * 5e-6 * (phi / vp * beta) / (eps * 1.2);
   const Mix m0 = mix_x(cs, Mf);
   double worst_slip = 0, worst = 0;
-  for (int k = 1; k <= 4000; ++k) {
-    if (!cs.step()) continue;
+  loop.run(4000, [&](std::int64_t) {
     const Mix m = mix_x(cs, Mf);
     worst_slip = std::max(worst_slip, std::abs(m.vp - m.uf)); // mean slip after each step
     worst = std::max(worst, std::abs(m.momentum - m0.momentum));
-  }
+  });
   const Mix m = mix_x(cs, Mf);
   PRINT0("  %d particles, solid fraction %.3f: dt_f B/(eps rho_f) = %.1f; mean slip %.3e at "
          "the start, at most %.3e after a fluid step; particles %.6f, air %.6f m/s; largest "
@@ -435,9 +466,9 @@ voidage_abort = {}
   };
   {
     const auto c = px::config::load_case_text(text(0.6, 0.05), "floor.toml");
-    CoupledSolver cs(MPI_COMM_WORLD, c, true);
-    cs.setup();
-    for (int k = 0; k < 20; ++k) cs.step();
+    Loop loop(c);
+    CoupledSolver& cs = loop.cs();
+    loop.run(20);
     const auto& r = cs.last_exchange().voidage;
     PRINT0("  floor 0.6: %ld cells clipped, smallest voidage %.4f\n", r.clipped, r.min_eps);
     EXPECT_GT(r.clipped, 0);
@@ -498,8 +529,8 @@ end = 1.0
 parameters = [0.0]
 )";
   const auto c = px::config::load_case_text(text, "step.toml");
-  CoupledSolver cs(MPI_COMM_WORLD, c, true);
-  cs.setup();
+  Loop loop(c);
+  CoupledSolver& cs = loop.cs();
   const Totals t0 = particle_totals(cs.engine());
   const double A = 0.02 * 0.01;
   const double w = (1300.0 - 1000.0) * t0.volume * 9.81 / A; // buoyant weight per area [Pa]
@@ -509,11 +540,10 @@ parameters = [0.0]
     return pb + 0.5 * (pb - p1) - s.outlet_pressure() - 1000.0 * 9.81 * 0.06;
   };
   double fluidized = 0, min_impulse = 0;
-  for (int k = 1; k <= 14000; ++k) {
-    if (!cs.step()) continue;
+  loop.run(14000, [&](std::int64_t k) {
     if (k == 3800) fluidized = cs.engine().stats().top;
     if (k > 3900 && k < 4200) min_impulse = std::min(min_impulse, excess());
-  }
+  });
   const auto s = cs.engine().stats();
   const double after = excess();
   PRINT0("  buoyant weight %.2f Pa; bed top %.4f m fluidized, %.4f m settled; pressure impulse "

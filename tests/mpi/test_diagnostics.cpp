@@ -11,6 +11,7 @@
 #include "px/dem/engine.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/io/diagnostics.hpp"
+#include "px/run/driver.hpp"
 
 #include <algorithm>
 #include <array>
@@ -302,8 +303,9 @@ diagnostics_every = 1
                                   dir));
   const std::int64_t expect[8][2] = {{-1, 0}, {-1, 0}, {20, 30}, {0, 60},
                                      {0, 0},  {0, 0},  {0, 0},   {0, 0}};
-  px::dem::Engine e(MPI_COMM_WORLD, c, true);
-  e.setup();
+  px::run::Driver drv(MPI_COMM_WORLD, c, true);
+  drv.start();
+  px::dem::Engine& e = *drv.engine();
   px::io::BedDiagnostics bed(e.decomposition(), c);
   const auto lp = bed.profile(e.particles());
   ASSERT_EQ(lp.layers, 8);
@@ -322,10 +324,10 @@ diagnostics_every = 1
   EXPECT_DOUBLE_EQ(lp.fraction(2, 0), 0.4);
   EXPECT_DOUBLE_EQ(lp.fraction(3, 1), 1.0);
 
-  // Engine::run writes the same numbers to profiles.csv (%.9g) and bed columns to
+  // The run driver writes the same numbers to profiles.csv (%.9g) and bed columns to
   // diagnostics.csv (one step without gravity or contact: the particles do not move).
   const auto b = bed.evaluate(e.particles());
-  e.run(1);
+  drv.run({}, 1);
   if (world_rank() == 0) {
     std::ifstream f(dir + "/profiles.csv");
     std::string line;
@@ -422,7 +424,9 @@ TEST(Probes, FluidRunWritesProbesCsv) {
                            "[0.0131, 0.0077, 0.0411]\n";
   const auto c = load(
       text, {"run.steps=4", "output.frames_every=0", fmt::format("output.directory=\"{}\"", dir)});
-  px::fluid::run_fluid_case(MPI_COMM_WORLD, c);
+  px::run::Driver drv(MPI_COMM_WORLD, c, true);
+  drv.start();
+  drv.run();
   if (world_rank() != 0) return;
   std::ifstream f(dir + "/probes.csv");
   std::string line;

@@ -13,6 +13,7 @@
 #include "px/fluid/solver.hpp"
 #include "px/io/checkpoint.hpp"
 #include "px/io/restart.hpp"
+#include "px/run/driver.hpp"
 #include "px/timeline/timeline.hpp"
 
 #include <cstring>
@@ -350,21 +351,25 @@ directory = "{}"
                                     &s.fluid())
         .path;
   };
-  px::coupling::CoupledSolver a(MPI_COMM_WORLD, ca, true);
-  a.setup();
-  for (int n = 0; n < 2 * T; ++n) a.step();
+  // the production loop (run::Driver) on all three runs
+  px::run::Driver da(MPI_COMM_WORLD, ca, true);
+  da.start();
+  da.run({}, 2 * T);
+  px::coupling::CoupledSolver& a = *da.coupled();
   const std::string fa = save(ca, a);
   std::string ft;
   {
-    px::coupling::CoupledSolver b(MPI_COMM_WORLD, cb, true);
-    b.setup();
-    for (int n = 0; n < T; ++n) b.step();
-    ft = save(cb, b);
+    px::run::Driver db(MPI_COMM_WORLD, cb, true);
+    db.start();
+    db.run({}, T);
+    ft = save(cb, *db.coupled());
   }
-  px::coupling::CoupledSolver r(MPI_COMM_WORLD, cb, true);
-  EXPECT_TRUE(r.restore(*px::io::open_restart(MPI_COMM_WORLD, cb, ft)));
-  EXPECT_EQ(r.engine().step_index(), T);
-  for (int n = 0; n < T; ++n) r.step();
+  px::run::Driver dr(MPI_COMM_WORLD, cb, true);
+  dr.start(ft);
+  EXPECT_TRUE(dr.restored_exactly());
+  EXPECT_EQ(dr.engine()->step_index(), T);
+  dr.run({}, 2 * T);
+  px::coupling::CoupledSolver& r = *dr.coupled();
   const std::string fr = save(cb, r);
   const auto diff = dem_differences(fa, fr, false);
   EXPECT_TRUE(diff.empty()) << "differ at 2T: " << fmt::format("{}", fmt::join(diff, ", "));
@@ -565,24 +570,22 @@ TEST(Restart, DiagnosticsAndProfilesContinueAcrossARestart) {
   for (const auto& dir : {d + "/straight", d + "/restarted"})
     if (world_rank() == 0) fs::create_directories(dir);
   MPI_Barrier(MPI_COMM_WORLD);
-  {
-    px::dem::Engine a(MPI_COMM_WORLD, ca, true);
-    a.setup();
-    a.run(2 * T);
+  { // the production loop (run::Driver): straight to 2T; to T, a checkpoint, on to 2T
+    px::run::Driver a(MPI_COMM_WORLD, ca, true);
+    a.start();
+    a.run({}, 2 * T);
   }
   std::string file_t;
   {
-    px::dem::Engine b(MPI_COMM_WORLD, cb, true);
-    b.setup();
-    b.run(T, [&] {
-      if (b.step_index() == T) file_t = checkpoint(MPI_COMM_WORLD, cb, b);
-      return true;
-    });
+    px::run::Driver b(MPI_COMM_WORLD, cb, true);
+    b.start();
+    b.run({}, T);
+    file_t = checkpoint(MPI_COMM_WORLD, cb, *b.engine());
   }
   {
-    px::dem::Engine r(MPI_COMM_WORLD, cb, true);
-    r.restore(*px::io::open_restart(MPI_COMM_WORLD, cb, file_t));
-    r.run(T);
+    px::run::Driver r(MPI_COMM_WORLD, cb, true);
+    r.start(file_t);
+    r.run({}, 2 * T);
   }
   if (world_rank() == 0) {
     auto slurp = [](const std::string& f) {

@@ -61,10 +61,8 @@ public:
   /// Instead of setup(): continue from a checkpoint of a coupled run. Returns true when the
   /// particles continue on the layout that wrote it (bit for bit).
   bool restore(const io::CheckpointReader& r);
-  /// Advance one particle step; every dtratio-th also advances the fluid (steps 2-5 above).
-  /// Returns true when it did. Collective.
-  bool step();
-  /// The fluid step after the particle sub-steps (steps 2-5); called by step().
+  /// The fluid step after the particle sub-steps (steps 2-5): the run driver calls it after
+  /// every coupling.dtratio-th particle step (run/driver.hpp).
   void fluid_step();
 
   dem::Engine& engine() { return engine_; }
@@ -124,7 +122,6 @@ private:
 
 /// A coupled run of a case: set up (or restore from `restart`, a path or "latest"), then step
 /// to run.steps with progress lines, diagnostics (particles and fluid), frames and checkpoints.
-fluid::RunOutcome run_coupled_case(MPI_Comm comm, const config::Case& c,
-                                   const std::string& restart = "");
+
 
 } // namespace px::coupling

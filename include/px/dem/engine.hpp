@@ -1,7 +1,7 @@
 #pragma once
 /// \file The DEM engine: owns the particle store, the pair and wall lists, the exchange with
-/// neighbour blocks, and runs the time loop (integrate, migrate/refresh ghosts, forces,
-/// watchdogs). It takes an explicit communicator and a validated case, so tests can run the
+/// neighbour blocks, and advances one step at a time (integrate, migrate/refresh ghosts, forces,
+/// watchdogs); the loop around the steps is the run driver's (run/driver.hpp). It takes an explicit communicator and a validated case, so tests can run the
 /// same scene on MPI_COMM_SELF and on MPI_COMM_WORLD side by side.
 #include "px/config/case.hpp"
 #include "px/core/log.hpp"
@@ -21,10 +21,6 @@ namespace px::io {
 class CheckpointWriter;
 class CheckpointReader;
 } // namespace px::io
-
-namespace px::io {
-class Series;
-}
 
 namespace px::dem {
 
@@ -79,18 +75,10 @@ public:
   void setup();
   /// Advance one step. Collective. Throws RuntimeFailure from a watchdog.
   void step();
-  /// Run `n` steps with progress output and diagnostics rows (rank 0). `after_step`, if set,
-  /// runs after every step (output, checkpoints; its time is excluded from the loop time) and
-  /// returns false to stop the run after this step. After restore() the diagnostics file is
-  /// continued from the checkpoint's step.
-  void run(std::int64_t n, const std::function<bool()>& after_step = {});
-  /// Collective: put the rows of diagnostics.csv (and profiles.csv) written so far on disk;
-  /// called before a checkpoint is written (inside run()'s hook). Throws OutputError.
-  void flush_series();
-
   Stats stats() const;
   Counters counters() const; ///< summed over ranks
   const PhaseTimers& timers() const { return timers_; }
+  PhaseTimers& timers() { return timers_; } ///< the run driver times its diagnostics rows here
   ParticleStore& particles() { return p_; }
   const ParticleStore& particles() const { return p_; }
   const grid::Decomposition& decomposition() const { return *dec_; }
@@ -102,7 +90,6 @@ public:
   /// initial = global_count() (their mass) + exited.
   std::int64_t exited_count() const { return exited_; }
   double exited_mass() const { return exited_mass_; }
-  double loop_seconds() const { return loop_seconds_; }
   /// Write all owned particles as CSV into one file (collective MPI-IO, no gather).
   void write_state_csv(const std::string& path) const;
   /// Force a neighbour rebuild (migration, ghosts, lists) before the next force evaluation.
@@ -177,12 +164,10 @@ private:
   Counters counters_;
   std::vector<std::uint32_t> perm_;
   std::int64_t step_ = 0, n_global_ = 0;
-  double bin_ = 0, max_overlap_ = 0, loop_seconds_ = 0;
+  double bin_ = 0, max_overlap_ = 0;
   std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
   std::int64_t exited_ = 0; ///< removed at the open top (global)
   double exited_mass_ = 0;  ///< their mass [kg] (global)
-  bool resumed_ = false;    ///< restored: run() continues the diagnostics file
-  std::unique_ptr<io::Series> series_, profile_series_; ///< during run() only
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
   /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force
   /// evaluation to the next; never migrated) the new drag state, the slip velocity and the

@@ -184,13 +184,6 @@ private:
   double outlet_pressure_ = 0; // fluid outlet pressure or its timeline value [Pa]
 };
 
-struct RunOutcome {
-  double loop_seconds = 0;
-  int stop_signal = 0; ///< != 0: stopped on this signal after writing a checkpoint
-};
-/// Fluid-only run of a case: initialize (or restore from `restart`, a checkpoint path or
-/// "latest"), then step to run.steps with progress lines, a diagnostics CSV, frames and
-/// checkpoints in output.directory.
-RunOutcome run_fluid_case(MPI_Comm comm, const config::Case& c, const std::string& restart = "");
+
 
 } // namespace px::fluid

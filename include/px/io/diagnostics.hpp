@@ -26,6 +26,10 @@ namespace px::fluid {
 class Solver;
 }
 
+namespace px::dem {
+class Engine;
+}
+
 namespace px::io {
 
 class Series;
@@ -142,6 +146,26 @@ double pressure_drop(const fluid::Solver& s, double bed_height);
 /// profiles.csv: header `step,time,layer,z_centre,count_total,fraction_type0,...`, then one row
 /// per layer and evaluation (each ending in a newline), for io::Series::lines.
 std::string profile_header(int ntypes);
+
+/// diagnostics.csv (one row per diagnostics step: counts, energies, contacts, bed height and
+/// voidage) and, for beds of two or more types, profiles.csv, of a run with particles. Every
+/// rank evaluates the rows (they are reductions); rank 0 writes. `from`: 0 for a run from the
+/// start, else the restart step (the files keep their rows up to it and go on).
+class ParticleSeries {
+public:
+  ParticleSeries(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec,
+                 std::int64_t from);
+  ~ParticleSeries();
+  /// The files already hold the row of the first step (a restart).
+  bool resumed() const;
+  /// The rows of the engine's current step (collective).
+  void row(const dem::Engine& e);
+  void flush(); ///< collective; throws OutputError
+private:
+  const config::Case& c_;
+  std::unique_ptr<BedDiagnostics> bed_;
+  std::unique_ptr<Series> series_, profiles_;
+};
 std::string profile_rows(std::int64_t step, double time, const LayerProfile& lp);
 
 } // namespace px::io
