@@ -55,51 +55,55 @@ if(GIT_FOUND)
 endif()
 configure_file(include/px/core/version.hpp.in ${CMAKE_BINARY_DIR}/generated/px/core/version.hpp)
 
-# ---- library px: one folder per layer (core, config, grid, parallel, dem) ---------------------
-add_library(px
-  src/core/about.cpp
-  src/core/error.cpp
-  src/core/log.cpp
-  src/core/timers.cpp
-  src/core/signals.cpp
-  src/config/reader.cpp
-  src/config/case.cpp
-  src/config/fluid_case.cpp
-  src/config/timeline_case.cpp
-  src/config/coupling.cpp
-  src/config/coupling_case.cpp
-  src/timeline/timeline.cpp
-  src/grid/decomposition.cpp
-  src/grid/staggered.cpp
-  src/parallel/exchange.cpp
-  src/dem/particles.cpp
-  src/dem/contact.cpp
-  src/dem/neighbor.cpp
-  src/dem/placement.cpp
-  src/dem/engine.cpp
-  src/dem/engine_checkpoint.cpp
-  src/dem/field_io.cpp
-  src/fluid/access.cpp
-  src/fluid/inlet.cpp
-  src/fluid/solver.cpp
-  src/fluid/checkpoint.cpp
-  src/coupling/drag.cpp
-  src/coupling/voidage.cpp
-  src/coupling/sampler.cpp
-  src/coupling/coupled.cpp
-  src/coupling/watchdog.cpp
-  src/io/frames.cpp
-  src/io/checkpoint.cpp
-  src/io/restart.cpp
-  src/io/series.cpp
-  src/io/diagnostics.cpp
-  src/run/driver.cpp
-)
-target_include_directories(px PUBLIC include ${CMAKE_BINARY_DIR}/generated)
-target_compile_options(px PRIVATE ${PX_WARNINGS})
-target_link_libraries(px
-  PUBLIC MPI::MPI_CXX PkgConfig::PETSC Eigen3::Eigen fmt::fmt
-  PRIVATE PkgConfig::TOMLPP PkgConfig::HDF5 ZLIB::ZLIB)
+# ---- libraries: one per layer, link dependencies pointing one way (docs/design.md, "Layers") ---
+# px_layer(NAME SOURCES ... USES layers and packages ... PRIVATE packages ...). A layer may include
+# the headers of the layers it USES (directly or through them) and its own, nothing else:
+# tests/layering.py reads these calls and checks every #include of src/ and include/ against them.
+function(px_layer name)
+  cmake_parse_arguments(A "" "" "SOURCES;USES;PRIVATE" ${ARGN})
+  add_library(${name} STATIC ${A_SOURCES})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/include
+                                            ${CMAKE_BINARY_DIR}/generated)
+  target_compile_options(${name} PRIVATE ${PX_WARNINGS})
+  target_link_libraries(${name} PUBLIC ${A_USES} PRIVATE ${A_PRIVATE})
+endfunction()
+
+px_layer(px_core
+  SOURCES src/core/about.cpp src/core/error.cpp src/core/log.cpp src/core/timers.cpp
+          src/core/signals.cpp
+  USES MPI::MPI_CXX PkgConfig::PETSC Eigen3::Eigen fmt::fmt
+  PRIVATE PkgConfig::HDF5)
+px_layer(px_config # the case file and the timeline of events
+  SOURCES src/config/reader.cpp src/config/case.cpp src/config/fluid_case.cpp
+          src/config/timeline_case.cpp src/config/coupling.cpp src/config/coupling_case.cpp
+          src/timeline/timeline.cpp
+  USES px_core
+  PRIVATE PkgConfig::TOMLPP)
+px_layer(px_grid SOURCES src/grid/decomposition.cpp src/grid/staggered.cpp USES px_config)
+px_layer(px_storage # checkpoint files and CSV series: formats, no physics
+  SOURCES src/io/checkpoint.cpp src/io/series.cpp
+  USES px_core
+  PRIVATE PkgConfig::HDF5 ZLIB::ZLIB)
+px_layer(px_particles SOURCES src/dem/particles.cpp USES px_core) # the store and its field table
+px_layer(px_parallel SOURCES src/parallel/exchange.cpp USES px_particles px_grid)
+px_layer(px_dem
+  SOURCES src/dem/contact.cpp src/dem/neighbor.cpp src/dem/placement.cpp src/dem/engine.cpp
+          src/dem/engine_checkpoint.cpp src/dem/field_io.cpp
+  USES px_parallel px_storage px_config)
+px_layer(px_fluid
+  SOURCES src/fluid/access.cpp src/fluid/inlet.cpp src/fluid/solver.cpp src/fluid/checkpoint.cpp
+  USES px_grid px_storage)
+px_layer(px_coupling
+  SOURCES src/coupling/drag.cpp src/coupling/voidage.cpp src/coupling/sampler.cpp
+          src/coupling/coupled.cpp src/coupling/watchdog.cpp
+  USES px_dem px_fluid)
+px_layer(px_output # frames, diagnostics and probes, checkpoint policy and restart checks
+  SOURCES src/io/frames.cpp src/io/restart.cpp src/io/diagnostics.cpp
+  USES px_dem px_fluid px_storage
+  PRIVATE PkgConfig::HDF5)
+px_layer(px_run SOURCES src/run/driver.cpp USES px_coupling px_output) # the one run driver
+add_library(px INTERFACE) # everything: the executables and the tests
+target_link_libraries(px INTERFACE px_run)
 
 add_executable(px-hpc solvers/px-hpc/main.cpp)
 target_compile_options(px-hpc PRIVATE ${PX_WARNINGS})

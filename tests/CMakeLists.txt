@@ -225,6 +225,10 @@ foreach(v ${PX_VALIDATIONS})
     set_tests_properties(validation_${v} PROPERTIES LABELS "validation;long;np2")
   endif()
 endforeach()
+# the layers of CMakeLists.txt (px_layer) against every #include of src/ and include/
+add_test(NAME layering COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/layering.py
+                               ${PROJECT_SOURCE_DIR})
+set_tests_properties(layering PROPERTIES TIMEOUT 30 LABELS "unit")
 # the evaluators behind docs/validation.md (6d reference, 6e surface-velocity fit) on known inputs
 add_test(NAME validate_evaluators
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_validate.py)

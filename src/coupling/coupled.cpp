@@ -12,19 +12,15 @@
 namespace px::coupling {
 
 namespace {
-Vec global_of(DM dm) {
-  Vec v;
-  PX_CHECK_PETSC(DMCreateGlobalVector(dm, &v));
+OwnedVec global_of(DM dm) {
+  OwnedVec v;
+  PX_CHECK_PETSC(DMCreateGlobalVector(dm, v.out()));
   return v;
 }
-Vec local_of(DM dm) {
-  Vec v;
-  PX_CHECK_PETSC(DMCreateLocalVector(dm, &v));
+OwnedVec local_of(DM dm) {
+  OwnedVec v;
+  PX_CHECK_PETSC(DMCreateLocalVector(dm, v.out()));
   return v;
-}
-void destroy(Vec& v) {
-  if (v) VecDestroy(&v);
-  v = nullptr;
 }
 /// Cloud-in-cell at fluid-cell centres: the transpose of FieldSampler's trilinear interpolation
 /// of cell data, with its clamping at walls and its wrap at periodic sides. Calls
@@ -56,13 +52,7 @@ CoupledSolver::CoupledSolver(MPI_Comm comm, const config::Case& c, bool quiet)
 }
 
 CoupledSolver::~CoupledSolver() {
-  sampler_.reset(); // unbind before the vectors go
-  destroy(x_glob_), destroy(x_loc_), destroy(eps_f_), destroy(eps_l_), destroy(p_l_);
-  destroy(eps_l_kick_);
-  for (int k = 0; k < 3; ++k)
-    destroy(u_l_[k]), destroy(du_g_[k]), destroy(du_l_[k]), destroy(base_force_[k]),
-        destroy(gv_[k]), destroy(gv_loc_[k]);
-  if (xdm_) DMDestroy(&xdm_);
+  sampler_.reset(); // unbind before the vectors go (the handles destroy them after this body)
 }
 
 void CoupledSolver::make_fluid() {
@@ -71,7 +61,7 @@ void CoupledSolver::make_fluid() {
   voidage_ = std::make_unique<VoidageMesh>(engine_.decomposition(), c_.coupling,
                                            c_.largest_diameter(), c_.skin);
   const auto& g = fluid_->grid();
-  PX_CHECK_PETSC(DMDACreateCompatibleDMDA(g.cell_dm(), 4, &xdm_));
+  PX_CHECK_PETSC(DMDACreateCompatibleDMDA(g.cell_dm(), 4, xdm_.out()));
   x_glob_ = global_of(xdm_), x_loc_ = local_of(xdm_);
   eps_f_ = global_of(g.cell_dm()), eps_l_ = local_of(g.cell_dm()), p_l_ = local_of(g.cell_dm());
   eps_l_kick_ = local_of(g.cell_dm());
@@ -129,7 +119,7 @@ void CoupledSolver::bind_fields() {
   fluid::to_local(g.cell_dm(), eps_f_, eps_l_);
   fluid::to_local(g.cell_dm(), fluid_->pressure(), p_l_);
   for (int k = 0; k < 3; ++k) fluid::to_local(g.face_dm(k), fluid_->velocity(k), u_l_[k]);
-  sampler_->bind(eps_l_, u_l_, p_l_);
+  sampler_->bind(eps_l_, raw(u_l_), p_l_);
   pressure_gradient_on_voidage_cells();
 }
 
@@ -181,7 +171,7 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
   const FieldSampler& S = *sampler_;
   const std::size_t n = p.n_owned;
   grad_p_.resize(n);
-  voidage_->gather(p, gv_loc_, grad_p_.data());
+  voidage_->gather(p, raw(gv_loc_), grad_p_.data());
   with_drag_law(c_.coupling.drag.law, [&](auto L) {
     using Law = decltype(L);
     for (std::size_t i = 0; i < n; ++i) {
@@ -337,7 +327,7 @@ double CoupledSolver::inlet_pressure() const {
 
 Vec3 CoupledSolver::fluid_momentum() const {
   const auto& g = fluid_->grid();
-  Vec el = local_of(g.cell_dm()); // eps_l_ is bound read-only to the sampler
+  const OwnedVec el = local_of(g.cell_dm()); // eps_l_ is bound read-only to the sampler
   fluid::to_local(g.cell_dm(), fluid_->voidage(), el);
   fluid::fill_zero_gradient_ghosts(g, el);
   double loc[3] = {0, 0, 0};
@@ -356,7 +346,6 @@ Vec3 CoupledSolver::fluid_momentum() const {
           }
     }
   }
-  VecDestroy(&el);
   double glob[3];
   MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
   return Vec3(glob[0], glob[1], glob[2]);

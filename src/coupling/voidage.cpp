@@ -132,12 +132,12 @@ VoidageMesh::VoidageMesh(const grid::Decomposition& dec, const config::Coupling&
   auto bt = [&](int k) { return periodic_[k] ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_GHOSTED; };
   PX_CHECK_PETSC(DMDACreate3d(comm_, bt(0), bt(1), bt(2), DMDA_STENCIL_BOX, n_[0], n_[1], n_[2],
                               procs[0], procs[1], procs[2], 1, width_, ranges[0].data(),
-                              ranges[1].data(), ranges[2].data(), &dm_));
+                              ranges[1].data(), ranges[2].data(), dm_.out()));
   PX_CHECK_PETSC(DMSetUp(dm_));
-  PX_CHECK_PETSC(DMCreateGlobalVector(dm_, &solid_));
-  PX_CHECK_PETSC(DMCreateGlobalVector(dm_, &eps_));
-  PX_CHECK_PETSC(DMCreateLocalVector(dm_, &solid_loc_));
-  PX_CHECK_PETSC(DMCreateLocalVector(dm_, &eps_loc_));
+  PX_CHECK_PETSC(DMCreateGlobalVector(dm_, solid_.out()));
+  PX_CHECK_PETSC(DMCreateGlobalVector(dm_, eps_.out()));
+  PX_CHECK_PETSC(DMCreateLocalVector(dm_, solid_loc_.out()));
+  PX_CHECK_PETSC(DMCreateLocalVector(dm_, eps_loc_.out()));
   PX_CHECK_PETSC(VecSet(eps_, 1.0));
   PetscInt s[3], m[3];
   PX_CHECK_PETSC(DMDAGetGhostCorners(dm_, &s[0], &s[1], &s[2], &m[0], &m[1], &m[2]));
@@ -146,11 +146,7 @@ VoidageMesh::VoidageMesh(const grid::Decomposition& dec, const config::Coupling&
   for (int k = 0; k < 3; ++k) cells_.lo[k] = int(s[k]), cells_.hi[k] = int(s[k] + m[k]);
 }
 
-VoidageMesh::~VoidageMesh() {
-  for (Vec* v : {&solid_, &eps_, &solid_loc_, &eps_loc_})
-    if (*v) VecDestroy(v);
-  if (dm_) DMDestroy(&dm_);
-}
+VoidageMesh::~VoidageMesh() = default; // the handles destroy the PETSc objects
 
 namespace {
 /// physics.md §7.1: all of the volume into the cell holding the centre (a centre on or beyond

@@ -1,7 +1,7 @@
 #include "px/dem/engine.hpp"
 
 #include "px/core/error.hpp"
-#include "px/coupling/relaxation.hpp"
+#include "px/dem/relaxation.hpp"
 #include "px/dem/placement.hpp"
 
 #include <algorithm>
@@ -284,10 +284,10 @@ void Engine::pre_force(double& disp2, double flags[3]) {
     else
       out |= ax >= 0;
   };
-  if (forcing_) { // exponential velocity Verlet (coupling/relaxation.hpp), drag exact over dt
+  if (forcing_) { // exponential velocity Verlet (dem/relaxation.hpp), drag exact over dt
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 a0 = P.inv_mass[i] * P.f[i];
-      const coupling::Drift d = coupling::evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt);
+      const Drift d = evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt);
       P.fl_v0[i] = P.v[i], P.fl_a0[i] = a0;
       P.x[i] += d.dx;
       // contacts see the mean of v^n and the predicted v^{n+1}: velocity Verlet's half-step
@@ -356,7 +356,7 @@ void Engine::post_force() {
   if (forcing_) {
     auto& P = p_;
     for (std::size_t i = 0; i < P.n_owned; ++i) {
-      const coupling::Kick kk = coupling::evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
+      const Kick kk = evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
                                                    {P.fl_k[i], P.fl_ku[i]}, {k1_[i], ku1_[i]}, dt);
       P.v[i] = kk.v;
       P.fl_j[i] += P.mass[i] * kk.dv_drag;

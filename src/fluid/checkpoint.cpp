@@ -21,8 +21,9 @@ struct Field {
 
 /// The fields a checkpoint holds; source fields only where allocated.
 std::vector<Field> fields_of(const grid::StaggeredGrid& g, Vec p, Vec eps, Vec eps_old,
-                             const std::array<Vec, 3>& u, const std::array<Vec, 3>& u_old,
-                             const std::array<Vec, 3>& force, Vec beta) {
+                             const std::array<OwnedVec, 3>& u,
+                             const std::array<OwnedVec, 3>& u_old,
+                             const std::array<OwnedVec, 3>& force, Vec beta) {
   const DM cdm = g.cell_dm();
   std::vector<Field> f = {
       {"pressure", cdm, p}, {"voidage", cdm, eps}, {"voidage_old", cdm, eps_old}};
@@ -36,8 +37,8 @@ std::vector<Field> fields_of(const grid::StaggeredGrid& g, Vec p, Vec eps, Vec e
 }
 
 void save_field(io::CheckpointWriter& w, const Field& f) {
-  Vec nat;
-  PX_CHECK_PETSC(DMDACreateNaturalVector(f.dm, &nat));
+  OwnedVec nat;
+  PX_CHECK_PETSC(DMDACreateNaturalVector(f.dm, nat.out()));
   PX_CHECK_PETSC(DMDAGlobalToNaturalBegin(f.dm, f.v, INSERT_VALUES, nat));
   PX_CHECK_PETSC(DMDAGlobalToNaturalEnd(f.dm, f.v, INSERT_VALUES, nat));
   PetscInt lo, hi, n;
@@ -47,18 +48,16 @@ void save_field(io::CheckpointWriter& w, const Field& f) {
   PX_CHECK_PETSC(VecGetArrayRead(nat, &a));
   w.range("fluid/" + f.name, a, lo, hi - lo, n);
   PX_CHECK_PETSC(VecRestoreArrayRead(nat, &a));
-  VecDestroy(&nat);
 }
 
 void restore_field(const io::CheckpointReader& r, const Field& f) {
-  Vec nat;
-  PX_CHECK_PETSC(DMDACreateNaturalVector(f.dm, &nat));
+  OwnedVec nat;
+  PX_CHECK_PETSC(DMDACreateNaturalVector(f.dm, nat.out()));
   PetscInt lo, hi, n;
   PX_CHECK_PETSC(VecGetOwnershipRange(nat, &lo, &hi));
   PX_CHECK_PETSC(VecGetSize(nat, &n));
   // the same verdict on every rank (a short field would fail only on the last ranks' reads)
   if (const std::int64_t have = r.extent("fluid/" + f.name); have != std::int64_t(n)) {
-    VecDestroy(&nat);
     throw InputError(fmt::format("restart file {}: fluid field '{}' has {} values, this grid {}",
                                  r.path(), f.name, have, std::int64_t(n)));
   }
@@ -70,7 +69,6 @@ void restore_field(const io::CheckpointReader& r, const Field& f) {
   PX_CHECK_PETSC(VecRestoreArray(nat, &a));
   PX_CHECK_PETSC(DMDANaturalToGlobalBegin(f.dm, nat, INSERT_VALUES, f.v));
   PX_CHECK_PETSC(DMDANaturalToGlobalEnd(f.dm, nat, INSERT_VALUES, f.v));
-  VecDestroy(&nat);
 }
 } // namespace
 

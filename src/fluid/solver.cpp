@@ -34,20 +34,17 @@ double tvd_correction(double uu, double u, double d) {
   return 0.5 * van_leer((u - uu) / den) * den;
 }
 
-Vec create_global(DM dm) {
-  Vec v;
-  PX_CHECK_PETSC(DMCreateGlobalVector(dm, &v));
+OwnedVec create_global(DM dm) {
+  OwnedVec v;
+  PX_CHECK_PETSC(DMCreateGlobalVector(dm, v.out()));
   PX_CHECK_PETSC(VecSet(v, 0.0));
   return v;
 }
-Vec create_local(DM dm) {
-  Vec v;
-  PX_CHECK_PETSC(DMCreateLocalVector(dm, &v));
+OwnedVec create_local(DM dm) {
+  OwnedVec v;
+  PX_CHECK_PETSC(DMCreateLocalVector(dm, v.out()));
   PX_CHECK_PETSC(VecSet(v, 0.0));
   return v;
-}
-void destroy(Vec& v) {
-  if (v) VecDestroy(&v);
 }
 } // namespace
 
@@ -59,20 +56,20 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
   eps_ = create_global(cdm), eps_loc_ = create_local(cdm);
   eps_old_ = create_global(cdm), eps_old_loc_ = create_local(cdm);
   bp_ = create_global(cdm);
-  PX_CHECK_PETSC(DMCreateMatrix(grid_.cell_matrix_dm(), &Ap_));
+  PX_CHECK_PETSC(DMCreateMatrix(grid_.cell_matrix_dm(), Ap_.out()));
   for (int k = 0; k < 3; ++k) {
     DM fdm = grid_.face_dm(k);
     u_[k] = create_global(fdm), u_loc_[k] = create_local(fdm), u_old_[k] = create_global(fdm);
     d_[k] = create_global(fdm), d_loc_[k] = create_local(fdm), b_[k] = create_global(fdm);
-    PX_CHECK_PETSC(DMCreateMatrix(grid_.face_matrix_dm(k), &A_[k]));
+    PX_CHECK_PETSC(DMCreateMatrix(grid_.face_matrix_dm(k), A_[k].out()));
     work_[k] = create_global(fdm);
-    PX_CHECK_PETSC(KSPCreate(comm_, &kspm_[k]));
+    PX_CHECK_PETSC(KSPCreate(comm_, kspm_[k].out()));
     setup_ksp(kspm_[k], f_.momentum, "mom_", false);
   }
-  PX_CHECK_PETSC(KSPCreate(comm_, &kspp_));
+  PX_CHECK_PETSC(KSPCreate(comm_, kspp_.out()));
   setup_ksp(kspp_, f_.pressure, nullptr, true);
   if (f_.closed()) {
-    PX_CHECK_PETSC(MatNullSpaceCreate(comm_, PETSC_TRUE, 0, nullptr, &nullspace_));
+    PX_CHECK_PETSC(MatNullSpaceCreate(comm_, PETSC_TRUE, 0, nullptr, nullspace_.out()));
     PX_CHECK_PETSC(MatSetNullSpace(Ap_, nullspace_));
     PX_CHECK_PETSC(MatSetTransposeNullSpace(Ap_, nullspace_));
   }
@@ -86,20 +83,7 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
                 grid_.area(2) * grid_.n(0) * grid_.n(1)});
 }
 
-Solver::~Solver() {
-  for (int k = 0; k < 3; ++k) {
-    destroy(u_[k]), destroy(u_loc_[k]), destroy(u_old_[k]), destroy(d_[k]), destroy(d_loc_[k]);
-    destroy(b_[k]), destroy(force_[k]), destroy(force_loc_[k]), destroy(work_[k]);
-    if (A_[k]) MatDestroy(&A_[k]);
-    if (kspm_[k]) KSPDestroy(&kspm_[k]);
-  }
-  destroy(p_), destroy(p_loc_), destroy(pc_), destroy(pc_loc_), destroy(eps_), destroy(eps_loc_);
-  destroy(eps_old_), destroy(eps_old_loc_), destroy(beta_), destroy(beta_loc_), destroy(bp_);
-  destroy(eps_next_);
-  if (Ap_) MatDestroy(&Ap_);
-  if (kspp_) KSPDestroy(&kspp_);
-  if (nullspace_) MatNullSpaceDestroy(&nullspace_);
-}
+Solver::~Solver() = default; // the handles destroy the PETSc objects
 
 void check_solver_types(MPI_Comm comm, const config::Fluid& f) {
   // PETSc reports an unknown type through its error handler: silence it and turn the code into
@@ -111,8 +95,8 @@ void check_solver_types(MPI_Comm comm, const config::Fluid& f) {
   };
   for (const Which& w : {Which{f.pressure, "pressure_solver", nullptr},
                          Which{f.momentum, "momentum_solver", "mom_"}}) {
-    KSP ksp = nullptr;
-    PX_CHECK_PETSC(KSPCreate(comm, &ksp));
+    OwnedKSP ksp;
+    PX_CHECK_PETSC(KSPCreate(comm, ksp.out()));
     PetscPushErrorHandler(PetscReturnErrorHandler, nullptr);
     std::string bad;
     PC pc = nullptr;
@@ -129,7 +113,6 @@ void check_solver_types(MPI_Comm comm, const config::Fluid& f) {
                         "fluid.{1} name a type PETSc does not have",
                         w.prefix ? w.prefix : "", w.table);
     PetscPopErrorHandler();
-    KSPDestroy(&ksp);
     if (!bad.empty())
       throw InputError(bad +
                        " (KSP types: cg, gmres, bcgs, richardson, ...; PC types: gamg, hypre, "
@@ -268,7 +251,7 @@ void Solver::update_ergun() {
 }
 
 void Solver::fill_voidage_ghosts() {
-  for (Vec l : {eps_loc_, eps_old_loc_}) fill_zero_gradient_ghosts(grid_, l);
+  for (Vec l : {eps_loc_.get(), eps_old_loc_.get()}) fill_zero_gradient_ghosts(grid_, l);
 }
 
 // ---- boundary values --------------------------------------------------------------------------
@@ -786,14 +769,13 @@ PressureBenchmark Solver::benchmark_pressure(double dt, int repeats) {
   }
   std::sort(times.begin(), times.end());
   r.solve_seconds = times.empty() ? r.first_solve_seconds : times[times.size() / 2];
-  Vec w;
-  PX_CHECK_PETSC(VecDuplicate(bp_, &w));
+  OwnedVec w;
+  PX_CHECK_PETSC(VecDuplicate(bp_, w.out()));
   PX_CHECK_PETSC(MatMult(Ap_, pc_, w));
   PX_CHECK_PETSC(VecAYPX(w, -1.0, bp_));
   PetscReal rn, bn;
   PX_CHECK_PETSC(VecNorm(w, NORM_2, &rn));
   PX_CHECK_PETSC(VecNorm(bp_, NORM_2, &bn));
-  VecDestroy(&w);
   r.true_relative_residual = bn > 0 ? rn / bn : 0.0;
   return r;
 }
@@ -831,8 +813,7 @@ StepReport Solver::step(double dt) {
       // count, so a run restarted at a multiple of the period builds the same one. A fresh
       // object, not PCReset: GAMG keeps state across PCReset that changes the round-off
       // (measured: 1e-13 Pa after 4 steps), a new KSP is cheap next to the AMG set-up.
-      PX_CHECK_PETSC(KSPDestroy(&kspp_));
-      PX_CHECK_PETSC(KSPCreate(comm_, &kspp_));
+      PX_CHECK_PETSC(KSPCreate(comm_, kspp_.out())); // out() destroys the old one first
       setup_ksp(kspp_, f_.pressure, nullptr, true);
     }
     PX_CHECK_PETSC(KSPSetOperators(kspp_, Ap_, Ap_));

@@ -41,10 +41,10 @@ Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain, std::a
   auto decide = [](int r) { return r > 0 ? PetscInt(r) : PetscInt(PETSC_DECIDE); };
   PX_CHECK_PETSC(DMDACreate3d(comm, bx, by, DM_BOUNDARY_NONE, DMDA_STENCIL_BOX, cells_[0],
                               cells_[1], cells_[2], decide(ranks[0]), decide(ranks[1]),
-                              decide(ranks[2]), 1, 1, l[0], l[1], l[2], &dm_));
+                              decide(ranks[2]), 1, 1, l[0], l[1], l[2], dm_.out()));
   PetscErrorCode ierr = DMSetUp(dm_);
   if (ierr) {
-    DMDestroy(&dm_);
+    dm_.reset();
     throw InputError(fmt::format("domain.cells = [{}, {}, {}] cannot be split into blocks for "
                                  "{} ranks with parallel.ranks = [{}, {}, {}] (each block needs "
                                  "at least one cell per direction)",
@@ -80,9 +80,7 @@ Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain, std::a
   }
 }
 
-Decomposition::~Decomposition() {
-  if (dm_) DMDestroy(&dm_);
-}
+Decomposition::~Decomposition() = default;
 
 int Decomposition::coord_of_cell(int axis, long cell) const {
   if (cell < 0) cell = 0;

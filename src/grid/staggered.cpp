@@ -37,7 +37,7 @@ StaggeredGrid::StaggeredGrid(const Decomposition& dec) : comm_(dec.comm()) {
             "in a split or periodic direction (use fewer ranks along {} or more cells)",
             r[k][c], "xyz"[k], kStencil, "xyz"[k]));
   auto btype = [&](int k) { return periodic_[k] ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_GHOSTED; };
-  auto make = [&](int extra_axis, DM* dm, DMDAStencilType st, int width) {
+  auto make = [&](int extra_axis, OwnedDM& dm, DMDAStencilType st, int width) {
     std::array<std::vector<PetscInt>, 3> l = r;
     std::array<PetscInt, 3> size{M, N, P};
     if (extra_axis >= 0 && !periodic_[extra_axis]) {
@@ -46,26 +46,19 @@ StaggeredGrid::StaggeredGrid(const Decomposition& dec) : comm_(dec.comm()) {
     }
     PX_CHECK_PETSC(DMDACreate3d(comm_, btype(0), btype(1), btype(2), st, size[0], size[1], size[2],
                                 procs[0], procs[1], procs[2], 1, width, l[0].data(), l[1].data(),
-                                l[2].data(), dm));
-    PX_CHECK_PETSC(DMSetUp(*dm));
+                                l[2].data(), dm.out()));
+    PX_CHECK_PETSC(DMSetUp(dm));
   };
-  make(-1, &cell_, DMDA_STENCIL_BOX, kStencil);
-  make(-1, &cell_mat_, DMDA_STENCIL_STAR, 1);
+  make(-1, cell_, DMDA_STENCIL_BOX, kStencil);
+  make(-1, cell_mat_, DMDA_STENCIL_STAR, 1);
   cells_ = owned(cell_);
   for (int c = 0; c < 3; ++c) {
-    make(c, &face_[c], DMDA_STENCIL_BOX, kStencil);
-    make(c, &face_mat_[c], DMDA_STENCIL_STAR, 1);
+    make(c, face_[c], DMDA_STENCIL_BOX, kStencil);
+    make(c, face_mat_[c], DMDA_STENCIL_STAR, 1);
     faces_[c] = owned(face_[c]);
   }
 }
 
-StaggeredGrid::~StaggeredGrid() {
-  for (auto& f : face_)
-    if (f) DMDestroy(&f);
-  for (auto& f : face_mat_)
-    if (f) DMDestroy(&f);
-  if (cell_) DMDestroy(&cell_);
-  if (cell_mat_) DMDestroy(&cell_mat_);
-}
+StaggeredGrid::~StaggeredGrid() = default;
 
 } // namespace px::grid

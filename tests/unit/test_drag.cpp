@@ -1,7 +1,7 @@
 // Drag laws (physics.md §3.3) and the stiff-drag integrator (physics.md §3.11) against hand
 // evaluations, limits, exact solutions and convergence orders.
 #include "px/coupling/drag.hpp"
-#include "px/coupling/relaxation.hpp"
+#include "px/dem/relaxation.hpp"
 
 #include <cmath>
 #include <gtest/gtest.h>
@@ -10,6 +10,7 @@
 
 using namespace px;
 using namespace px::coupling;
+using namespace px::dem; // the exponential velocity Verlet (dem/relaxation.hpp)
 using config::DragLaw;
 
 namespace {

@@ -8,7 +8,7 @@
 ///      the solid fraction the fluid's eps grad P leaves out, so the pressure forces on fluid
 ///      and particles sum to the mixture's -grad P exactly (ratio 1; interior and periodic
 ///      faces); the drag enters
-///      the exponential velocity Verlet (coupling/relaxation.hpp) as exact relaxation, so dt is
+///      the exponential velocity Verlet (dem/relaxation.hpp) as exact relaxation, so dt is
 ///      not limited by the particle relaxation time. Each particle sums the drag impulse J_i it
 ///      actually received.
 ///   2. The voidage of the new positions (VoidageMesh, floor and watchdog).
@@ -24,6 +24,7 @@
 /// In a 0-D model (one fluid, one particle cloud) the slip then decays by the factor
 /// (1 - q) M_f / (M_f + q M_p) per fluid step: monotone and stable for any dt_f beta / (eps
 /// rho_f), and the total momentum is conserved exactly.
+#include "px/core/petsc_handle.hpp"
 #include "px/config/case.hpp"
 #include "px/core/timers.hpp"
 #include "px/coupling/sampler.hpp"
@@ -106,14 +107,14 @@ private:
   std::unique_ptr<fluid::Solver> fluid_;
   std::unique_ptr<VoidageMesh> voidage_;
   std::unique_ptr<FieldSampler> sampler_;
-  DM xdm_ = nullptr; ///< dof 4 on the fluid cells: exchange force (3) and coefficient B
-  Vec x_glob_ = nullptr, x_loc_ = nullptr;
-  Vec eps_f_ = nullptr, eps_l_ = nullptr, p_l_ = nullptr, eps_l_kick_ = nullptr;
-  std::array<Vec, 3> u_l_{}, du_g_{}, du_l_{};
-  std::array<Vec, 3> base_force_{}; ///< user [[fluid.sources]] force, if any
+  OwnedDM xdm_; ///< dof 4 on the fluid cells: exchange force (3) and coefficient B
+  OwnedVec x_glob_, x_loc_;
+  OwnedVec eps_f_, eps_l_, p_l_, eps_l_kick_;
+  std::array<OwnedVec, 3> u_l_, du_g_, du_l_;
+  std::array<OwnedVec, 3> base_force_; ///< user [[fluid.sources]] force, if any
   /// Cell pressure gradient on the voidage cells (global, ghosted local), gathered at the
   /// particles with the deposit weights; per-particle scratch of the gather.
-  std::array<Vec, 3> gv_{}, gv_loc_{};
+  std::array<OwnedVec, 3> gv_, gv_loc_;
   std::vector<Vec3> grad_p_;
   ExchangeReport report_;
   PhaseTimers timers_;

@@ -9,6 +9,7 @@
 /// accumulation) sums the parts that fell into neighbours' cells; eps = 1 - solid / V_cell.
 /// The result is interpolated trilinearly from voidage-cell centres to fluid-cell centres, with
 /// mirrored (zero normal gradient) ghost cells at walls (§7.3).
+#include "px/core/petsc_handle.hpp"
 #include "px/config/coupling.hpp"
 #include "px/core/vec.hpp"
 #include "px/grid/decomposition.hpp"
@@ -108,8 +109,8 @@ private:
 
   MPI_Comm comm_;
   config::Coupling cfg_;
-  DM dm_ = nullptr;
-  Vec solid_ = nullptr, solid_loc_ = nullptr, eps_ = nullptr, eps_loc_ = nullptr;
+  OwnedDM dm_;
+  OwnedVec solid_, solid_loc_, eps_, eps_loc_;
   std::array<int, 3> ratio_{1, 1, 1}, n_{0, 0, 0};
   std::array<double, 3> h_{0, 0, 0};
   std::array<bool, 3> periodic_{false, false, false};

@@ -98,7 +98,7 @@ public:
   /// Coupled runs (the store has the fluid state): attach the fluid forcing and, with
   /// `evaluate_now` (set-up; a restart has it in its forces already), evaluate it at the
   /// current state (refresh_fluid()). From then on every step integrates the particles with
-  /// the exponential velocity Verlet of coupling/relaxation.hpp: the drag is exact relaxation
+  /// the exponential velocity Verlet of dem/relaxation.hpp: the drag is exact relaxation
   /// over the step, so dt is not limited by the particle relaxation time.
   void attach_fluid(FluidForcing* forcing, bool evaluate_now);
   /// After the fluid changed (a fluid step) at fixed positions: re-evaluate the drag state and

@@ -112,7 +112,7 @@ public:
   std::vector<Vec3> x0; ///< position at the last neighbour rebuild (owned)
   // model fields, empty unless their model declares them (declare_*() below)
   std::vector<Vec3> a_prev, v_prev, alpha_prev, w_prev; ///< Adams-Bashforth 2 history (owned)
-  /// Drag state of the exponential velocity Verlet of a coupled run (coupling/relaxation.hpp),
+  /// Drag state of the exponential velocity Verlet of a coupled run (dem/relaxation.hpp),
   /// owned particles; it lives across a migration, so it moves with the particle:
   std::vector<Vec3> fl_v0;  ///< v^n at the start of the step (pre_force to post_force) [m/s]
   std::vector<Vec3> fl_a0;  ///< non-drag acceleration a^n of the start of the step [m/s^2]

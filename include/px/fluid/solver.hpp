@@ -12,6 +12,7 @@
 /// - A cell force density f (N/m^3, on the fluid) and a drag coefficient beta (kg/(m^3 s),
 ///   force -beta u, implicit) enter a face as eps_f times the mean of f/eps over its two cells,
 ///   so a 1-D packed bed's pressure drop is the sum of its cells' force balances exactly.
+#include "px/core/petsc_handle.hpp"
 #include "px/config/case.hpp"
 #include "px/grid/staggered.hpp"
 #include "px/timeline/timeline.hpp"
@@ -157,19 +158,20 @@ private:
   const config::Fluid& f_;
   grid::StaggeredGrid grid_;
   // cell fields
-  Vec p_ = nullptr, p_loc_ = nullptr, pc_ = nullptr, pc_loc_ = nullptr;
-  Vec eps_ = nullptr, eps_loc_ = nullptr, eps_old_ = nullptr, eps_old_loc_ = nullptr;
-  Vec beta_ = nullptr, beta_loc_ = nullptr; // optional (sources, coupling)
-  std::array<Vec, 3> force_{nullptr, nullptr, nullptr}, force_loc_{nullptr, nullptr, nullptr};
+  // PETSc objects: owned (core/petsc_handle.hpp), destroyed with the solver
+  OwnedVec p_, p_loc_, pc_, pc_loc_;
+  OwnedVec eps_, eps_loc_, eps_old_, eps_old_loc_;
+  OwnedVec beta_, beta_loc_; // optional (sources, coupling)
+  std::array<OwnedVec, 3> force_, force_loc_;
   // face fields
-  std::array<Vec, 3> u_{}, u_loc_{}, u_old_{}, d_{}, d_loc_{}, b_{}, work_{};
+  std::array<OwnedVec, 3> u_, u_loc_, u_old_, d_, d_loc_, b_, work_;
   std::vector<IterationRecord> hist_; // residual history of the current step
-  std::array<Mat, 3> A_{};
-  std::array<KSP, 3> kspm_{};
-  Mat Ap_ = nullptr;
-  Vec bp_ = nullptr;
-  KSP kspp_ = nullptr;
-  MatNullSpace nullspace_ = nullptr;
+  std::array<OwnedMat, 3> A_;
+  std::array<OwnedKSP, 3> kspm_;
+  OwnedMat Ap_;
+  OwnedVec bp_;
+  OwnedKSP kspp_;
+  OwnedNullSpace nullspace_;
   std::vector<double> inlet_u_; // superficial inlet velocity of owned bottom faces, factor 1
   double inlet_factor_ = 1.0;
   double mref_ = 0;
@@ -178,7 +180,7 @@ private:
   std::int64_t nsteps_ = 0;
   bool has_ergun_ = false;
   bool coupled_ = false;   // coupling.enabled: voidage and sources come from outside
-  Vec eps_next_ = nullptr; // coupled: the voidage of the next step
+  OwnedVec eps_next_; // coupled: the voidage of the next step
   timeline::Timeline timeline_;
   Vec3 gravity_{0, 0, 0};      // run.gravity or its timeline value at the current step [m/s^2]
   double outlet_pressure_ = 0; // fluid outlet pressure or its timeline value [Pa]

@@ -4,6 +4,7 @@
 /// centres lie in its cells (owner from the integer cell index, never from comparing positions
 /// with block bounds). Every later DM (fluid, voidage) is built from ranges() so fluid and
 /// particles share one partition; weighted ranges (load balance) enter through the constructor.
+#include "px/core/petsc_handle.hpp"
 #include "px/config/case.hpp"
 #include "px/core/vec.hpp"
 
@@ -49,7 +50,7 @@ public:
 private:
   MPI_Comm comm_;
   int rank_ = 0, size_ = 1;
-  DM dm_ = nullptr;
+  OwnedDM dm_;
   std::array<int, 3> procs_{1, 1, 1}, coord_{0, 0, 0}, cells_{1, 1, 1};
   std::array<bool, 2> periodic_{false, false};
   std::array<std::vector<PetscInt>, 3> ranges_;

@@ -6,6 +6,7 @@
 /// DMs use stencil BOX of width 2 (the van Leer correction reads two neighbours; edge voidage
 /// and cross-viscous terms read the corner ghosts) and DM_BOUNDARY_GHOSTED where not periodic,
 /// so boundary ghost layers exist and are filled by the fluid code itself.
+#include "px/core/petsc_handle.hpp"
 #include "px/grid/decomposition.hpp"
 
 #include <array>
@@ -53,8 +54,8 @@ public:
 
 private:
   MPI_Comm comm_;
-  DM cell_ = nullptr, cell_mat_ = nullptr;
-  std::array<DM, 3> face_{nullptr, nullptr, nullptr}, face_mat_{nullptr, nullptr, nullptr};
+  OwnedDM cell_, cell_mat_;
+  std::array<OwnedDM, 3> face_, face_mat_;
   std::array<int, 3> n_{0, 0, 0};
   std::array<double, 3> h_{0, 0, 0};
   std::array<bool, 3> periodic_{false, false, false};

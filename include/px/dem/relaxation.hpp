@@ -33,7 +33,7 @@
 #include <array>
 #include <cmath>
 
-namespace px::coupling {
+namespace px::dem {
 
 /// phi1, phi2, phi3 at -h (see the file comment), h = k dt >= 0.
 struct Phi {
@@ -140,4 +140,4 @@ inline Kick evv_kick(const Vec3& v0, const Vec3& a0, const Vec3& a1, const DragS
   return {v, dv};
 }
 
-} // namespace px::coupling
+} // namespace px::dem
