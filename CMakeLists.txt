@@ -88,7 +88,8 @@ px_layer(px_particles SOURCES src/dem/particles.cpp USES px_core) # the store an
 px_layer(px_parallel SOURCES src/parallel/exchange.cpp USES px_particles px_grid)
 px_layer(px_dem
   SOURCES src/dem/contact.cpp src/dem/neighbor.cpp src/dem/placement.cpp src/dem/engine.cpp
-          src/dem/engine_checkpoint.cpp src/dem/field_io.cpp
+          src/dem/engine_checkpoint.cpp src/dem/engine_output.cpp
+          src/dem/field_io.cpp
   USES px_parallel px_storage px_config)
 px_layer(px_fluid
   SOURCES src/fluid/access.cpp src/fluid/inlet.cpp src/fluid/solver.cpp src/fluid/checkpoint.cpp

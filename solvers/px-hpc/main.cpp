@@ -10,9 +10,9 @@
 #include "px/dem/placement.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/grid/staggered.hpp"
-#include "px/run/driver.hpp"
 #include "px/io/restart.hpp"
 #include "px/io/series.hpp"
+#include "px/run/driver.hpp"
 #include "px/timeline/timeline.hpp"
 
 #include <CLI/CLI.hpp>

@@ -20,8 +20,8 @@ Watchdog::Watchdog(const config::Case& c, double particle_mass, double solid_vol
   mu_ = c.fluid.viscosity, d_ = c.smallest_diameter();
   tau_p_ = std::numeric_limits<double>::infinity();
   for (const auto& t : c.types) // Stokes relaxation time of the smallest particle
-    tau_p_ = std::min(tau_p_, t.density * t.size.smallest() * t.size.smallest() /
-                                  (18 * c.fluid.viscosity));
+    tau_p_ = std::min(tau_p_,
+                      t.density * t.size.smallest() * t.size.smallest() / (18 * c.fluid.viscosity));
   dt_ = c.run.dt, dt_fluid_ = c.coupling.dtratio * c.run.dt;
 }
 
@@ -89,8 +89,8 @@ std::string Watchdog::safe_setting() const {
            "voidage floor and the drag law of the dense regions";
   const double r = std::floor(want / dt_);
   if (r >= 1)
-    return fmt::format("Use a fluid step <= tau_p / 4 = {:.3g} s: coupling.dtratio <= {:.0f}",
-                       want, r);
+    return fmt::format("Use a fluid step <= tau_p / 4 = {:.3g} s: coupling.dtratio <= {:.0f}", want,
+                       r);
   return fmt::format("Use a fluid step <= tau_p / 4 = {:.3g} s: coupling.dtratio = 1 and "
                      "run.dt <= {:.3g} s",
                      want, want);

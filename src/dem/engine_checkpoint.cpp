@@ -188,8 +188,8 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
   const std::int64_t total = n_global_;
   constexpr std::int64_t kChunk = 1 << 16;
   std::vector<double> buf;
-  read_fields_portable(r, total, [&](const Vec3& x) { return dec_->owner(x) == dec_->rank(); },
-                       p_);
+  read_fields_portable(
+      r, total, [&](const Vec3& x) { return dec_->owner(x) == dec_->rank(); }, p_);
   // Contact history by ids: keep the entries that name an owned particle.
   std::vector<std::int64_t> owned(p_.id.begin(), p_.id.begin() + std::ptrdiff_t(p_.n_owned));
   std::sort(owned.begin(), owned.end());

@@ -12,7 +12,9 @@ namespace px::dem {
 
 namespace {
 
-std::string dataset(const Field& f) { return "dem/" + f.spec.name; }
+std::string dataset(const Field& f) {
+  return "dem/" + f.spec.name;
+}
 
 /// The file's scalar type of a field (Vec3: three doubles per row).
 template <class T> using Scalar = std::conditional_t<std::is_same_v<T, Vec3>, double, T>;

@@ -33,63 +33,133 @@ ParticleStore::ParticleStore() {
   const std::string m = "particles";
   using G = GhostPolicy;
   // Table order is the column order of final_particles.csv and of the frames' fixed fields.
-  declare(id, {.name = "id", .unit = "-", .doc = "global particle id", .model = m,
-               .ghost = G::AtSetup, .output = "id", .output_always = true, .state_csv = true});
-  declare(type, {.name = "type", .unit = "-", .doc = "particle type (0-based, [[particles]] order)",
-                 .model = m, .ghost = G::AtSetup, .output = "type", .output_always = true,
+  declare(id, {.name = "id",
+               .unit = "-",
+               .doc = "global particle id",
+               .model = m,
+               .ghost = G::AtSetup,
+               .output = "id",
+               .output_always = true,
+               .state_csv = true});
+  declare(type, {.name = "type",
+                 .unit = "-",
+                 .doc = "particle type (0-based, [[particles]] order)",
+                 .model = m,
+                 .ghost = G::AtSetup,
+                 .output = "type",
+                 .output_always = true,
                  .state_csv = true});
-  declare(x, {.name = "x", .unit = "m", .doc = "centre position", .model = m,
-              .ghost = G::EveryStep, .position = true, .output = "position",
-              .output_always = true, .state_csv = true});
-  declare(v, {.name = "v", .unit = "m/s", .doc = "velocity", .model = m, .ghost = G::EveryStep,
-              .output = "velocity", .output_always = true, .state_csv = true});
-  declare(w, {.name = "w", .unit = "1/s", .doc = "angular velocity", .model = m,
-              .ghost = G::EveryStep, .output = "omega", .output_always = true,
+  declare(x, {.name = "x",
+              .unit = "m",
+              .doc = "centre position",
+              .model = m,
+              .ghost = G::EveryStep,
+              .position = true,
+              .output = "position",
+              .output_always = true,
               .state_csv = true});
-  declare(radius, {.name = "radius", .unit = "m", .doc = "radius", .model = m,
-                   .ghost = G::AtSetup, .output = "radius", .output_always = true,
+  declare(v, {.name = "v",
+              .unit = "m/s",
+              .doc = "velocity",
+              .model = m,
+              .ghost = G::EveryStep,
+              .output = "velocity",
+              .output_always = true,
+              .state_csv = true});
+  declare(w, {.name = "w",
+              .unit = "1/s",
+              .doc = "angular velocity",
+              .model = m,
+              .ghost = G::EveryStep,
+              .output = "omega",
+              .output_always = true,
+              .state_csv = true});
+  declare(radius, {.name = "radius",
+                   .unit = "m",
+                   .doc = "radius",
+                   .model = m,
+                   .ghost = G::AtSetup,
+                   .output = "radius",
+                   .output_always = true,
                    .state_csv = true});
-  declare(mass, {.name = "mass", .unit = "kg", .doc = "mass", .model = m, .ghost = G::AtSetup,
-                 .output = "mass", .state_csv = true});
-  declare(inv_mass, {.name = "inv_mass", .unit = "1/kg", .doc = "1 / mass", .model = m,
-                     .ghost = G::AtSetup});
-  declare(inv_inertia, {.name = "inv_inertia", .unit = "1/(kg m^2)",
-                        .doc = "1 / moment of inertia (solid sphere)", .model = m,
+  declare(mass, {.name = "mass",
+                 .unit = "kg",
+                 .doc = "mass",
+                 .model = m,
+                 .ghost = G::AtSetup,
+                 .output = "mass",
+                 .state_csv = true});
+  declare(inv_mass,
+          {.name = "inv_mass", .unit = "1/kg", .doc = "1 / mass", .model = m, .ghost = G::AtSetup});
+  declare(inv_inertia, {.name = "inv_inertia",
+                        .unit = "1/(kg m^2)",
+                        .doc = "1 / moment of inertia (solid sphere)",
+                        .model = m,
                         .ghost = G::AtSetup});
-  declare(f, {.name = "f", .unit = "N", .doc = "total force of the last force evaluation",
-              .model = m, .output = "force"});
-  declare(t, {.name = "t", .unit = "N m", .doc = "total torque of the last force evaluation",
-              .model = m, .output = "torque"});
+  declare(f, {.name = "f",
+              .unit = "N",
+              .doc = "total force of the last force evaluation",
+              .model = m,
+              .output = "force"});
+  declare(t, {.name = "t",
+              .unit = "N m",
+              .doc = "total torque of the last force evaluation",
+              .model = m,
+              .output = "torque"});
   // x0 is reset for every particle at each rebuild, after the migration: not migrated
-  declare(x0, {.name = "x0", .unit = "m", .doc = "position at the last neighbour-list rebuild",
-               .model = m, .migrate = false, .init_from = "x"});
+  declare(x0, {.name = "x0",
+               .unit = "m",
+               .doc = "position at the last neighbour-list rebuild",
+               .model = m,
+               .migrate = false,
+               .init_from = "x"});
 }
 
 void declare_ab2_history(ParticleStore& p) {
   const std::string m = "Adams-Bashforth 2 integrator";
-  p.declare(p.a_prev, {.name = "a_prev", .unit = "m/s^2",
-                       .doc = "acceleration of the previous step", .model = m});
-  p.declare(p.v_prev, {.name = "v_prev", .unit = "m/s", .doc = "velocity of the previous step",
-                       .model = m, .init_from = "v"});
-  p.declare(p.alpha_prev, {.name = "alpha_prev", .unit = "1/s^2",
-                           .doc = "angular acceleration of the previous step", .model = m});
-  p.declare(p.w_prev, {.name = "w_prev", .unit = "1/s",
-                       .doc = "angular velocity of the previous step", .model = m,
+  p.declare(
+      p.a_prev,
+      {.name = "a_prev", .unit = "m/s^2", .doc = "acceleration of the previous step", .model = m});
+  p.declare(p.v_prev, {.name = "v_prev",
+                       .unit = "m/s",
+                       .doc = "velocity of the previous step",
+                       .model = m,
+                       .init_from = "v"});
+  p.declare(p.alpha_prev, {.name = "alpha_prev",
+                           .unit = "1/s^2",
+                           .doc = "angular acceleration of the previous step",
+                           .model = m});
+  p.declare(p.w_prev, {.name = "w_prev",
+                       .unit = "1/s",
+                       .doc = "angular velocity of the previous step",
+                       .model = m,
                        .init_from = "w"});
 }
 
 void declare_drag_state(ParticleStore& p) {
   const std::string m = "fluid coupling";
-  p.declare(p.fl_v0, {.name = "fl_v0", .unit = "m/s", .doc = "velocity at the start of the step",
-                      .model = m, .init_from = "v"});
-  p.declare(p.fl_a0, {.name = "fl_a0", .unit = "m/s^2",
-                      .doc = "non-drag acceleration at the start of the step", .model = m});
-  p.declare(p.fl_ku, {.name = "fl_ku", .unit = "m/s^2",
-                      .doc = "drag rate times the fluid velocity at the particle", .model = m});
-  p.declare(p.fl_j, {.name = "fl_j", .unit = "kg m/s",
-                     .doc = "drag impulse received since the last fluid step", .model = m});
-  p.declare(p.fl_k, {.name = "fl_k", .unit = "1/s", .doc = "drag rate beta/m of the current step",
-                     .model = m, .output = "drag_rate"});
+  p.declare(p.fl_v0, {.name = "fl_v0",
+                      .unit = "m/s",
+                      .doc = "velocity at the start of the step",
+                      .model = m,
+                      .init_from = "v"});
+  p.declare(p.fl_a0, {.name = "fl_a0",
+                      .unit = "m/s^2",
+                      .doc = "non-drag acceleration at the start of the step",
+                      .model = m});
+  p.declare(p.fl_ku, {.name = "fl_ku",
+                      .unit = "m/s^2",
+                      .doc = "drag rate times the fluid velocity at the particle",
+                      .model = m});
+  p.declare(p.fl_j, {.name = "fl_j",
+                     .unit = "kg m/s",
+                     .doc = "drag impulse received since the last fluid step",
+                     .model = m});
+  p.declare(p.fl_k, {.name = "fl_k",
+                     .unit = "1/s",
+                     .doc = "drag rate beta/m of the current step",
+                     .model = m,
+                     .output = "drag_rate"});
 }
 
 void ParticleStore::add_to_table(FieldSpec spec, FieldType ftype, void* data) {
@@ -189,8 +259,7 @@ std::size_t ParticleStore::add(std::int64_t gid, int ty, double r, double densit
 }
 
 void ParticleStore::copy(std::size_t from, std::size_t to) {
-  for (const Field& fd : fields_)
-    with_array(fd, [&](auto& a) { a[to] = a[from]; });
+  for (const Field& fd : fields_) with_array(fd, [&](auto& a) { a[to] = a[from]; });
 }
 
 void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm) {

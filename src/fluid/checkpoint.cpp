@@ -21,8 +21,7 @@ struct Field {
 
 /// The fields a checkpoint holds; source fields only where allocated.
 std::vector<Field> fields_of(const grid::StaggeredGrid& g, Vec p, Vec eps, Vec eps_old,
-                             const std::array<OwnedVec, 3>& u,
-                             const std::array<OwnedVec, 3>& u_old,
+                             const std::array<OwnedVec, 3>& u, const std::array<OwnedVec, 3>& u_old,
                              const std::array<OwnedVec, 3>& force, Vec beta) {
   const DM cdm = g.cell_dm();
   std::vector<Field> f = {

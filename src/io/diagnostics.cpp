@@ -392,8 +392,8 @@ double pressure_drop(const fluid::Solver& s, double bed_height) {
   return s.layer_mean_pressure(0) - s.layer_mean_pressure(top);
 }
 
-ParticleSeries::ParticleSeries(MPI_Comm comm, const config::Case& c,
-                               const grid::Decomposition& dec, std::int64_t from)
+ParticleSeries::ParticleSeries(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec,
+                               std::int64_t from)
     : c_(c), bed_(std::make_unique<BedDiagnostics>(dec, c)) {
   series_ = std::make_unique<Series>(
       comm, c.output.directory + "/diagnostics.csv", from,
@@ -408,7 +408,9 @@ ParticleSeries::ParticleSeries(MPI_Comm comm, const config::Case& c,
 
 ParticleSeries::~ParticleSeries() = default;
 
-bool ParticleSeries::resumed() const { return series_->resumed(); }
+bool ParticleSeries::resumed() const {
+  return series_->resumed();
+}
 
 void ParticleSeries::row(const dem::Engine& e) {
   const dem::Stats s = e.stats();

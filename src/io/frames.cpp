@@ -187,12 +187,10 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
         const void* data = dem::field_bytes(fl, 0);
         switch (fl.type) {
         case dem::FieldType::Int64:
-          write_block(comm_, tmp, *g, ds, H5T_STD_I64LE, H5T_NATIVE_INT64, d1, s1, c1, data,
-                      *dxpl);
+          write_block(comm_, tmp, *g, ds, H5T_STD_I64LE, H5T_NATIVE_INT64, d1, s1, c1, data, *dxpl);
           break;
         case dem::FieldType::Int32:
-          write_block(comm_, tmp, *g, ds, H5T_STD_I32LE, H5T_NATIVE_INT32, d1, s1, c1, data,
-                      *dxpl);
+          write_block(comm_, tmp, *g, ds, H5T_STD_I32LE, H5T_NATIVE_INT32, d1, s1, c1, data, *dxpl);
           break;
         case dem::FieldType::Real:
           write_block(comm_, tmp, *g, ds, real_file, real_mem, d1, s1, c1,

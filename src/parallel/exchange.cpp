@@ -354,7 +354,9 @@ std::size_t reals(const std::vector<const dem::Field*>& fs) {
 const double* reals_of(const dem::Field& f) {
   return reinterpret_cast<const double*>(dem::field_bytes(f, 0));
 }
-double* reals_of_mut(const dem::Field& f) { return reinterpret_cast<double*>(dem::field_bytes(f, 0)); }
+double* reals_of_mut(const dem::Field& f) {
+  return reinterpret_cast<double*>(dem::field_bytes(f, 0));
+}
 } // namespace
 
 void ParticleExchange::forward(dem::ParticleStore& p) {
@@ -426,8 +428,8 @@ void ParticleExchange::reverse(dem::ParticleStore& p) {
       const double* a = reals_of(*f) + std::size_t(f->components()) * ch_[c].recv_start;
       o = std::copy(a, a + m, o);
     }
-    MPI_Isend(b.data(), int(b.size()), MPI_DOUBLE, ch_[c].recv_rank, kTagData + 200 + int(c),
-              comm, &req[nr++]);
+    MPI_Isend(b.data(), int(b.size()), MPI_DOUBLE, ch_[c].recv_rank, kTagData + 200 + int(c), comm,
+              &req[nr++]);
   }
   MPI_Waitall(nr, req, MPI_STATUSES_IGNORE);
   for (std::size_t c = 0; c < ch_.size(); ++c) { // fixed channel order: a canonical sum

@@ -42,7 +42,9 @@ std::int64_t Driver::step_index() const {
   return engine_ ? engine_->step_index() : fluid_ ? fluid_->step_count() : 0;
 }
 
-double Driver::time() const { return engine_ ? engine_->time() : fluid_ ? fluid_->time() : 0.0; }
+double Driver::time() const {
+  return engine_ ? engine_->time() : fluid_ ? fluid_->time() : 0.0;
+}
 
 void Driver::start(const std::string& restart) {
   Log log(comm_, quiet_);
@@ -296,8 +298,8 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   out.loop_seconds = MPI_Wtime() - t0 - output_seconds;
   flush();
   if (out.stop_signal) {
-    log.warnf("stopped on signal {} after step {}: continue with --restart {}", out.stop_signal,
-              q, io::checkpoint_path(o.directory + "/checkpoints", q));
+    log.warnf("stopped on signal {} after step {}: continue with --restart {}", out.stop_signal, q,
+              io::checkpoint_path(o.directory + "/checkpoints", q));
     return out;
   }
   if (o.checkpoint_at_end && last_checkpoint != q) checkpoint();

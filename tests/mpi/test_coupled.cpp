@@ -10,8 +10,8 @@
 #include "px/config/case.hpp"
 #include "px/core/error.hpp"
 #include "px/coupling/coupled.hpp"
-#include "px/run/driver.hpp"
 #include "px/coupling/drag.hpp"
+#include "px/run/driver.hpp"
 
 #include <cmath>
 #include <fmt/format.h>

@@ -2,7 +2,7 @@
 // height against an analytic stack and against a brute-force sorted percentile of the
 // gathered particles (test-side only), bit-identical results on MPI_COMM_SELF and
 // MPI_COMM_WORLD with particles that drifted across lateral block faces, number fractions of a
-// known binary layering (also as written to profiles.csv by Engine::run), probes in a linear
+// known binary layering (also as written to profiles.csv by the run driver), probes in a linear
 // pressure field, and the validation of the probe keys.
 #include "../support.hpp"
 #include "../test_util.hpp"
@@ -247,7 +247,7 @@ TEST_P(BedHeightGrid, SortedReferenceAndIdenticalOnAnyRankCount) {
 INSTANTIATE_TEST_SUITE_P(RankGrids, BedHeightGrid, ::testing::Values("[0, 0, 1]", "[1, 1, 0]"));
 
 // Binary layering with known counts per cell layer (lattice centres lie inside their region):
-// layers 0-1 type a only, layer 2 a and b side by side, layer 3 b only; also via Engine::run.
+// layers 0-1 type a only, layer 2 a and b side by side, layer 3 b only; also via the run driver.
 TEST(Profiles, KnownBinaryLayering) {
   const std::string dir = shared_dir("profiles");
   const auto c = load(fmt::format(R"(

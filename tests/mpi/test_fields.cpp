@@ -38,14 +38,26 @@ constexpr double kCutoff = 0.004;
 void declare_all(ParticleStore& p) {
   px::dem::declare_ab2_history(p);
   px::dem::declare_drag_state(p);
-  p.add_field<double>({.name = "test_sum", .unit = "-", .doc = "summed back from ghosts",
-                       .model = "test", .ghost = GhostPolicy::SumBack});
-  p.add_field<std::int32_t>({.name = "test_tag", .unit = "-", .doc = "copied at ghost set-up",
-                             .model = "test", .ghost = GhostPolicy::AtSetup});
-  p.add_field<Vec3>({.name = "test_refresh", .unit = "-", .doc = "refreshed every step",
-                     .model = "test", .ghost = GhostPolicy::EveryStep});
-  p.add_field<std::int64_t>({.name = "test_local", .unit = "-", .doc = "not checkpointed",
-                             .model = "test", .checkpoint = false});
+  p.add_field<double>({.name = "test_sum",
+                       .unit = "-",
+                       .doc = "summed back from ghosts",
+                       .model = "test",
+                       .ghost = GhostPolicy::SumBack});
+  p.add_field<std::int32_t>({.name = "test_tag",
+                             .unit = "-",
+                             .doc = "copied at ghost set-up",
+                             .model = "test",
+                             .ghost = GhostPolicy::AtSetup});
+  p.add_field<Vec3>({.name = "test_refresh",
+                     .unit = "-",
+                     .doc = "refreshed every step",
+                     .model = "test",
+                     .ghost = GhostPolicy::EveryStep});
+  p.add_field<std::int64_t>({.name = "test_local",
+                             .unit = "-",
+                             .doc = "not checkpointed",
+                             .model = "test",
+                             .checkpoint = false});
 }
 
 /// The position of particle `id` at version 0 (before migration) or 1 (after): version 1 moves
@@ -171,8 +183,8 @@ TEST(FieldTable, EveryFieldSurvivesEveryPathBitForBit) {
   ParticleStore p;
   declare_all(p);
   // every policy is exercised: the table has at least one field of each
-  for (auto g : {GhostPolicy::None, GhostPolicy::AtSetup, GhostPolicy::EveryStep,
-                 GhostPolicy::SumBack})
+  for (auto g :
+       {GhostPolicy::None, GhostPolicy::AtSetup, GhostPolicy::EveryStep, GhostPolicy::SumBack})
     EXPECT_TRUE(std::any_of(p.fields().begin(), p.fields().end(),
                             [&](const Field& f) { return f.spec.ghost == g; }));
 
@@ -296,7 +308,8 @@ TEST(FieldTable, EveryFieldSurvivesEveryPathBitForBit) {
     const px::io::CheckpointReader one(MPI_COMM_SELF, path);
     ParticleStore q;
     declare_all(q);
-    px::dem::read_fields_portable(one, kN, [](const Vec3&) { return true; }, q);
+    px::dem::read_fields_portable(
+        one, kN, [](const Vec3&) { return true; }, q);
     EXPECT_EQ(q.n_owned, std::size_t(kN));
     EXPECT_EQ(check_all(q, restored, "portable restart on one rank"), 0);
   }
@@ -312,8 +325,8 @@ TEST(FieldTable, EveryFieldSurvivesEveryPathBitForBit) {
     }
     ParticleStore more;
     declare_all(more);
-    more.add_field<double>({.name = "test_new", .unit = "-", .doc = "a field the file lacks",
-                            .model = "new model"});
+    more.add_field<double>(
+        {.name = "test_new", .unit = "-", .doc = "a field the file lacks", .model = "new model"});
     try {
       px::dem::check_fields(r, more);
       ADD_FAILURE() << "a file without field 'test_new' accepted";

@@ -550,7 +550,7 @@ TEST(Restart, FluidCheckpointOfOneRankContinuesOnAll) {
   EXPECT_LT(dp / (1000 * 9.81 * 0.04), 1e-8);
 }
 
-// Engine::run continues its files after a restart: a binary bed run 2T steps straight, and T
+// The run driver continues its files after a restart: a binary bed run 2T steps straight, and T
 // steps + checkpoint + restart + T steps into the same folder, write byte-identical
 // diagnostics.csv and profiles.csv (rows at the same absolute steps, none doubled or lost).
 TEST(Restart, DiagnosticsAndProfilesContinueAcrossARestart) {

@@ -3,9 +3,9 @@
 /// owner goes (also when a constructor throws halfway), no hand-written destroy sequences.
 ///   OwnedVec v;  DMCreateGlobalVector(dm, v.out());  VecSet(v, 0);   // converts to Vec
 /// Move-only. out() destroys a held object before PETSc writes the new one.
+#include <array>
 #include <petscdm.h>
 #include <petscksp.h>
-#include <array>
 #include <utility>
 
 namespace px {

@@ -24,8 +24,8 @@
 /// In a 0-D model (one fluid, one particle cloud) the slip then decays by the factor
 /// (1 - q) M_f / (M_f + q M_p) per fluid step: monotone and stable for any dt_f beta / (eps
 /// rho_f), and the total momentum is conserved exactly.
-#include "px/core/petsc_handle.hpp"
 #include "px/config/case.hpp"
+#include "px/core/petsc_handle.hpp"
 #include "px/core/timers.hpp"
 #include "px/coupling/sampler.hpp"
 #include "px/coupling/voidage.hpp"
@@ -123,6 +123,5 @@ private:
 
 /// A coupled run of a case: set up (or restore from `restart`, a path or "latest"), then step
 /// to run.steps with progress lines, diagnostics (particles and fluid), frames and checkpoints.
-
 
 } // namespace px::coupling

@@ -9,8 +9,8 @@
 /// accumulation) sums the parts that fell into neighbours' cells; eps = 1 - solid / V_cell.
 /// The result is interpolated trilinearly from voidage-cell centres to fluid-cell centres, with
 /// mirrored (zero normal gradient) ghost cells at walls (§7.3).
-#include "px/core/petsc_handle.hpp"
 #include "px/config/coupling.hpp"
+#include "px/core/petsc_handle.hpp"
 #include "px/core/vec.hpp"
 #include "px/grid/decomposition.hpp"
 #include "px/grid/staggered.hpp"

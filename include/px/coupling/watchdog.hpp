@@ -34,8 +34,7 @@ public:
   /// particle_mass [kg], solid_volume [m^3], initial_ke [J]: of all particles at the start (the
   /// rms speed of the initial kinetic energy adds to U_ref: particles started moving, in zero
   /// gravity, are not a blow-up).
-  Watchdog(const config::Case& c, double particle_mass, double solid_volume,
-           double initial_ke = 0);
+  Watchdog(const config::Case& c, double particle_mass, double solid_volume, double initial_ke = 0);
   /// ke: particle kinetic energy [J]; dp: inlet minus outlet pressure [Pa]; inflow: the inlet's
   /// mass flow now [kg/s] (the largest so far sets U_in). Same values on all ranks. Throws
   /// RuntimeFailure naming the symptom, the likely cause and the safe setting.

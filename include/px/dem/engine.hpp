@@ -1,8 +1,9 @@
 #pragma once
 /// \file The DEM engine: owns the particle store, the pair and wall lists, the exchange with
 /// neighbour blocks, and advances one step at a time (integrate, migrate/refresh ghosts, forces,
-/// watchdogs); the loop around the steps is the run driver's (run/driver.hpp). It takes an explicit communicator and a validated case, so tests can run the
-/// same scene on MPI_COMM_SELF and on MPI_COMM_WORLD side by side.
+/// watchdogs); the loop around the steps is the run driver's (run/driver.hpp). It takes an explicit
+/// communicator and a validated case, so tests can run the same scene on MPI_COMM_SELF and on
+/// MPI_COMM_WORLD side by side.
 #include "px/config/case.hpp"
 #include "px/core/log.hpp"
 #include "px/core/timers.hpp"
@@ -166,8 +167,8 @@ private:
   std::int64_t step_ = 0, n_global_ = 0;
   double bin_ = 0, max_overlap_ = 0;
   std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
-  std::int64_t exited_ = 0; ///< removed at the open top (global)
-  double exited_mass_ = 0;  ///< their mass [kg] (global)
+  std::int64_t exited_ = 0;        ///< removed at the open top (global)
+  double exited_mass_ = 0;         ///< their mass [kg] (global)
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
   /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force
   /// evaluation to the next; never migrated) the new drag state, the slip velocity and the

@@ -8,9 +8,9 @@
 /// ghost exchange, checkpoints, frames and the state CSV iterate over the table, so a new field
 /// is one declaration and cannot be forgotten in one of those paths. The core fields are
 /// declared by the constructor; a model declares its own (declare_ab2_history() and
-/// declare_drag_state() below, or add_field()), and a model that is not enabled declares nothing and allocates nothing.
-/// Hot loops use the named arrays directly (p.x[i]); the table is walked once per operation and
-/// field, never per particle and field in a virtual call.
+/// declare_drag_state() below, or add_field()), and a model that is not enabled declares nothing
+/// and allocates nothing. Hot loops use the named arrays directly (p.x[i]); the table is walked
+/// once per operation and field, never per particle and field in a virtual call.
 #include "px/core/vec.hpp"
 
 #include <cstdint>
@@ -54,8 +54,8 @@ struct FieldSpec {
   /// otherwise it is written when output.particle_fields names it.
   std::string output = {};
   bool output_always = false;
-  bool state_csv = false; ///< a column group of final_particles.csv (table order)
-  std::string init_from = {};  ///< add(): a new particle starts with this field's value ("": zero)
+  bool state_csv = false;     ///< a column group of final_particles.csv (table order)
+  std::string init_from = {}; ///< add(): a new particle starts with this field's value ("": zero)
 };
 
 struct Field {
@@ -67,10 +67,18 @@ struct Field {
 };
 
 template <class T> constexpr FieldType field_type_of();
-template <> constexpr FieldType field_type_of<std::int64_t>() { return FieldType::Int64; }
-template <> constexpr FieldType field_type_of<std::int32_t>() { return FieldType::Int32; }
-template <> constexpr FieldType field_type_of<double>() { return FieldType::Real; }
-template <> constexpr FieldType field_type_of<Vec3>() { return FieldType::Vec3; }
+template <> constexpr FieldType field_type_of<std::int64_t>() {
+  return FieldType::Int64;
+}
+template <> constexpr FieldType field_type_of<std::int32_t>() {
+  return FieldType::Int32;
+}
+template <> constexpr FieldType field_type_of<double>() {
+  return FieldType::Real;
+}
+template <> constexpr FieldType field_type_of<Vec3>() {
+  return FieldType::Vec3;
+}
 
 /// Call fn(std::vector<T>&) with the array of field f.
 template <class Fn> void with_array(const Field& f, Fn&& fn) {
@@ -181,8 +189,12 @@ template <> inline std::deque<std::vector<std::int64_t>>& ParticleStore::extra()
 template <> inline std::deque<std::vector<std::int32_t>>& ParticleStore::extra() {
   return extra_i32_;
 }
-template <> inline std::deque<std::vector<double>>& ParticleStore::extra() { return extra_d_; }
-template <> inline std::deque<std::vector<Vec3>>& ParticleStore::extra() { return extra_v_; }
+template <> inline std::deque<std::vector<double>>& ParticleStore::extra() {
+  return extra_d_;
+}
+template <> inline std::deque<std::vector<Vec3>>& ParticleStore::extra() {
+  return extra_v_;
+}
 
 /// The integrators' fields: the Adams-Bashforth 2 history (a_prev, v_prev, alpha_prev, w_prev)
 /// and the drag state of a coupled run's exponential velocity Verlet (fl_*).

@@ -12,8 +12,8 @@
 /// - A cell force density f (N/m^3, on the fluid) and a drag coefficient beta (kg/(m^3 s),
 ///   force -beta u, implicit) enter a face as eps_f times the mean of f/eps over its two cells,
 ///   so a 1-D packed bed's pressure drop is the sum of its cells' force balances exactly.
-#include "px/core/petsc_handle.hpp"
 #include "px/config/case.hpp"
+#include "px/core/petsc_handle.hpp"
 #include "px/grid/staggered.hpp"
 #include "px/timeline/timeline.hpp"
 
@@ -179,13 +179,11 @@ private:
   double time_ = 0;
   std::int64_t nsteps_ = 0;
   bool has_ergun_ = false;
-  bool coupled_ = false;   // coupling.enabled: voidage and sources come from outside
-  OwnedVec eps_next_; // coupled: the voidage of the next step
+  bool coupled_ = false; // coupling.enabled: voidage and sources come from outside
+  OwnedVec eps_next_;    // coupled: the voidage of the next step
   timeline::Timeline timeline_;
   Vec3 gravity_{0, 0, 0};      // run.gravity or its timeline value at the current step [m/s^2]
   double outlet_pressure_ = 0; // fluid outlet pressure or its timeline value [Pa]
 };
-
-
 
 } // namespace px::fluid

@@ -4,8 +4,8 @@
 /// centres lie in its cells (owner from the integer cell index, never from comparing positions
 /// with block bounds). Every later DM (fluid, voidage) is built from ranges() so fluid and
 /// particles share one partition; weighted ranges (load balance) enter through the constructor.
-#include "px/core/petsc_handle.hpp"
 #include "px/config/case.hpp"
+#include "px/core/petsc_handle.hpp"
 #include "px/core/vec.hpp"
 
 #include <array>

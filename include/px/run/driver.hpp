@@ -34,9 +34,9 @@ enum class Kind { Particles, Fluid, Coupled };
 Kind kind_of(const config::Case& c);
 
 struct Outcome {
-  int stop_signal = 0;      ///< the signal that stopped the run (a checkpoint was written), or 0
-  double loop_seconds = 0;  ///< loop time (above)
-  std::int64_t steps = 0;   ///< steps taken by this run()
+  int stop_signal = 0;     ///< the signal that stopped the run (a checkpoint was written), or 0
+  double loop_seconds = 0; ///< loop time (above)
+  std::int64_t steps = 0;  ///< steps taken by this run()
 };
 
 /// What the observer sees after each step.
