@@ -120,8 +120,8 @@ def instructions(a):
     return res
 
 
-def petsc_objects(a):
-    case = os.path.join(ROOT, "cases", "bench", "dem-bed-25k.toml")
+def petsc_objects(a, size):
+    case = os.path.join(ROOT, "cases", "bench", f"dem-bed-{size}.toml")  # a size whose bed is unpacked
     out = sh([a.px, case, "--set", "run.steps=10", "--output", os.path.join(a.out, "logview"), "-log_view"])
     m = re.search(r"Object Type\s+Creations\s+Destructions.*?\n(.*?)\n\s*={10,}", out, re.S)
     rows = []
@@ -251,7 +251,7 @@ def main():
         extra["instructions_per_particle_step"] = ins
         lines.append(f"\nInstructions per particle-step (callgrind, 25k, 1 rank, generic x86-64 builds, "
                      f"(Ir(120 steps) - Ir(20 steps)) / (100 N)): px-hpc {ins['px-hpc']:.0f}, LAMMPS {ins['lammps']:.0f}")
-    objs = petsc_objects(a)
+    objs = petsc_objects(a, sizes[0])
     extra["petsc_objects"] = objs
     lines.append("\nPETSc objects of a dem-bed run (-log_view): " + ("; ".join(objs) if objs else "none listed"))
     text = "\n".join(lines)
