@@ -29,26 +29,29 @@ void Watchdog::check(std::int64_t step, double t, double ke, double dp, double i
   u_in_ = std::max(u_in_, std::abs(inflow) / (rho_ * area_));
   u_ref_ = fall_ + u_in_ / eps_min_ + v0_;
   e_ref_ = 0.5 * mass_ * u_ref_ * u_ref_;
-  // the packed bed's Ergun pressure drop at U_in (densest packing, smallest particle): the most
-  // a bed that is not yet fluidized can take; particles that started moving (v_0) add their
-  // initial speed as a slip
-  const double e = eps_min_, u = u_in_ + v0_;
-  const double bed = solid_volume_ / (area_ * (1 - e));
-  const double ergun = (150 * mu_ * u * (1 - e) * (1 - e) / (e * e * e * d_ * d_) +
-                        1.75 * rho_ * u * u * (1 - e) / (e * e * e * d_)) *
-                       bed;
+  // the packed bed's Ergun pressure drop at a superficial slip u (densest packing, smallest
+  // particle): at U_in the most a bed that is not yet fluidized can take; particles that started
+  // moving (v_0) add their initial speed to the slip
+  const double e = eps_min_, bed = solid_volume_ / (area_ * (1 - e));
+  auto ergun_at = [&](double u) {
+    return (150 * mu_ * u * (1 - e) * (1 - e) / (e * e * e * d_ * d_) +
+            1.75 * rho_ * u * u * (1 - e) / (e * e * e * d_)) *
+           bed;
+  };
+  const double ergun = ergun_at(u_in_ + v0_);
   const double dp_limit = 20 * (dp_ref_ + ergun);
   std::string what;
   growing_ = (ke > 1.5 * ke_last_ && ke > 0.01 * e_ref_) ? growing_ + 1 : 0;
   ke_last_ = ke;
   // odd-even oscillation: the change of dp from one fluid step to the next flips its sign and
-  // grows, above the fluid column plus the bed weight (or, in zero gravity, the Ergun drop)
+  // grows, above the fluid column plus the bed weight plus the drop the initial motion can drive
+  // (zero for a bed starting at rest; the only scale of a zero-gravity box)
   const double change = dp - dp_last_;
-  swinging_ = (fluid_steps_ >= 2 && change * change_last_ < 0 &&
-               std::abs(change) > std::abs(change_last_) &&
-               std::abs(change) > (dp_ref_ > 0 ? dp_ref_ : ergun))
-                  ? swinging_ + 1
-                  : 0;
+  swinging_ =
+      (fluid_steps_ >= 2 && change * change_last_ < 0 &&
+       std::abs(change) > std::abs(change_last_) && std::abs(change) > dp_ref_ + ergun_at(v0_))
+          ? swinging_ + 1
+          : 0;
   dp_last_ = dp, change_last_ = change, ++fluid_steps_;
   if (!std::isfinite(ke) || !std::isfinite(dp))
     what = fmt::format("the particle kinetic energy ({:.4g} J) or the inlet pressure ({:.4g} Pa) "

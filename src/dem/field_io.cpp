@@ -27,7 +27,7 @@ template <class T> const Scalar<T>* scalars(const std::vector<T>& a, std::size_t
     return a.data() + first;
 }
 
-/// rows [0, n) of `in` (comp scalars each) into a[first + q] for the q with keep(q)
+/// row rows[q] of `in` (comp scalars each) into a[first + q]
 template <class T>
 void put_rows(const std::vector<Scalar<T>>& in, std::vector<T>& a, std::size_t first,
               const std::vector<std::size_t>& rows) {
@@ -92,8 +92,6 @@ std::string read_fields_exact(const io::CheckpointReader& r, int rank, ParticleS
   p.n_owned = n, p.n_ghost = 0;
   p.ensure_capacity(n);
   p.resize(n);
-  std::vector<std::size_t> rows(n);
-  for (std::size_t q = 0; q < n; ++q) rows[q] = q;
   for (const Field& f : p.fields()) {
     if (!f.spec.checkpoint || f.spec.name == "id") continue;
     with_array(f, [&](auto& a) {
@@ -108,7 +106,11 @@ std::string read_fields_exact(const io::CheckpointReader& r, int rank, ParticleS
                             r.path(), rank, in.size(), dataset(f), want);
         return;
       }
-      put_rows<T>(in, a, 0, rows);
+      // rows in storage order: the file's scalars are the array (a Vec3 is three packed doubles)
+      if constexpr (std::is_same_v<T, Vec3>)
+        std::copy(in.begin(), in.end(), a.data()->data());
+      else
+        std::copy(in.begin(), in.end(), a.begin());
     });
   }
   return err;

@@ -119,11 +119,11 @@ FrameWriter::FrameWriter(MPI_Comm comm, const config::Case& c, const dem::Partic
     throw std::logic_error("FrameWriter: a case with particles needs the particle store");
   if (p) { // the table's output fields: the fixed ones, density, then the case's choice
     for (const dem::Field& f : p->fields())
-      if (!f.spec.output.empty() && f.spec.output_always) columns_.push_back({&f});
-    columns_.push_back({nullptr});
+      if (!f.spec.output.empty() && f.spec.output_always) columns_.push_back(&f);
+    columns_.push_back(nullptr);
     for (const auto& name : c.output.particle_fields)
       for (const dem::Field& f : p->fields())
-        if (f.spec.output == name) columns_.push_back({&f});
+        if (f.spec.output == name) columns_.push_back(&f);
   }
   agreed(comm, dir_ + "/frames", [&] {
     if (rank_ == 0) std::filesystem::create_directories(dir_ + "/frames");
@@ -171,8 +171,8 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
       const std::vector<hsize_t> d3{hsize_t(n_global), 3}, s3{hsize_t(offset), 0},
           c3{hsize_t(n), 3};
       bool first = true;
-      for (const Column& col : columns_) {
-        if (!col.field) { // density: derived from mass and radius
+      for (const dem::Field* col : columns_) {
+        if (!col) { // density: derived from mass and radius
           buf_d_.resize(std::size_t(n));
           for (std::int64_t i = 0; i < n; ++i) {
             const double r = p->radius[i];
@@ -182,7 +182,7 @@ void FrameWriter::write(std::int64_t step, double time, const dem::ParticleStore
                       reals(buf_d_.data(), std::size_t(n)), *dxpl);
           continue;
         }
-        const dem::Field& fl = *col.field;
+        const dem::Field& fl = *col;
         const char* ds = fl.spec.output.c_str();
         const void* data = dem::field_bytes(fl, 0);
         switch (fl.type) {
@@ -318,8 +318,7 @@ void FrameWriter::write_xdmf() const {
                  "NumberType=\"Float\" Precision=\"{}\" Format=\"HDF\">{}:/particles/position"
                  "</DataItem></Geometry>\n",
                  fr.time, n, n, prec, fr.file);
-      for (const Column& col : columns_) {
-        const dem::Field* f = col.field;
+      for (const dem::Field* f : columns_) {
         if (f && f->spec.position) continue; // the geometry
         const std::string name = f ? f->spec.output : "density";
         const bool vector = f && f->type == dem::FieldType::Vec3;

@@ -351,10 +351,8 @@ std::size_t reals(const std::vector<const dem::Field*>& fs) {
   for (const dem::Field* f : fs) k += std::size_t(f->components());
   return k;
 }
-const double* reals_of(const dem::Field& f) {
-  return reinterpret_cast<const double*>(dem::field_bytes(f, 0));
-}
-double* reals_of_mut(const dem::Field& f) {
+/// The array of a real field as doubles (a Vec3 is three packed doubles).
+double* doubles_of(const dem::Field& f) {
   return reinterpret_cast<double*>(dem::field_bytes(f, 0));
 }
 } // namespace
@@ -378,7 +376,7 @@ void ParticleExchange::forward(dem::ParticleStore& p) {
     b.resize(per * ch.send_idx.size());
     double* o = b.data();
     for (const dem::Field* f : refresh_) { // field after field
-      const double* a = reals_of(*f);
+      const double* a = doubles_of(*f);
       if (f->components() == 1) {
         for (std::uint32_t i : ch.send_idx) *o++ = a[i];
       } else if (f->spec.position) {
@@ -397,7 +395,7 @@ void ParticleExchange::forward(dem::ParticleStore& p) {
     const double* s = rbuf_[c].data();
     for (const dem::Field* f : refresh_) {
       const std::size_t m = std::size_t(f->components()) * ch_[c].recv_count;
-      std::copy(s, s + m, reals_of_mut(*f) + std::size_t(f->components()) * ch_[c].recv_start);
+      std::copy(s, s + m, doubles_of(*f) + std::size_t(f->components()) * ch_[c].recv_start);
       s += m;
     }
   }
@@ -425,7 +423,7 @@ void ParticleExchange::reverse(dem::ParticleStore& p) {
     double* o = b.data();
     for (const dem::Field* f : summed_) {
       const std::size_t m = std::size_t(f->components()) * ch_[c].recv_count;
-      const double* a = reals_of(*f) + std::size_t(f->components()) * ch_[c].recv_start;
+      const double* a = doubles_of(*f) + std::size_t(f->components()) * ch_[c].recv_start;
       o = std::copy(a, a + m, o);
     }
     MPI_Isend(b.data(), int(b.size()), MPI_DOUBLE, ch_[c].recv_rank, kTagData + 200 + int(c), comm,
@@ -436,7 +434,7 @@ void ParticleExchange::reverse(dem::ParticleStore& p) {
     if (ch_[c].send_rank < 0 || ch_[c].send_idx.empty()) continue;
     const double* s = sbuf_[c].data();
     for (const dem::Field* f : summed_) {
-      double* a = reals_of_mut(*f);
+      double* a = doubles_of(*f);
       const std::size_t nc = std::size_t(f->components());
       for (std::uint32_t i : ch_[c].send_idx)
         for (std::size_t k = 0; k < nc; ++k) a[nc * i + k] += *s++;

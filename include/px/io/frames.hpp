@@ -51,10 +51,8 @@ private:
     std::int64_t particles;
   };
   void write_xdmf() const;
-  struct Column {
-    const dem::Field* field; ///< nullptr: density (mass over volume)
-  };
-  std::vector<Column> columns_;
+  /// The particle datasets in order; nullptr: density (mass over volume, derived).
+  std::vector<const dem::Field*> columns_;
   MPI_Comm comm_;
   int rank_ = 0;
   const config::Case& c_;
