@@ -51,6 +51,9 @@ endfunction()
 px_mpi_test(px_parallel_tests SOURCES mpi/test_parallel.cpp RANKS 1 2 3 TIMEOUT 600 LABEL mpi)
 # the particle field table: every field through every communication and restart path
 px_mpi_test(px_field_tests SOURCES mpi/test_fields.cpp RANKS 1 2 3 TIMEOUT 120 LABEL mpi)
+# the force-model list: a model with a reach beyond contact (lists, ghosts, rank invariance)
+px_mpi_test(px_force_model_tests SOURCES mpi/test_force_models.cpp RANKS 1 2 3 TIMEOUT 120
+            LABEL mpi)
 px_mpi_test(px_diagnostics_tests SOURCES mpi/test_diagnostics.cpp RANKS 1 2 3 TIMEOUT 300
             LABEL mpi)
 px_mpi_test(px_verification_tests SOURCES verification/test_dem_physics.cpp RANKS 1 2

@@ -21,8 +21,7 @@ struct FluidRun {
   std::vector<px::fluid::StepReport> reports;
   double seconds = 0;
   FluidRun(MPI_Comm comm, px::config::Case cs) : c(std::move(cs)) {
-    dec = std::make_unique<px::grid::Decomposition>(comm, c.domain, c.ranks,
-                                                    px::config::derive(c).ghost_cutoff);
+    dec = std::make_unique<px::grid::Decomposition>(comm, c.domain, c.ranks, 0.0); // no ghosts
     s = std::make_unique<px::fluid::Solver>(comm, c, *dec);
     s->initialize();
   }

@@ -56,8 +56,8 @@ int main(int argc, char** argv) {
       const double t0 = MPI_Wtime();
       for (int q = 0; q < steps; ++q) engine.step();
       const double step_s = (MPI_Wtime() - t0) / steps;
-      const auto d = px::config::derive(flu);
-      px::grid::Decomposition dec(comm, flu.domain, dem.ranks, d.ghost_cutoff);
+      const double cut = px::dem::ghost_cutoff(flu);
+      px::grid::Decomposition dec(comm, flu.domain, dem.ranks, cut);
       px::fluid::Solver fluid(comm, flu, dec);
       fluid.initialize();
       px::config::Case both = dem; // the frame layout of a coupled run: particles and fields
@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
         both.run.steps = engine.step_index() + checkpoints + 1;
         // restore = verifying and reading the file into the particle store and the fluid
         // fields; building the fluid solver's matrices and KSPs is set-up, timed apart
-        px::grid::Decomposition dec2(comm, flu.domain, dem.ranks, d.ghost_cutoff);
+        px::grid::Decomposition dec2(comm, flu.domain, dem.ranks, cut);
         MPI_Barrier(comm);
         double r0 = MPI_Wtime();
         px::fluid::Solver f2(comm, both, dec2);

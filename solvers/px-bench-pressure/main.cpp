@@ -35,8 +35,7 @@ int main(int argc, char** argv) {
     try {
       const auto c = px::config::load_case(file, sets);
       if (!c.fluid.enabled) throw px::InputError(file + ": no [fluid] section");
-      px::grid::Decomposition dec(PETSC_COMM_WORLD, c.domain, c.ranks,
-                                  px::config::derive(c).ghost_cutoff);
+      px::grid::Decomposition dec(PETSC_COMM_WORLD, c.domain, c.ranks, 0.0); // fluid only
       px::fluid::Solver s(PETSC_COMM_WORLD, c, dec);
       s.initialize();
       const auto r = s.benchmark_pressure(c.run.dt, repeats);

@@ -48,7 +48,12 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       for (const auto& w : timeline_warnings) log.warn(w);
       // Also build the decomposition for this run's rank count and place the particles, so
       // particle files and the rank grid are checked too (each rank keeps only its own).
-      px::grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
+      const auto models = px::dem::build_force_models(c);
+      const double cutoff = c.ntypes() > 0 ? px::dem::ghost_cutoff(c, models) : 0.0;
+      if (c.ntypes() > 0)
+        log.infof("[forces]   models: {}; longest reach beyond contact {} m; ghost cutoff {} m",
+                  models.names(), models.reach(), cutoff);
+      px::grid::Decomposition dec(comm, c.domain, c.ranks, cutoff);
       if (c.ntypes() > 0) {
         px::dem::ParticleStore store;
         px::dem::declare_fields(c, store); // the enabled models' fields: output names too

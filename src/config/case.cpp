@@ -552,7 +552,6 @@ Derived derive(const Case& c) {
   }
   d.dt_max = d.t_contact / d.min_steps_per_contact;
   d.dt_warn = d.dt_max / 2;
-  d.ghost_cutoff = c.largest_diameter() + c.skin;
   return d;
 }
 
@@ -598,7 +597,10 @@ std::string describe(const Case& c) {
        c.domain.cells[0], c.domain.cells[1], c.domain.cells[2]);
   line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
   if (c.ntypes() > 0)
-    line("[neighbor] skin = {} m; ghost cutoff d_max + skin = {} m", c.skin, d.ghost_cutoff);
+    line(
+        "[neighbor] skin = {} m; ghost cutoff d_max + skin + the longest force-model reach (set-up "
+        "log)",
+        c.skin);
   for (const auto& t : c.types) {
     const double ms = t.density * sphere_volume(t.size.smallest());
     const double ml = t.density * sphere_volume(t.size.largest());

@@ -16,11 +16,6 @@ namespace px::dem {
 using config::Integrator;
 
 namespace {
-/// Distance from a centre to wall w (0..5 = x-, x+, y-, y+, z-, z+) of the box [0, L].
-double wall_gap(int w, const Vec3& x, const Vec3& L) {
-  const int ax = w / 2;
-  return (w % 2) ? L[ax] - x[ax] : x[ax];
-}
 /// Axis (0..2) along which centre x lies outside the column, or -1 (periodic axes never).
 int outside_axis(const Vec3& x, const Vec3& L, const std::array<bool, 2>& periodic) {
   for (int k = 0; k < 3; ++k)
@@ -34,23 +29,39 @@ const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
 
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
-      laws_(c.contact, c.ntypes()) {
+      models_(build_force_models(c)) {
   MPI_Comm_rank(comm, &rank_);
-  declare_fields(c, p_);
+  declare_integrator_fields(c, p_);
+  for (const auto& m : models_) m->declare_fields(p_);
+  fluid_ = models_.find<FluidForces>();
   check_output_fields(c, p_);
   active_wall_[0] = active_wall_[1] = !c.domain.periodic[0];
   active_wall_[2] = active_wall_[3] = !c.domain.periodic[1];
   active_wall_[4] = true;
   active_wall_[5] = c.domain.top_wall;
-  bin_ = c.largest_diameter() + c.skin;
   timeline_ = timeline::Timeline(c);
 }
 
 Engine::~Engine() = default;
 
+void Engine::add_model(std::unique_ptr<ForceModel> m) {
+  if (dec_) throw std::logic_error("Engine::add_model: after set-up");
+  m->declare_fields(p_);
+  models_.add(std::move(m));
+}
+
+void Engine::make_layout() {
+  // A pair model acts within r_i + r_j + reach; the lists are built with the skin on top, and
+  // a ghost is needed within d_max + reach + skin of a block face (the Verlet rule rebuilds
+  // before any particle moved more than skin / 2).
+  reach_ = models_.reach();
+  ghost_cutoff_ = bin_ = dem::ghost_cutoff(c_, models_);
+  dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, ghost_cutoff_);
+  ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, ghost_cutoff_);
+}
+
 void Engine::setup() {
-  dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, derived_.ghost_cutoff);
-  ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, derived_.ghost_cutoff);
+  make_layout();
   n_global_ = place_particles(c_, *dec_, p_);
   std::int64_t local = std::int64_t(p_.n_owned), sum = 0;
   MPI_Allreduce(&local, &sum, 1, MPI_INT64_T, MPI_SUM, comm_);
@@ -70,14 +81,15 @@ void Engine::setup() {
   check_watchdogs(0.0, flags);
   log_.infof(
       "set-up: {} particles on {} ranks (rank grid {} x {} x {}), {} pairs in the list, "
-      "contact time {:.4g} s ({:.1f} steps per contact)",
+      "contact time {:.4g} s ({:.1f} steps per contact); force models: {} (longest reach beyond "
+      "contact {:.4g} m, ghost cutoff {:.4g} m)",
       n_global_, dec_->size(), dec_->procs()[0], dec_->procs()[1], dec_->procs()[2],
       [&] {
-        std::int64_t np = std::int64_t(pairs_.size()), s = 0;
+        std::int64_t np = std::int64_t(lists_.contacts.size()), s = 0;
         MPI_Allreduce(&np, &s, 1, MPI_INT64_T, MPI_SUM, comm_);
         return s;
       }(),
-      derived_.t_contact, derived_.t_contact / c_.run.dt);
+      derived_.t_contact, derived_.t_contact / c_.run.dt, models_.names(), reach_, ghost_cutoff_);
 }
 
 void Engine::collect_history() {
@@ -103,21 +115,21 @@ void Engine::collect_history() {
       else
         hist_.partner[perm_[a]] = partner, hist_.shear[perm_[a]] = sh, ++perm_[a];
     };
-    for (std::size_t k = 0; k < pairs_.size(); ++k) {
-      const Vec3& sh = pairs_.shear[k];
+    for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
+      const Vec3& sh = lists_.contacts.shear[k];
       if (sh.squaredNorm() == 0) continue;
-      const auto i = pairs_.i[k], j = pairs_.j[k];
+      const auto i = lists_.contacts.i[k], j = lists_.contacts.j[k];
       if (pass == 0)
         old_pairs_.push_back({p_.id[i], p_.id[j], sh, std::uint8_t(j < no ? (i < no ? 0 : 2) : 1)});
       if (migrant(i)) row(i, p_.id[j], sh);
       if (migrant(j)) row(j, p_.id[i], sh);
     }
-    for (std::size_t k = 0; k < walls_.size(); ++k) {
-      const Vec3& sh = walls_.shear[k];
+    for (std::size_t k = 0; k < lists_.walls.size(); ++k) {
+      const Vec3& sh = lists_.walls.shear[k];
       if (sh.squaredNorm() == 0) continue;
-      const auto i = walls_.i[k];
-      if (pass == 0) old_walls_.push_back({p_.id[i], int(walls_.wall[k]), sh});
-      if (migrant(i)) row(i, -(walls_.wall[k] + 1), sh);
+      const auto i = lists_.walls.i[k];
+      if (pass == 0) old_walls_.push_back({p_.id[i], int(lists_.walls.wall[k]), sh});
+      if (migrant(i)) row(i, -(lists_.walls.wall[k] + 1), sh);
     }
   }
 }
@@ -158,44 +170,44 @@ void Engine::restore_history() {
   // binary search, not a merge.)
   const std::size_t no = p_.n_owned;
   if (!old_pairs_.empty())
-    for (std::size_t k = 0; k < pairs_.size(); ++k) {
-      const std::int64_t a = p_.id[pairs_.i[k]], b = p_.id[pairs_.j[k]];
+    for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
+      const std::int64_t a = p_.id[lists_.contacts.i[k]], b = p_.id[lists_.contacts.j[k]];
       auto r =
           std::lower_bound(old_pairs_.begin(), old_pairs_.end(), std::make_pair(a, b),
                            [](const OldPair& x, const std::pair<std::int64_t, std::int64_t>& y) {
                              return x.a != y.first ? x.a < y.first : x.b < y.second;
                            });
-      const std::uint8_t side = pairs_.i[k] < no ? 1 : 2;
+      const std::uint8_t side = lists_.contacts.i[k] < no ? 1 : 2;
       for (; r != old_pairs_.end() && r->a == a && r->b == b; ++r)
         if (r->side == 0 || r->side == side) {
-          pairs_.shear[k] = r->s;
+          lists_.contacts.shear[k] = r->s;
           break;
         }
     }
   std::size_t q = 0;
-  for (std::size_t k = 0; k < walls_.size() && q < old_walls_.size(); ++k) {
-    const std::int64_t id = p_.id[walls_.i[k]];
-    const int w = walls_.wall[k];
+  for (std::size_t k = 0; k < lists_.walls.size() && q < old_walls_.size(); ++k) {
+    const std::int64_t id = p_.id[lists_.walls.i[k]];
+    const int w = lists_.walls.wall[k];
     while (q < old_walls_.size() &&
            (old_walls_[q].id < id || (old_walls_[q].id == id && old_walls_[q].w < w)))
       ++q;
     if (q < old_walls_.size() && old_walls_[q].id == id && old_walls_[q].w == w)
-      walls_.shear[k] = old_walls_[q].s;
+      lists_.walls.shear[k] = old_walls_[q].s;
   }
 }
 
 void Engine::build_walls() {
-  walls_.clear();
+  lists_.walls.clear();
   const Vec3& L = c_.domain.size;
   for (std::size_t a = 0; a < p_.n_owned; ++a) {
     const double reach = p_.radius[a] + c_.skin;
     for (int w = 0; w < 6; ++w) {
       if (!active_wall_[w]) continue;
       if (wall_gap(w, p_.x[a], L) < reach) {
-        walls_.i.push_back(std::uint32_t(a));
-        walls_.wall.push_back(std::uint8_t(w));
-        walls_.shear.push_back(Vec3::Zero());
-        walls_.sqrt_m.push_back(std::sqrt(p_.mass[a]));
+        lists_.walls.i.push_back(std::uint32_t(a));
+        lists_.walls.wall.push_back(std::uint8_t(w));
+        lists_.walls.shear.push_back(Vec3::Zero());
+        lists_.walls.sqrt_m.push_back(std::sqrt(p_.mass[a]));
       }
     }
   }
@@ -226,7 +238,12 @@ void Engine::rebuild() {
     ex_->build_ghosts(p_);
   }
   ScopedPhase s(timers_, Phase::Neighbor);
-  grid_.build(p_, bin_, c_.skin, pairs_);
+  if (models_.needs_near()) { // the contact list is a subset of the longer-range list
+    grid_.build(p_, bin_, reach_ + c_.skin, lists_.near);
+    contact_subset(p_, lists_.near, c_.skin, lists_.contacts);
+  } else {
+    grid_.build(p_, bin_, c_.skin, lists_.contacts);
+  }
   build_walls();
   restore_history();
   for (std::size_t a = 0; a < p_.n_owned; ++a) p_.x0[a] = p_.x[a];
@@ -268,7 +285,7 @@ void Engine::pre_force(double& disp2, double flags[3]) {
     else
       out |= ax >= 0;
   };
-  if (forcing_) { // exponential velocity Verlet (dem/relaxation.hpp), drag exact over dt
+  if (coupled()) { // exponential velocity Verlet (dem/relaxation.hpp), drag exact over dt
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 a0 = P.inv_mass[i] * P.f[i];
       const Drift d = evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt);
@@ -337,14 +354,16 @@ void Engine::post_force() {
   if (c_.run.integrator != Integrator::VelocityVerlet) return;
   ScopedPhase s(timers_, Phase::Integrate);
   const double dt = c_.run.dt, h = 0.5 * dt;
-  if (forcing_) {
+  if (coupled()) {
     auto& P = p_;
+    const double* k1 = fluid_->k1();
+    const Vec3* ku1 = fluid_->ku1();
     for (std::size_t i = 0; i < P.n_owned; ++i) {
       const Kick kk = evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
-                               {P.fl_k[i], P.fl_ku[i]}, {k1_[i], ku1_[i]}, dt);
+                               {P.fl_k[i], P.fl_ku[i]}, {k1[i], ku1[i]}, dt);
       P.v[i] = kk.v;
       P.fl_j[i] += P.mass[i] * kk.dv_drag;
-      P.fl_k[i] = k1_[i], P.fl_ku[i] = ku1_[i];
+      P.fl_k[i] = k1[i], P.fl_ku[i] = ku1[i];
       P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
     }
     return;
@@ -355,124 +374,33 @@ void Engine::post_force() {
   }
 }
 
-template <bool kClip> void Engine::pair_forces() {
-  ScopedPhase s(timers_, Phase::Contacts);
-  const double dt = c_.run.dt;
-  const std::size_t no = p_.n_owned, np = pairs_.size();
-  const int nt = c_.ntypes();
-  auto& P = p_;
-  const std::uint32_t* I = pairs_.i.data();
-  const std::uint32_t* J = pairs_.j.data();
-  double worst = 0;
-  std::size_t worst_k = 0;
-  std::int64_t cross = 0, cross_slide = 0, slide = 0;
-  ContactOut out;
-  // Pairs are sorted by their first particle: accumulate its force and torque in registers
-  // over the run of pairs that share it (same sums in the same order on every rank count).
-  for (std::size_t k = 0; k < np;) {
-    const std::uint32_t i = I[k];
-    const Vec3 xi = P.x[i], vi = P.v[i], wi = P.w[i];
-    const double ri = P.radius[i];
-    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
-    for (; k < np && I[k] == i; ++k) {
-      const std::uint32_t j = J[k];
-      const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
-      const double rj = P.radius[j];
-      if (!pair_contact<kClip>(L, xi, P.x[j], vi, P.v[j], wi, P.w[j], ri, rj, pairs_.sqrt_meff[k],
-                               dt, pairs_.shear[k], out))
-        continue;
-      fi += out.f;
-      ti += ri * out.nxft;
-      P.f[j] -= out.f;
-      P.t[j] += rj * out.nxft;
-      // overlap / smaller diameter, tested without a division in the common case
-      if (out.overlap > worst * 2.0 * std::min(ri, rj))
-        worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
-      slide += out.sliding;
-      if (i >= no || j >= no) ++cross, cross_slide += out.sliding;
-    }
-    P.f[i] += fi;
-    P.t[i] += ti;
-  }
-  counters_.cross_contacts += cross;
-  counters_.cross_sliding += cross_slide;
-  counters_.sliding += slide;
-  if (worst > max_overlap_) {
-    max_overlap_ = worst;
-    overlap_id_ = P.id[pairs_.i[worst_k]], overlap_partner_ = P.id[pairs_.j[worst_k]];
-  }
-}
-
-template <bool kClip> void Engine::wall_forces() {
-  ScopedPhase s(timers_, Phase::Walls);
-  const double dt = c_.run.dt;
-  const Vec3& Lbox = c_.domain.size;
-  auto& P = p_;
-  ContactOut out;
-  for (std::size_t k = 0; k < walls_.size(); ++k) {
-    const std::uint32_t i = walls_.i[k];
-    const int w = walls_.wall[k], ax = w / 2;
-    const bool hi = w % 2;
-    const double gap = wall_gap(w, P.x[i], Lbox);
-    Vec3 n = Vec3::Zero();
-    n[ax] = hi ? 1.0 : -1.0;
-    if (!wall_contact<kClip>(laws_.wall[P.type[i]], n, gap, P.v[i], P.w[i], P.radius[i],
-                             walls_.sqrt_m[k], dt, walls_.shear[k], out))
-      continue;
-    P.f[i] += out.f;
-    P.t[i] += P.radius[i] * out.nxft;
-    const double ratio = out.overlap / (2.0 * P.radius[i]);
-    if (ratio > max_overlap_)
-      max_overlap_ = ratio, overlap_id_ = P.id[i], overlap_partner_ = -(w + 1);
-  }
-}
-
 void Engine::compute_forces() {
-  const Vec3 g = gravity_; // run.gravity, or the timeline's value at this evaluation's time
-  for (std::size_t i = 0; i < p_.size(); ++i) p_.f[i] = p_.mass[i] * g, p_.t[i].setZero();
-  max_overlap_ = 0;
-  if (c_.contact.clip_attractive)
-    pair_forces<true>(), wall_forces<true>();
-  else
-    pair_forces<false>(), wall_forces<false>();
-  if (forcing_) evaluate_fluid(false);
-}
-
-void Engine::evaluate_fluid(bool refresh) {
-  ScopedPhase s(timers_, Phase::Coupling);
-  auto& P = p_;
-  const std::size_t n = P.n_owned;
-  k1_.resize(n), ku1_.resize(n), vslip_.resize(n);
-  if (refresh) { // fixed positions: the slip velocity is v; f holds the old fluid force fp_
-    fp_.resize(n, Vec3::Zero());
-    for (std::size_t i = 0; i < n; ++i) vslip_[i] = P.v[i], P.f[i] -= fp_[i];
-    forcing_->evaluate(P, vslip_.data(), P.fl_k.data(), P.fl_ku.data(), fp_.data());
-    for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
-    return;
+  // one call per model (its own loop over the arrays); gravity first, assigning f and t
+  overlap_.max = 0;
+  ForceContext ctx{p_, lists_, c_.run.dt, gravity_, counters_, overlap_};
+  for (auto& m : models_) {
+    ScopedPhase s(timers_, m->phase());
+    m->compute(ctx);
   }
-  // after pre_force: v holds (v^n + v_pred)/2 and fl_v0 holds v^n, so v_pred = 2 v - v^n
-  for (std::size_t i = 0; i < n; ++i) vslip_[i] = 2.0 * P.v[i] - P.fl_v0[i];
-  fp_.resize(n);
-  forcing_->evaluate(P, vslip_.data(), k1_.data(), ku1_.data(), fp_.data());
-  for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
 }
 
 void Engine::attach_fluid(FluidForcing* forcing, bool evaluate_now) {
-  if (!p_.fluid())
-    throw std::logic_error("Engine::attach_fluid: the case is not coupled (no fluid state)");
-  forcing_ = forcing;
-  fp_.assign(p_.n_owned, Vec3::Zero()); // set-up: f holds no fluid force yet
+  if (!fluid_ || !p_.fluid())
+    throw std::logic_error("Engine::attach_fluid: the case is not coupled (no fluid model)");
+  fluid_->attach(forcing, p_.n_owned);
   if (evaluate_now) refresh_fluid();
 }
 
 void Engine::refresh_fluid() {
-  if (forcing_) evaluate_fluid(true);
+  if (!coupled()) return;
+  ScopedPhase s(timers_, Phase::Coupling);
+  fluid_->refresh(p_);
 }
 
 void Engine::check_watchdogs(double disp2, double flags[4]) {
   // One reduction per step: [max displacement^2 since rebuild, NaN, outside, max overlap, an
   // exit through the open top]. Returns the global displacement in flags[3], exits in flags[2].
-  double loc[5] = {disp2, flags[0], flags[1], max_overlap_, flags[2]}, glob[5];
+  double loc[5] = {disp2, flags[0], flags[1], overlap_.max, flags[2]}, glob[5];
   {
     ScopedPhase s(timers_, Phase::Comm);
     MPI_Allreduce(loc, glob, 5, MPI_DOUBLE, MPI_MAX, comm_);
@@ -517,8 +445,8 @@ void Engine::fail(int code) {
     if (code == 1 && !std::isfinite(x.sum() + p_.v[i].sum() + p_.w[i].sum())) set(i, -1, 0);
     if (code == 2)
       if (const int k = outside_axis(x, L, c_.domain.periodic); k >= 0) set(i, k, 0);
-    if (code == 3 && p_.id[i] == overlap_id_ && max_overlap_ > c_.watchdog.max_overlap)
-      set(i, double(overlap_partner_), max_overlap_);
+    if (code == 3 && p_.id[i] == overlap_.id && overlap_.max > c_.watchdog.max_overlap)
+      set(i, double(overlap_.partner), overlap_.max);
   }
   int size = 1;
   MPI_Comm_size(comm_, &size);
@@ -564,8 +492,7 @@ void Engine::fail(int code) {
 
 Stats Engine::stats() const {
   double loc[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, walls, p[3], n, potential
-  const int nt = c_.ntypes();
-  double mx[3] = {0, -1e300, -1e300}; // overlap ratio, top, top centre
+  double mx[3] = {0, -1e300, -1e300};          // overlap ratio, top, top centre
   const std::size_t no = p_.n_owned;
   for (std::size_t i = 0; i < no; ++i) {
     loc[0] += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
@@ -575,30 +502,9 @@ Stats Engine::stats() const {
     mx[2] = std::max(mx[2], p_.x[i][2]);
   }
   loc[7] = double(no);
-  for (std::size_t k = 0; k < pairs_.size(); ++k) {
-    const auto i = pairs_.i[k], j = pairs_.j[k];
-    const double rs = p_.radius[i] + p_.radius[j];
-    const double d2 = (p_.x[i] - p_.x[j]).squaredNorm();
-    if (d2 < rs * rs) {
-      const double share = (i < no && j < no) ? 1.0 : 0.5; // a cross-rank pair is on both ranks
-      loc[2] += share;
-      const auto& L = laws_.of(nt == 1 ? 0 : p_.type[i], nt == 1 ? 0 : p_.type[j]);
-      const double delta = rs - std::sqrt(d2);
-      loc[8] += share * 0.5 * (L.kn * delta * delta + L.kt * pairs_.shear[k].squaredNorm());
-      mx[0] = std::max(mx[0], (rs - std::sqrt(d2)) / (2 * std::min(p_.radius[i], p_.radius[j])));
-    }
-  }
-  const Vec3& L = c_.domain.size;
-  for (std::size_t k = 0; k < walls_.size(); ++k) {
-    const auto i = walls_.i[k];
-    const double gap = wall_gap(walls_.wall[k], p_.x[i], L);
-    if (gap < p_.radius[i]) {
-      loc[3] += 1;
-      const auto& W = laws_.wall[p_.type[i]];
-      const double delta = p_.radius[i] - gap;
-      loc[8] += 0.5 * (W.kn * delta * delta + W.kt * walls_.shear[k].squaredNorm());
-    }
-  }
+  Tally t;
+  for (const auto& m : models_) m->tally(p_, lists_, t);
+  loc[2] = t.contacts, loc[3] = t.wall_contacts, loc[8] = t.potential, mx[0] = t.max_overlap;
   double glob[9], gmx[3];
   MPI_Allreduce(loc, glob, 9, MPI_DOUBLE, MPI_SUM, comm_);
   MPI_Allreduce(mx, gmx, 3, MPI_DOUBLE, MPI_MAX, comm_);

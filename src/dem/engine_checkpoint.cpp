@@ -24,16 +24,21 @@ void Engine::save(io::CheckpointWriter& w) const {
   const std::size_t n = p_.n_owned;
   w.attr("dem.step", step_);
   w.attr("dem.n_global", n_global_);
+  w.attr("dem.force_models", models_.names());
   write_fields(w, p_); // every checkpointed field of the table
   // lists of this layout, slot by slot
-  w.block("dem/pair_i", pairs_.i);
-  w.block("dem/pair_j", pairs_.j);
-  w.block("dem/pair_shear", flat(pairs_.shear), pairs_.size(), 3);
-  w.block("dem/pair_sqrt_meff", pairs_.sqrt_meff);
-  w.block("dem/wall_i", walls_.i);
-  w.block("dem/wall_w", walls_.wall);
-  w.block("dem/wall_shear", flat(walls_.shear), walls_.size(), 3);
-  w.block("dem/wall_sqrt_m", walls_.sqrt_m);
+  w.block("dem/pair_i", lists_.contacts.i);
+  w.block("dem/pair_j", lists_.contacts.j);
+  w.block("dem/pair_shear", flat(lists_.contacts.shear), lists_.contacts.size(), 3);
+  w.block("dem/pair_sqrt_meff", lists_.contacts.sqrt_meff);
+  if (models_.needs_near()) { // the longer-range list of this layout
+    w.block("dem/near_i", lists_.near.i);
+    w.block("dem/near_j", lists_.near.j);
+  }
+  w.block("dem/wall_i", lists_.walls.i);
+  w.block("dem/wall_w", lists_.walls.wall);
+  w.block("dem/wall_shear", flat(lists_.walls.shear), lists_.walls.size(), 3);
+  w.block("dem/wall_sqrt_m", lists_.walls.sqrt_m);
   std::vector<std::int64_t> counts;
   std::vector<std::uint32_t> idx;
   ex_->ghost_lists(counts, idx);
@@ -45,15 +50,16 @@ void Engine::save(io::CheckpointWriter& w) const {
   std::vector<std::uint8_t> cside;
   std::vector<std::int32_t> ww;
   std::vector<Vec3> cs, ws;
-  for (std::size_t k = 0; k < pairs_.size(); ++k) {
-    if (pairs_.shear[k].squaredNorm() == 0) continue;
-    const auto i = pairs_.i[k], j = pairs_.j[k];
-    ca.push_back(p_.id[i]), cb.push_back(p_.id[j]), cs.push_back(pairs_.shear[k]);
+  for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
+    if (lists_.contacts.shear[k].squaredNorm() == 0) continue;
+    const auto i = lists_.contacts.i[k], j = lists_.contacts.j[k];
+    ca.push_back(p_.id[i]), cb.push_back(p_.id[j]), cs.push_back(lists_.contacts.shear[k]);
     cside.push_back(std::uint8_t(j < n ? (i < n ? 0 : 2) : 1));
   }
-  for (std::size_t k = 0; k < walls_.size(); ++k) {
-    if (walls_.shear[k].squaredNorm() == 0) continue;
-    wid.push_back(p_.id[walls_.i[k]]), ww.push_back(walls_.wall[k]), ws.push_back(walls_.shear[k]);
+  for (std::size_t k = 0; k < lists_.walls.size(); ++k) {
+    if (lists_.walls.shear[k].squaredNorm() == 0) continue;
+    wid.push_back(p_.id[lists_.walls.i[k]]), ww.push_back(lists_.walls.wall[k]),
+        ws.push_back(lists_.walls.shear[k]);
   }
   w.block("dem/contact_a", ca);
   w.block("dem/contact_b", cb);
@@ -68,18 +74,21 @@ void Engine::save(io::CheckpointWriter& w) const {
                                counters_.cross_sliding,
                                counters_.empty_rank_steps,
                                counters_.sliding,
-                               overlap_id_,
-                               overlap_partner_};
+                               overlap_.id,
+                               overlap_.partner};
   w.block("dem/counters", cnt, 1, 8);
-  w.block("dem/max_overlap", &max_overlap_, 1);
+  w.block("dem/max_overlap", &overlap_.max, 1);
   const double exited[2] = {double(exited_), exited_mass_}; // global: the same on every rank
   w.block("dem/exited", exited, 1, 2);
 }
 
 bool Engine::restore(const io::CheckpointReader& r) {
-  dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, derived_.ghost_cutoff);
-  ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, derived_.ghost_cutoff);
+  make_layout();
   check_fields(r, p_); // the same models on both sides
+  if (r.has("dem.force_models") && r.attr_string("dem.force_models") != models_.names())
+    throw InputError(fmt::format("restart file {}: it was written with the force models '{}', "
+                                 "this case has '{}': restart with the case that wrote it",
+                                 r.path(), r.attr_string("dem.force_models"), models_.names()));
   step_ = r.attr_int("dem.step");
   n_global_ = r.attr_int("dem.n_global");
   exited_ = 0, exited_mass_ = 0;
@@ -145,39 +154,51 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
     out.resize(d.size() / 3);
     unflat(d, out, 0, out.size());
   };
-  pairs_.clear();
-  r.read_block("dem/pair_i", me, 1, pairs_.i);
-  r.read_block("dem/pair_j", me, 1, pairs_.j);
-  read_vec3("dem/pair_shear", pairs_.shear);
-  r.read_block("dem/pair_sqrt_meff", me, 1, pairs_.sqrt_meff);
-  walls_.clear();
-  r.read_block("dem/wall_i", me, 1, walls_.i);
-  r.read_block("dem/wall_w", me, 1, walls_.wall);
-  read_vec3("dem/wall_shear", walls_.shear);
-  r.read_block("dem/wall_sqrt_m", me, 1, walls_.sqrt_m);
-  const std::size_t np = pairs_.i.size(), nw = walls_.i.size();
-  if (need("dem/pair_j", pairs_.j.size(), np) && need("dem/pair_shear", pairs_.shear.size(), np) &&
-      need("dem/pair_sqrt_meff", pairs_.sqrt_meff.size(), np) &&
-      need("dem/wall_w", walls_.wall.size(), nw) &&
-      need("dem/wall_shear", walls_.shear.size(), nw) &&
-      need("dem/wall_sqrt_m", walls_.sqrt_m.size(), nw)) {
+  lists_.contacts.clear();
+  r.read_block("dem/pair_i", me, 1, lists_.contacts.i);
+  r.read_block("dem/pair_j", me, 1, lists_.contacts.j);
+  read_vec3("dem/pair_shear", lists_.contacts.shear);
+  r.read_block("dem/pair_sqrt_meff", me, 1, lists_.contacts.sqrt_meff);
+  lists_.near.clear();
+  if (models_.needs_near()) {
+    r.read_block("dem/near_i", me, 1, lists_.near.i);
+    r.read_block("dem/near_j", me, 1, lists_.near.j);
+    need("dem/near_j", lists_.near.j.size(), lists_.near.i.size());
+    const std::size_t total = p_.size();
+    for (std::size_t k = 0; k < lists_.near.j.size() && err.empty(); ++k)
+      if (lists_.near.i[k] >= total || lists_.near.j[k] >= total)
+        err = fmt::format("restart file {}: a pair of rank {} refers to slot {} of {}", r.path(),
+                          me, std::max(lists_.near.i[k], lists_.near.j[k]), total);
+  }
+  lists_.walls.clear();
+  r.read_block("dem/wall_i", me, 1, lists_.walls.i);
+  r.read_block("dem/wall_w", me, 1, lists_.walls.wall);
+  read_vec3("dem/wall_shear", lists_.walls.shear);
+  r.read_block("dem/wall_sqrt_m", me, 1, lists_.walls.sqrt_m);
+  const std::size_t np = lists_.contacts.i.size(), nw = lists_.walls.i.size();
+  if (need("dem/pair_j", lists_.contacts.j.size(), np) &&
+      need("dem/pair_shear", lists_.contacts.shear.size(), np) &&
+      need("dem/pair_sqrt_meff", lists_.contacts.sqrt_meff.size(), np) &&
+      need("dem/wall_w", lists_.walls.wall.size(), nw) &&
+      need("dem/wall_shear", lists_.walls.shear.size(), nw) &&
+      need("dem/wall_sqrt_m", lists_.walls.sqrt_m.size(), nw)) {
     const std::size_t total = p_.size();
     for (std::size_t k = 0; k < np && err.empty(); ++k)
-      if (pairs_.i[k] >= total || pairs_.j[k] >= total)
+      if (lists_.contacts.i[k] >= total || lists_.contacts.j[k] >= total)
         err = fmt::format("restart file {}: a pair of rank {} refers to slot {} of {}", r.path(),
-                          me, std::max(pairs_.i[k], pairs_.j[k]), total);
+                          me, std::max(lists_.contacts.i[k], lists_.contacts.j[k]), total);
     for (std::size_t k = 0; k < nw && err.empty(); ++k)
-      if (walls_.i[k] >= n || walls_.wall[k] > 5)
+      if (lists_.walls.i[k] >= n || lists_.walls.wall[k] > 5)
         err = fmt::format("restart file {}: a wall contact of rank {} refers to slot {} of {}",
-                          r.path(), me, walls_.i[k], n);
+                          r.path(), me, lists_.walls.i[k], n);
   }
   std::vector<std::int64_t> cnt;
   r.read_block("dem/counters", me, 8, cnt);
   r.read_block("dem/max_overlap", me, 1, d);
   if (need("dem/counters", cnt.size(), 8) && need("dem/max_overlap", d.size(), 1)) {
     counters_ = {cnt[0], cnt[1], cnt[2], cnt[3], cnt[4], cnt[5]};
-    overlap_id_ = cnt[6], overlap_partner_ = cnt[7];
-    max_overlap_ = d[0];
+    overlap_.id = cnt[6], overlap_.partner = cnt[7];
+    overlap_.max = d[0];
   }
   if (const std::string e = first_error(comm_, err); !e.empty()) throw InputError(e);
 }
@@ -247,7 +268,7 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
   const auto rebuilds = counters_.rebuilds;
   rebuild(); // lists for this layout; the forces f, t of the last step were read back
   counters_.rebuilds = rebuilds;
-  max_overlap_ = 0; // the watchdog of the next step looks at the next forces
+  overlap_.max = 0; // the watchdog of the next step looks at the next forces
 }
 
 } // namespace px::dem

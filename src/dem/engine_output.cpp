@@ -12,9 +12,13 @@
 
 namespace px::dem {
 
-void declare_fields(const config::Case& c, ParticleStore& p) {
+void declare_integrator_fields(const config::Case& c, ParticleStore& p) {
   if (c.run.integrator == config::Integrator::AdamsBashforth2) declare_ab2_history(p);
-  if (c.coupling.enabled) declare_drag_state(p);
+}
+
+void declare_fields(const config::Case& c, ParticleStore& p) {
+  declare_integrator_fields(c, p);
+  for (const auto& m : build_force_models(c)) m->declare_fields(p);
 }
 
 void check_output_fields(const config::Case& c, const ParticleStore& p) {

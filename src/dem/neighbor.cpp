@@ -29,7 +29,19 @@ void NeighborGrid::bin_particles(const ParticleStore& p, std::size_t count, doub
   for (std::size_t a = 0; a < count; ++a) items_[fill_[cell_of_[a]]++] = std::uint32_t(a);
 }
 
-void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairList& out) {
+namespace {
+/// Resize with a capacity near the size: no doubling slack in large beds.
+template <class V> void fit(V& v, std::size_t np) {
+  if (v.capacity() < np || v.capacity() > np + np / 4 + 64) {
+    V w;
+    w.reserve(np + np / 20 + 64);
+    v.swap(w);
+  }
+  v.resize(np);
+}
+} // namespace
+
+void NeighborGrid::collect(const ParticleStore& p, double bin, double extra) {
   const std::size_t n = p.size(), no = p.n_owned;
   bin_particles(p, n, bin);
   // Rank of every slot in global-id order. Owned particles are kept in id order by the engine;
@@ -84,26 +96,58 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
   // in the order of its partners' ids on every rank count, so 1- and N-rank runs add the same
   // numbers in the same order (identical to the last bit, not just to round-off).
   std::sort(keys_.begin(), keys_.end());
+}
+
+void NeighborGrid::trim_keys() {
   const std::size_t np = keys_.size();
-  auto fit = [np](auto& v) { // capacity near the size: no doubling slack in large beds
-    if (v.capacity() < np || v.capacity() > np + np / 4 + 64) {
-      std::remove_reference_t<decltype(v)> w;
-      w.reserve(np + np / 20 + 64);
-      v.swap(w);
-    }
-    v.resize(np);
-  };
-  fit(out.i), fit(out.j), fit(out.shear), fit(out.sqrt_meff);
+  if (keys_.capacity() > np + np / 4 + 64) { // keep the scratch near its use as well
+    std::vector<std::uint64_t> w;
+    w.reserve(np + np / 20 + 64);
+    keys_.swap(w);
+  }
+}
+
+void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairList& out) {
+  collect(p, bin, extra);
+  const std::size_t np = keys_.size();
+  fit(out.i, np), fit(out.j, np), fit(out.shear, np), fit(out.sqrt_meff, np);
   for (std::size_t k = 0; k < np; ++k) {
     const std::uint32_t a = order_[keys_[k] >> 32], b = order_[keys_[k] & 0xffffffffu];
     out.i[k] = a, out.j[k] = b;
     out.sqrt_meff[k] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
     out.shear[k].setZero();
   }
-  if (keys_.capacity() > np + np / 4 + 64) { // keep the scratch near its use as well
-    std::vector<std::uint64_t> w;
-    w.reserve(np + np / 20 + 64);
-    keys_.swap(w);
+  trim_keys();
+}
+
+void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairIndex& out) {
+  collect(p, bin, extra);
+  const std::size_t np = keys_.size();
+  fit(out.i, np), fit(out.j, np);
+  for (std::size_t k = 0; k < np; ++k)
+    out.i[k] = order_[keys_[k] >> 32], out.j[k] = order_[keys_[k] & 0xffffffffu];
+  trim_keys();
+}
+
+void contact_subset(const ParticleStore& p, const PairIndex& near, double skin, PairList& out) {
+  // the test of NeighborGrid::build's consider() with extra = skin, on the same operands (the
+  // distance is symmetric to the bit), so the subset is the list a direct build would give
+  std::size_t np = 0;
+  for (std::size_t k = 0; k < near.size(); ++k) {
+    const std::uint32_t a = near.i[k], b = near.j[k];
+    const double rc = p.radius[a] + p.radius[b] + skin;
+    np += (p.x[a] - p.x[b]).squaredNorm() < rc * rc;
+  }
+  fit(out.i, np), fit(out.j, np), fit(out.shear, np), fit(out.sqrt_meff, np);
+  std::size_t q = 0;
+  for (std::size_t k = 0; k < near.size(); ++k) {
+    const std::uint32_t a = near.i[k], b = near.j[k];
+    const double rc = p.radius[a] + p.radius[b] + skin;
+    if ((p.x[a] - p.x[b]).squaredNorm() >= rc * rc) continue;
+    out.i[q] = a, out.j[q] = b;
+    out.sqrt_meff[q] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
+    out.shear[q].setZero();
+    ++q;
   }
 }
 

@@ -70,7 +70,8 @@ Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain, std::a
       if (matters && width < ghost_cutoff)
         throw InputError(fmt::format(
             "a block is {} m wide along {} ({} cells of {} m) but the ghost cutoff (d_max + "
-            "skin) is {} m: use fewer ranks along {} (parallel.ranks) or a larger column",
+            "skin + the longest force-model reach) is {} m: use fewer ranks along {} "
+            "(parallel.ranks) or a larger column",
             width, axis[k], ranges_[k][c], h_[k], ghost_cutoff, axis[k]));
       for (long i = start; i < start + ranges_[k][c]; ++i) cell_to_coord_[k][i] = c;
       if (c == coord_[k]) lo_[k] = start * h_[k], hi_[k] = (start + ranges_[k][c]) * h_[k];

@@ -30,7 +30,7 @@ struct Driver::FluidOnly {
   grid::Decomposition dec;
   fluid::Solver solver;
   FluidOnly(MPI_Comm comm, const config::Case& c)
-      : dec(comm, c.domain, c.ranks, config::derive(c).ghost_cutoff), solver(comm, c, dec) {}
+      : dec(comm, c.domain, c.ranks, 0.0), solver(comm, c, dec) {} // no particles: no ghosts
 };
 
 Driver::Driver(MPI_Comm comm, const config::Case& c, bool quiet)

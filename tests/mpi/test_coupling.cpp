@@ -10,6 +10,7 @@
 #include "px/core/error.hpp"
 #include "px/coupling/sampler.hpp"
 #include "px/coupling/voidage.hpp"
+#include "px/dem/force_model.hpp"
 #include "px/dem/particles.hpp"
 #include "px/fluid/access.hpp"
 
@@ -190,8 +191,8 @@ std::unique_ptr<Result> run(MPI_Comm comm, VoidageMethod method, int ratio, int 
                             int cells, const std::vector<Pt>& pts) {
   auto r = std::make_unique<Result>();
   const auto c = column(comm, axis, periodic, cells);
-  r->dec = std::make_unique<px::grid::Decomposition>(comm, c.domain, c.ranks,
-                                                     px::config::derive(c).ghost_cutoff);
+  r->dec =
+      std::make_unique<px::grid::Decomposition>(comm, c.domain, c.ranks, px::dem::ghost_cutoff(c));
   r->grid = std::make_unique<px::grid::StaggeredGrid>(*r->dec);
   px::config::Coupling cfg;
   cfg.voidage_method = method;
@@ -351,8 +352,7 @@ TEST(Voidage, CubeSplitMatchesAnalytic) {
       for (int k = 0; k < 3; ++k) x[(k + rot) % 3] = cs.x[k] * mm, l[(k + rot) % 3] = cs.l[k];
       SCOPED_TRACE(fmt::format("x = ({}, {}, {}) m, d = {} m", x[0], x[1], x[2], cs.d));
       const auto c = column(MPI_COMM_WORLD, rot, false);
-      px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                                  px::config::derive(c).ghost_cutoff);
+      px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
       px::config::Coupling cfg;
       VoidageMesh vm(dec, cfg, kDmax, kSkin);
       px::dem::ParticleStore s;
@@ -389,8 +389,7 @@ TEST(Voidage, InterpolationToFluidIsTrilinear) {
       SCOPED_TRACE(fmt::format("ratio [{}, {}, {}], ranks along {}", ratio[0], ratio[1], ratio[2],
                                "xyz"[axis]));
       const auto c = column(MPI_COMM_WORLD, axis, false);
-      px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                                  px::config::derive(c).ghost_cutoff);
+      px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
       px::grid::StaggeredGrid grid(dec);
       px::config::Coupling cfg;
       cfg.voidage_ratio = ratio;
@@ -432,8 +431,7 @@ TEST(Voidage, InterpolationToFluidIsTrilinear) {
 // Centre method: all of V_i in the centre's cell (ratio 2 along x and z), nothing elsewhere.
 TEST(Voidage, CentreMethodUsesTheCentreCell) {
   const auto c = column(MPI_COMM_WORLD, 0, false);
-  px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                              px::config::derive(c).ghost_cutoff);
+  px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
   px::config::Coupling cfg;
   cfg.voidage_method = VoidageMethod::Centre;
   cfg.voidage_ratio = {2, 1, 2};
@@ -538,8 +536,7 @@ TEST(Sampler, LinearFieldsExact) {
   for (int axis = 0; axis < 3; ++axis) {
     SCOPED_TRACE(fmt::format("ranks split along {}", "xyz"[axis]));
     const auto c = sampler_case(axis, false);
-    px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                                px::config::derive(c).ghost_cutoff);
+    px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
     px::grid::StaggeredGrid g(dec);
     Fields f(g);
     f.set(fe, fp, fu);
@@ -612,8 +609,7 @@ TEST(Sampler, LinearFieldsExact) {
 TEST(Sampler, PeriodicGhosts) {
   for (int axis = 0; axis < 2; ++axis) {
     const auto c = sampler_case(axis, true);
-    px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                                px::config::derive(c).ghost_cutoff);
+    px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
     px::grid::StaggeredGrid g(dec);
     Fields f(g);
     auto fz = [](const Vec3& x) { return 0.4 + 30 * x[2]; };
@@ -640,8 +636,7 @@ TEST(Sampler, PeriodicGhosts) {
 // likely causes.
 TEST(Voidage, FloorCountsAndAbort) {
   const auto c = column(MPI_COMM_WORLD, 0, false);
-  px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                              px::config::derive(c).ghost_cutoff);
+  px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
   px::grid::StaggeredGrid g(dec);
   Vec eps;
   DMCreateGlobalVector(g.cell_dm(), &eps);
@@ -692,8 +687,7 @@ TEST(Voidage, FloorCountsAndAbort) {
 // bad floor / abort; and a particle beyond the ghost layers stops every rank.
 TEST(Voidage, RefusesBadInput) {
   const auto c = column(MPI_COMM_WORLD, 0, true);
-  px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks,
-                              px::config::derive(c).ghost_cutoff);
+  px::grid::Decomposition dec(MPI_COMM_WORLD, c.domain, c.ranks, px::dem::ghost_cutoff(c));
   auto message = [&](px::config::Coupling cfg, double skin) {
     try {
       VoidageMesh vm(dec, cfg, kDmax, skin);

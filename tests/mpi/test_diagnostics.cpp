@@ -390,9 +390,8 @@ TEST(Probes, LinearPressureFieldAndPressureDrop) {
                         pts[q][0], pts[q][1], pts[q][2]);
   const auto c = load(text);
   ASSERT_EQ(c.output.probes.size(), pts.size());
-  const auto d = px::config::derive(c);
   for (MPI_Comm comm : {MPI_COMM_SELF, MPI_COMM_WORLD}) {
-    px::grid::Decomposition dec(comm, c.domain, c.ranks, d.ghost_cutoff);
+    px::grid::Decomposition dec(comm, c.domain, c.ranks, px::dem::ghost_cutoff(c));
     px::fluid::Solver s(comm, c, dec);
     s.initialize();
     const auto v = px::io::Probes(c).sample(s);

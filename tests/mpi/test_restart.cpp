@@ -273,7 +273,7 @@ TEST(Restart, FluidContinuesBitForBit) {
   const auto c = pxtest::load_file("cases/verification/moving-voidage.toml",
                                    {"output.directory=\"" + d + "\"", "run.steps=40"});
   const int T = 2 * c.fluid.pressure.interpolation_refresh;
-  const auto dec_cut = px::config::derive(c).ghost_cutoff;
+  const auto dec_cut = px::dem::ghost_cutoff(c);
   px::grid::Decomposition da(MPI_COMM_WORLD, c.domain, c.ranks, dec_cut);
   px::fluid::Solver a(MPI_COMM_WORLD, c, da);
   a.initialize();
@@ -501,7 +501,7 @@ TEST(Restart, FluidCheckpointOfOneRankContinuesOnAll) {
         {"parallel.ranks=" + ranks, "run.steps=6", "output.directory=\"" + d + "\""});
   };
   const auto c1 = fcase("[1, 1, 1]"), cn = fcase(fmt::format("[1, 1, {}]", world_size()));
-  const double cut = px::config::derive(c1).ghost_cutoff;
+  const double cut = px::dem::ghost_cutoff(c1);
   std::unique_ptr<px::grid::Decomposition> dser;
   std::unique_ptr<px::fluid::Solver> ser;
   if (world_rank() == 0) {

@@ -162,7 +162,6 @@ struct Derived {
   int min_steps_per_contact = 10;
   double dt_max = 0;       ///< refuse dt above t_c / min_steps_per_contact [s]
   double dt_warn = 0;      ///< warn above dt_max / 2 [s]
-  double ghost_cutoff = 0; ///< d_max + skin [m]
 };
 Derived derive(const Case& c);
 

@@ -68,6 +68,12 @@ inline Vec3 tangential(const LawCoeffs& L, const Vec3& n, const Vec3& vt, double
   return ft;
 }
 
+/// Distance from a centre to wall w (0..5 = x-, x+, y-, y+, z-, z+) of the box [0, L].
+inline double wall_gap(int w, const Vec3& x, const Vec3& L) {
+  const int ax = w / 2;
+  return (w % 2) ? L[ax] - x[ax] : x[ax];
+}
+
 /// Pair contact, n from i to j. `clip`: clip an attractive normal force to zero.
 /// Reads positions, velocities, angular velocities, radii and sqrt(m*) (`sm`, precomputed per
 /// pair); updates the tangential displacement `shear` (zeroed when the spheres are apart).

@@ -7,7 +7,8 @@
 #include "px/config/case.hpp"
 #include "px/core/log.hpp"
 #include "px/core/timers.hpp"
-#include "px/dem/contact.hpp"
+#include "px/dem/force_model.hpp"
+#include "px/dem/models.hpp"
 #include "px/dem/neighbor.hpp"
 #include "px/dem/particles.hpp"
 #include "px/grid/decomposition.hpp"
@@ -25,20 +26,11 @@ class CheckpointReader;
 
 namespace px::dem {
 
-/// The fluid's forces on the particles of a coupled run (coupling::ParticleCoupling implements
-/// it). One virtual call per force evaluation, never per particle.
-class FluidForcing {
-public:
-  virtual ~FluidForcing() = default;
-  /// For the owned particles [0, p.n_owned) at their current positions: the non-drag fluid
-  /// force fp [N] (model A: -V grad P) and the drag state k = beta/m [1/s], ku = k u [m/s^2]
-  /// with beta from the slip u - v_slip[i] (u: fluid velocity at the particle).
-  virtual void evaluate(const ParticleStore& p, const Vec3* v_slip, double* k, Vec3* ku,
-                        Vec3* fp) = 0;
-};
-
-/// Declare the fields of the models this case enables (integrator history, drag state).
+/// Declare the fields this case needs: the integrator's history and each enabled force model's
+/// fields (what the engine of this case would declare; --check uses it for the output names).
 void declare_fields(const config::Case& c, ParticleStore& p);
+/// The integrator's fields only (Adams-Bashforth 2 history).
+void declare_integrator_fields(const config::Case& c, ParticleStore& p);
 /// output.particle_fields against the optional output fields of the store's table; throws
 /// InputError naming the key, the value and what is allowed.
 void check_output_fields(const config::Case& c, const ParticleStore& p);
@@ -56,21 +48,19 @@ struct Stats {
   double momentum[3] = {0, 0, 0}; ///< [kg m/s]
 };
 
-/// Counters that show the parallel paths were exercised (summed over ranks by counters()).
-struct Counters {
-  std::int64_t rebuilds = 0;         ///< neighbour-list rebuilds after set-up
-  std::int64_t migrations = 0;       ///< particles sent to another rank
-  std::int64_t cross_contacts = 0;   ///< contact-steps between an owned particle and a ghost
-  std::int64_t cross_sliding = 0;    ///< of those, at the Coulomb limit
-  std::int64_t empty_rank_steps = 0; ///< steps a rank owned no particle
-  std::int64_t sliding = 0;          ///< pair contact-steps at the Coulomb limit (a cross-rank
-                                     ///< pair counts on both ranks)
-};
-
 class Engine {
 public:
   Engine(MPI_Comm comm, const config::Case& c, bool quiet = false);
   ~Engine();
+
+  /// Append a force model to the case's list (dem/force_model.hpp), before setup() or
+  /// restore(): its reach enters the ghost cutoff, the bins and the pair lists. For modules and
+  /// tests that bring their own physics.
+  void add_model(std::unique_ptr<ForceModel> m);
+  const ForceModels& models() const { return models_; }
+  const Interactions& lists() const { return lists_; }
+  /// The ghost cutoff: d_max + longest model reach + skin [m] (valid after setup/restore).
+  double ghost_cutoff() const { return ghost_cutoff_; }
 
   /// Place particles, build lists and evaluate the initial forces. Collective.
   void setup();
@@ -126,8 +116,8 @@ private:
   /// and are counted into exited_; collective (rebuild() with domain.remove_at_top only).
   std::size_t remove_exits();
   [[noreturn]] void fail(int code);
-  template <bool kClip> void pair_forces();
-  template <bool kClip> void wall_forces();
+  /// The lists' ranges from the model list, then the decomposition and exchange on them.
+  void make_layout();
   void collect_history();
   void absorb_arrivals(std::size_t first);
   void restore_history();
@@ -143,8 +133,10 @@ private:
   std::unique_ptr<parallel::ParticleExchange> ex_;
   ParticleStore p_;
   NeighborGrid grid_;
-  PairList pairs_;
-  WallList walls_;
+  ForceModels models_;
+  FluidForces* fluid_ = nullptr; ///< in models_ (coupled cases)
+  Interactions lists_;
+  double reach_ = 0, ghost_cutoff_ = 0;
   HistoryRows hist_; ///< contact rows of migrating particles (during a rebuild only)
   /// Touching contacts of the last lists, keyed by ids, carried over a rebuild.
   struct OldPair {
@@ -160,23 +152,16 @@ private:
   std::vector<OldPair> old_pairs_;
   std::vector<OldWall> old_walls_;
   std::vector<int> dest_;
-  LawTable laws_;
   PhaseTimers timers_;
   Counters counters_;
   std::vector<std::uint32_t> perm_;
   std::int64_t step_ = 0, n_global_ = 0;
-  double bin_ = 0, max_overlap_ = 0;
-  std::int64_t overlap_id_ = -1, overlap_partner_ = -1;
+  double bin_ = 0;
+  OverlapWatch overlap_;
   std::int64_t exited_ = 0;        ///< removed at the open top (global)
   double exited_mass_ = 0;         ///< their mass [kg] (global)
   bool preloaded_history_ = false; ///< restart: old_pairs_/old_walls_ came from a checkpoint
-  /// Coupled runs: the forcing, and per owned particle (in storage order, valid from one force
-  /// evaluation to the next; never migrated) the new drag state, the slip velocity and the
-  /// last non-drag fluid force.
-  FluidForcing* forcing_ = nullptr;
-  std::vector<double> k1_;
-  std::vector<Vec3> ku1_, vslip_, fp_;
-  void evaluate_fluid(bool refresh);
+  bool coupled() const { return fluid_ && fluid_->attached(); }
   bool active_wall_[6] = {false, false, false, false, false, false};
   int rank_ = 0;
   /// Gravity events (physics.md §10). gravity_ is the g of the next force evaluation, set from

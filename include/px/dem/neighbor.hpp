@@ -20,6 +20,18 @@ struct PairList {
   void clear() { i.clear(), j.clear(), shear.clear(), sqrt_meff.clear(); }
 };
 
+/// Pair candidates of the longer-range models (no per-pair state): the same canonical order
+/// as PairList.
+struct PairIndex {
+  std::vector<std::uint32_t> i, j; ///< particle slots, id[i] < id[j]
+  std::size_t size() const { return i.size(); }
+  void clear() { i.clear(), j.clear(); }
+};
+
+/// The contact list as the subset of `near` within r_i + r_j + skin (the same pairs, in the
+/// same order, as NeighborGrid::build with extra = skin), springs zeroed.
+void contact_subset(const ParticleStore& p, const PairIndex& near, double skin, PairList& out);
+
 /// Particle-wall candidates (particles within r + skin of an active wall).
 struct WallList {
   std::vector<std::uint32_t> i;
@@ -36,6 +48,8 @@ public:
   /// particle and distance < r_i + r_j + extra. `bin` is the bin edge (>= d_max + extra).
   /// Precondition: owned particles are in increasing id order (Engine::rebuild keeps them so).
   void build(const ParticleStore& p, double bin, double extra, PairList& out);
+  /// The same pairs as build(), without per-pair state (the longer-range list).
+  void build(const ParticleStore& p, double bin, double extra, PairIndex& out);
   /// Permutation of owned particles that orders them by global id. With the canonical pair
   /// order this makes results independent of the rank count; for beds whose ids are spatially
   /// coherent (lattice fills, bed files) it also keeps neighbours close in memory.
@@ -43,6 +57,9 @@ public:
 
 private:
   void bin_particles(const ParticleStore& p, std::size_t count, double bin);
+  /// The canonical pair keys into keys_ (sorted).
+  void collect(const ParticleStore& p, double bin, double extra);
+  void trim_keys();
   Vec3 lo_;
   double inv_bin_ = 1;
   int nb_[3] = {1, 1, 1};

@@ -1,0 +1,100 @@
+#pragma once
+/// \file The force models of the particle core (dem/force_model.hpp): gravity, pair contacts,
+/// wall contacts and the fluid's forces of a coupled run. Optional physics (magnetics, minor
+/// forces) adds its models next to these.
+#include "px/config/case.hpp"
+#include "px/dem/contact.hpp"
+#include "px/dem/force_model.hpp"
+
+#include <vector>
+
+namespace px::dem {
+
+/// Body force m g on every particle, owned and ghost (g from the timeline). First in the list:
+/// it assigns f = m g and t = 0.
+class Gravity final : public ForceModel {
+public:
+  const char* name() const override { return "gravity"; }
+  Phase phase() const override { return Phase::Integrate; }
+  void compute(ForceContext& ctx) override;
+};
+
+/// Linear spring-dashpot contacts with Coulomb-capped tangential springs between particles
+/// (dem/contact.hpp) over the contact list.
+class PairContacts final : public ForceModel {
+public:
+  PairContacts(const config::Case& c)
+      : laws_(c.contact, c.ntypes()), clip_(c.contact.clip_attractive), ntypes_(c.ntypes()) {}
+  const char* name() const override { return "contacts"; }
+  Phase phase() const override { return Phase::Contacts; }
+  double reach() const override { return 0; }
+  void compute(ForceContext& ctx) override;
+  void tally(const ParticleStore& p, const Interactions& l, Tally& t) const override;
+
+private:
+  template <bool kClip> void run(ForceContext& ctx);
+  LawTable laws_;
+  bool clip_;
+  int ntypes_;
+};
+
+/// The same law against the planes of the box that are walls (not periodic), over the wall
+/// list.
+class WallContacts final : public ForceModel {
+public:
+  WallContacts(const config::Case& c)
+      : laws_(c.contact, c.ntypes()), clip_(c.contact.clip_attractive), box_(c.domain.size) {}
+  const char* name() const override { return "walls"; }
+  Phase phase() const override { return Phase::Walls; }
+  void compute(ForceContext& ctx) override;
+  void tally(const ParticleStore& p, const Interactions& l, Tally& t) const override;
+
+private:
+  template <bool kClip> void run(ForceContext& ctx);
+  LawTable laws_;
+  bool clip_;
+  Vec3 box_;
+};
+
+/// The fluid's forces on the particles of a coupled run (coupling::ParticleCoupling implements
+/// it). One virtual call per force evaluation, never per particle.
+class FluidForcing {
+public:
+  virtual ~FluidForcing() = default;
+  /// For the owned particles [0, p.n_owned) at their current positions: the non-drag fluid
+  /// force fp [N] (model A: -V grad P) and the drag state k = beta/m [1/s], ku = k u [m/s^2]
+  /// with beta from the slip u - v_slip[i] (u: fluid velocity at the particle).
+  virtual void evaluate(const ParticleStore& p, const Vec3* v_slip, double* k, Vec3* ku,
+                        Vec3* fp) = 0;
+};
+
+/// The fluid's forces in a coupled run: the non-drag force (pressure gradient) is added to f;
+/// the drag is not a force in f but a relaxation state (k, k u) that the exponential velocity
+/// Verlet integrates exactly over the step (dem/relaxation.hpp). Declares the drag-state
+/// fields. Does nothing until a forcing is attached (the fluid is built after the particles).
+class FluidForces final : public ForceModel {
+public:
+  const char* name() const override { return "fluid"; }
+  Phase phase() const override { return Phase::Coupling; }
+  void declare_fields(ParticleStore& p) const override { declare_drag_state(p); }
+  /// After the drift (pre_force): v holds (v^n + v_pred)/2 and fl_v0 holds v^n; the new drag
+  /// state goes to k1()/ku1() (the kick needs both the old and the new one).
+  void compute(ForceContext& ctx) override;
+  /// Attach the forcing; f then holds no fluid force yet.
+  void attach(FluidForcing* f, std::size_t n_owned);
+  bool attached() const { return forcing_ != nullptr; }
+  /// After the fluid changed at fixed positions: the drag state in place (fl_k, fl_ku) with v
+  /// as the slip velocity, and the last non-drag force in f replaced by the new one.
+  void refresh(ParticleStore& p);
+  const double* k1() const { return k1_.data(); }
+  const Vec3* ku1() const { return ku1_.data(); }
+
+private:
+  FluidForcing* forcing_ = nullptr;
+  /// per owned particle, in storage order, valid from one evaluation to the next (never
+  /// migrated): the new drag state, the slip velocity, the last non-drag fluid force
+  std::vector<double> k1_;
+  std::vector<Vec3> ku1_, vslip_, fp_;
+};
+
+} // namespace px::dem

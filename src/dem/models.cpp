@@ -1,0 +1,191 @@
+#include "px/dem/models.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include <stdexcept>
+
+namespace px::dem {
+
+double ForceModels::reach() const {
+  double r = 0;
+  for (const auto& m : models_) r = std::max(r, m->reach());
+  return r;
+}
+
+std::string ForceModels::names() const {
+  std::string s;
+  for (const auto& m : models_) s += (s.empty() ? "" : ", ") + std::string(m->name());
+  return s;
+}
+
+ForceModels build_force_models(const config::Case& c) {
+  ForceModels m;
+  m.add(std::make_unique<Gravity>());
+  if (c.ntypes() > 0) m.add(std::make_unique<PairContacts>(c));
+  m.add(std::make_unique<WallContacts>(c)); // the bottom is always a wall
+  if (c.coupling.enabled) m.add(std::make_unique<FluidForces>());
+  return m;
+}
+
+double ghost_cutoff(const config::Case& c, const ForceModels& m) {
+  return c.largest_diameter() + m.reach() + c.skin;
+}
+
+double ghost_cutoff(const config::Case& c) {
+  return ghost_cutoff(c, build_force_models(c));
+}
+
+void Gravity::compute(ForceContext& ctx) {
+  auto& P = ctx.p;
+  const Vec3 g = ctx.gravity;
+  for (std::size_t i = 0; i < P.size(); ++i) P.f[i] = P.mass[i] * g, P.t[i].setZero();
+}
+
+void PairContacts::compute(ForceContext& ctx) {
+  if (clip_)
+    run<true>(ctx);
+  else
+    run<false>(ctx);
+}
+
+template <bool kClip> void PairContacts::run(ForceContext& ctx) {
+  const double dt = ctx.dt;
+  auto& P = ctx.p;
+  auto& pairs = ctx.lists.contacts;
+  const std::size_t no = P.n_owned, np = pairs.size();
+  const int nt = ntypes_;
+  const std::uint32_t* I = pairs.i.data();
+  const std::uint32_t* J = pairs.j.data();
+  double worst = 0;
+  std::size_t worst_k = 0;
+  std::int64_t cross = 0, cross_slide = 0, slide = 0;
+  ContactOut out;
+  // Pairs are sorted by their first particle: accumulate its force and torque in registers
+  // over the run of pairs that share it (same sums in the same order on every rank count).
+  for (std::size_t k = 0; k < np;) {
+    const std::uint32_t i = I[k];
+    const Vec3 xi = P.x[i], vi = P.v[i], wi = P.w[i];
+    const double ri = P.radius[i];
+    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+    for (; k < np && I[k] == i; ++k) {
+      const std::uint32_t j = J[k];
+      const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
+      const double rj = P.radius[j];
+      if (!pair_contact<kClip>(L, xi, P.x[j], vi, P.v[j], wi, P.w[j], ri, rj, pairs.sqrt_meff[k],
+                               dt, pairs.shear[k], out))
+        continue;
+      fi += out.f;
+      ti += ri * out.nxft;
+      P.f[j] -= out.f;
+      P.t[j] += rj * out.nxft;
+      // overlap / smaller diameter, tested without a division in the common case
+      if (out.overlap > worst * 2.0 * std::min(ri, rj))
+        worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
+      slide += out.sliding;
+      if (i >= no || j >= no) ++cross, cross_slide += out.sliding;
+    }
+    P.f[i] += fi;
+    P.t[i] += ti;
+  }
+  ctx.counters.cross_contacts += cross;
+  ctx.counters.cross_sliding += cross_slide;
+  ctx.counters.sliding += slide;
+  if (worst > ctx.overlap.max) {
+    ctx.overlap.max = worst;
+    ctx.overlap.id = P.id[pairs.i[worst_k]], ctx.overlap.partner = P.id[pairs.j[worst_k]];
+  }
+}
+
+void PairContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t) const {
+  const auto& pairs = l.contacts;
+  const std::size_t no = p.n_owned;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    const auto i = pairs.i[k], j = pairs.j[k];
+    const double rs = p.radius[i] + p.radius[j];
+    const double d2 = (p.x[i] - p.x[j]).squaredNorm();
+    if (d2 < rs * rs) {
+      const double share = (i < no && j < no) ? 1.0 : 0.5; // a cross-rank pair is on both ranks
+      t.contacts += share;
+      const auto& L = laws_.of(ntypes_ == 1 ? 0 : p.type[i], ntypes_ == 1 ? 0 : p.type[j]);
+      const double delta = rs - std::sqrt(d2);
+      t.potential += share * 0.5 * (L.kn * delta * delta + L.kt * pairs.shear[k].squaredNorm());
+      t.max_overlap =
+          std::max(t.max_overlap, (rs - std::sqrt(d2)) / (2 * std::min(p.radius[i], p.radius[j])));
+    }
+  }
+}
+
+void WallContacts::compute(ForceContext& ctx) {
+  if (clip_)
+    run<true>(ctx);
+  else
+    run<false>(ctx);
+}
+
+template <bool kClip> void WallContacts::run(ForceContext& ctx) {
+  const double dt = ctx.dt;
+  auto& P = ctx.p;
+  auto& walls = ctx.lists.walls;
+  ContactOut out;
+  for (std::size_t k = 0; k < walls.size(); ++k) {
+    const std::uint32_t i = walls.i[k];
+    const int w = walls.wall[k], ax = w / 2;
+    const bool hi = w % 2;
+    const double gap = wall_gap(w, P.x[i], box_);
+    Vec3 n = Vec3::Zero();
+    n[ax] = hi ? 1.0 : -1.0;
+    if (!wall_contact<kClip>(laws_.wall[P.type[i]], n, gap, P.v[i], P.w[i], P.radius[i],
+                             walls.sqrt_m[k], dt, walls.shear[k], out))
+      continue;
+    P.f[i] += out.f;
+    P.t[i] += P.radius[i] * out.nxft;
+    const double ratio = out.overlap / (2.0 * P.radius[i]);
+    if (ratio > ctx.overlap.max)
+      ctx.overlap.max = ratio, ctx.overlap.id = P.id[i], ctx.overlap.partner = -(w + 1);
+  }
+}
+
+void WallContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t) const {
+  const auto& walls = l.walls;
+  for (std::size_t k = 0; k < walls.size(); ++k) {
+    const auto i = walls.i[k];
+    const double gap = wall_gap(walls.wall[k], p.x[i], box_);
+    if (gap < p.radius[i]) {
+      t.wall_contacts += 1;
+      const auto& W = laws_.wall[p.type[i]];
+      const double delta = p.radius[i] - gap;
+      t.potential += 0.5 * (W.kn * delta * delta + W.kt * walls.shear[k].squaredNorm());
+    }
+  }
+}
+
+void FluidForces::attach(FluidForcing* f, std::size_t n_owned) {
+  forcing_ = f;
+  fp_.assign(n_owned, Vec3::Zero()); // set-up: f holds no fluid force yet
+}
+
+void FluidForces::compute(ForceContext& ctx) {
+  if (!forcing_) return; // set-up of a coupled run: the fluid does not exist yet
+  auto& P = ctx.p;
+  const std::size_t n = P.n_owned;
+  k1_.resize(n), ku1_.resize(n), vslip_.resize(n);
+  // after pre_force: v holds (v^n + v_pred)/2 and fl_v0 holds v^n, so v_pred = 2 v - v^n
+  for (std::size_t i = 0; i < n; ++i) vslip_[i] = 2.0 * P.v[i] - P.fl_v0[i];
+  fp_.resize(n);
+  forcing_->evaluate(P, vslip_.data(), k1_.data(), ku1_.data(), fp_.data());
+  for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
+}
+
+void FluidForces::refresh(ParticleStore& P) {
+  if (!forcing_) return;
+  // fixed positions: the slip velocity is v; f holds the old fluid force fp_
+  const std::size_t n = P.n_owned;
+  k1_.resize(n), ku1_.resize(n), vslip_.resize(n);
+  fp_.resize(n, Vec3::Zero());
+  for (std::size_t i = 0; i < n; ++i) vslip_[i] = P.v[i], P.f[i] -= fp_[i];
+  forcing_->evaluate(P, vslip_.data(), P.fl_k.data(), P.fl_ku.data(), fp_.data());
+  for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
+}
+
+} // namespace px::dem
