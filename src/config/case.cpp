@@ -296,6 +296,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
   if (nt > 0) {
     Table t = top.sub("contact");
     c.contact.clip_attractive = t.boolean("clip_attractive_damping", false);
+    c.contact.predicted_dashpot =
+        t.choice("dashpot_velocity", "predicted", {"predicted", "half-step"}) == "predicted";
     Table tp = t.sub("particle");
     const ContactLaw dpp = read_law(tp, nullptr);
     tp.finish();
@@ -620,7 +622,12 @@ std::string describe(const Case& c) {
     line("wall       {}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
          c.types[a].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t);
   }
-  if (nt > 0) line("           clip_attractive_damping = {}", c.contact.clip_attractive);
+  if (nt > 0)
+    line("           clip_attractive_damping = {}, dashpot_velocity = \"{}\"{}",
+         c.contact.clip_attractive, c.contact.predicted_dashpot ? "predicted" : "half-step",
+         c.contact.predicted_dashpot && c.run.integrator != Integrator::VelocityVerlet
+             ? " (half-step: only velocity Verlet predicts)"
+             : "");
   for (std::size_t i = 0; i < c.placement.size(); ++i) {
     const auto& p = c.placement[i];
     if (p.method == PlacementMethod::Lattice)

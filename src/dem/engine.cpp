@@ -71,13 +71,13 @@ void Engine::setup() {
   rebuild();
   counters_.rebuilds = 0; // count the rebuilds of the time loop only
   gravity_ = timeline_.gravity(time());
-  compute_forces();
+  compute_forces(true);
   if (p_.ab2()) // first Adams-Bashforth step reduces to forward Euler: history = current values
     for (std::size_t i = 0; i < p_.n_owned; ++i) {
       p_.a_prev[i] = p_.f[i] * p_.inv_mass[i], p_.v_prev[i] = p_.v[i];
       p_.alpha_prev[i] = p_.t[i] * p_.inv_inertia[i], p_.w_prev[i] = p_.w[i];
     }
-  double flags[3] = {0, 0, 0};
+  double flags[5] = {0, 0, 0, 0, 0};
   check_watchdogs(0.0, flags);
   log_.infof(
       "set-up: {} particles on {} ranks (rank grid {} x {} x {}), {} pairs in the list, "
@@ -264,7 +264,7 @@ std::size_t Engine::remove_exits() {
   return std::size_t(loc[0]);
 }
 
-void Engine::pre_force(double& disp2, double flags[3]) {
+void Engine::pre_force(double& disp2, double flags[5]) {
   ScopedPhase s(timers_, Phase::Integrate);
   const double dt = c_.run.dt, h = 0.5 * dt;
   const std::size_t n = p_.n_owned;
@@ -272,12 +272,13 @@ void Engine::pre_force(double& disp2, double flags[3]) {
   // Watchdogs on the new positions, fused with the update: displacement since the last
   // rebuild (Verlet-list rule), non-finite state, centre outside a non-periodic side.
   const Vec3 L = c_.domain.size;
-  double d2max = 0, bad = 0;
+  double d2max = 0, bad = 0, v2max = 0;
   int out = 0, exits = 0;
   const bool remove_top = c_.domain.remove_at_top;
   auto watch = [&](std::size_t i) {
     const Vec3& x = P.x[i];
     d2max = std::max(d2max, (x - P.x0[i]).squaredNorm());
+    v2max = std::max(v2max, P.v[i].squaredNorm());
     bad += x.sum() + P.v[i].sum() + P.w[i].sum(); // NaN/Inf propagate into the sum
     const int ax = outside_axis(x, L, c_.domain.periodic);
     if (remove_top && ax == 2 && x[2] > L[2])
@@ -285,6 +286,7 @@ void Engine::pre_force(double& disp2, double flags[3]) {
     else
       out |= ax >= 0;
   };
+  const bool predict = p_.has("dv_pred"); // the predicted dashpot's half kicks (dem/contact.hpp)
   if (coupled()) { // exponential velocity Verlet (dem/relaxation.hpp), drag exact over dt
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 a0 = P.inv_mass[i] * P.f[i];
@@ -293,7 +295,9 @@ void Engine::pre_force(double& disp2, double flags[3]) {
       P.x[i] += d.dx;
       // contacts see the mean of v^n and the predicted v^{n+1}: velocity Verlet's half-step
       // velocity v^n + a^n dt/2 when there is no drag; the drag law sees v_pred (vslip_)
-      P.v[i] = 0.5 * (P.v[i] + d.v_pred);
+      const Vec3 vh = 0.5 * (P.v[i] + d.v_pred);
+      if (predict) P.dv_pred[i] = d.v_pred - vh; // v_pred = vh + dv, v^n = vh - dv
+      P.v[i] = vh;
       P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
       watch(i);
     }
@@ -301,17 +305,28 @@ void Engine::pre_force(double& disp2, double flags[3]) {
     flags[0] = std::isfinite(bad) ? 0.0 : 1.0;
     flags[1] = out > 0 ? 1.0 : 0.0;
     flags[2] = exits;
+    flags[4] = v2max;
     if (n == 0) ++counters_.empty_rank_steps;
     return;
   }
   switch (c_.run.integrator) {
   case Integrator::VelocityVerlet: // kick-drift; the second kick is in post_force()
-    for (std::size_t i = 0; i < n; ++i) {
-      P.v[i] += (h * P.inv_mass[i]) * P.f[i];
-      P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
-      P.x[i] += dt * P.v[i];
-      watch(i);
-    }
+    if (predict)
+      for (std::size_t i = 0; i < n; ++i) {
+        const Vec3 dv = (h * P.inv_mass[i]) * P.f[i];
+        P.dv_pred[i] = dv;
+        P.v[i] += dv;
+        P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
+        P.x[i] += dt * P.v[i];
+        watch(i);
+      }
+    else
+      for (std::size_t i = 0; i < n; ++i) {
+        P.v[i] += (h * P.inv_mass[i]) * P.f[i];
+        P.w[i] += (h * P.inv_inertia[i]) * P.t[i];
+        P.x[i] += dt * P.v[i];
+        watch(i);
+      }
     break;
   case Integrator::EulerThesis: // x^{n+1} = x^n + v^n dt, v^{n+1} = v^n + a^n dt (§9.3)
     for (std::size_t i = 0; i < n; ++i) {
@@ -347,6 +362,7 @@ void Engine::pre_force(double& disp2, double flags[3]) {
   flags[0] = std::isfinite(bad) ? 0.0 : 1.0;
   flags[1] = out > 0 ? 1.0 : 0.0;
   flags[2] = exits;
+  flags[4] = v2max;
   if (n == 0) ++counters_.empty_rank_steps;
 }
 
@@ -374,10 +390,10 @@ void Engine::post_force() {
   }
 }
 
-void Engine::compute_forces() {
+void Engine::compute_forces(bool initial) {
   // one call per model (its own loop over the arrays); gravity first, assigning f and t
   overlap_.max = 0;
-  ForceContext ctx{p_, lists_, c_.run.dt, gravity_, counters_, overlap_};
+  ForceContext ctx{p_, lists_, c_.run.dt, gravity_, counters_, overlap_, initial, sep_band_};
   for (auto& m : models_) {
     ScopedPhase s(timers_, m->phase());
     m->compute(ctx);
@@ -397,27 +413,31 @@ void Engine::refresh_fluid() {
   fluid_->refresh(p_);
 }
 
-void Engine::check_watchdogs(double disp2, double flags[4]) {
+void Engine::check_watchdogs(double disp2, double flags[5]) {
   // One reduction per step: [max displacement^2 since rebuild, NaN, outside, max overlap, an
-  // exit through the open top]. Returns the global displacement in flags[3], exits in flags[2].
-  double loc[5] = {disp2, flags[0], flags[1], overlap_.max, flags[2]}, glob[5];
+  // exit through the open top, max speed^2]. Returns the global displacement in flags[3], exits
+  // in flags[2], the speed in flags[4].
+  double loc[6] = {disp2, flags[0], flags[1], overlap_.max, flags[2], flags[4]}, glob[6];
   {
     ScopedPhase s(timers_, Phase::Comm);
-    MPI_Allreduce(loc, glob, 5, MPI_DOUBLE, MPI_MAX, comm_);
+    MPI_Allreduce(loc, glob, 6, MPI_DOUBLE, MPI_MAX, comm_);
   }
   if (glob[1] > 0) fail(1);
   if (glob[2] > 0) fail(2);
   if (glob[3] > c_.watchdog.max_overlap) fail(3);
   flags[2] = glob[4];
   flags[3] = glob[0];
+  flags[4] = glob[5];
 }
 
 void Engine::step() {
   // the forces of this step act at the new time (step_ + 1) dt; one timeline call per step
   gravity_ = timeline_.gravity(double(step_ + 1) * c_.run.dt);
-  double disp2 = 0, flags[4] = {0, 0, 0, 0};
+  double disp2 = 0, flags[5] = {0, 0, 0, 0, 0};
   pre_force(disp2, flags);
   check_watchdogs(disp2, flags);
+  // a pair apart now that touched at the step's start is closer than r_i + r_j + dt |v_i - v_j|
+  sep_band_ = 2 * c_.run.dt * std::sqrt(flags[4]);
   const double half_skin = 0.5 * c_.skin;
   if (flags[3] > half_skin * half_skin || flags[2] > 0)
     rebuild();

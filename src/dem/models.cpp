@@ -43,13 +43,10 @@ void Gravity::compute(ForceContext& ctx) {
 }
 
 void PairContacts::compute(ForceContext& ctx) {
-  if (clip_)
-    run<true>(ctx);
-  else
-    run<false>(ctx);
+  dispatch(ctx, [&]<bool kClip, bool kPredict>() { run<kClip, kPredict>(ctx); });
 }
 
-template <bool kClip> void PairContacts::run(ForceContext& ctx) {
+template <bool kClip, bool kPredict> void PairContacts::run(ForceContext& ctx) {
   const double dt = ctx.dt;
   auto& P = ctx.p;
   auto& pairs = ctx.lists.contacts;
@@ -57,6 +54,9 @@ template <bool kClip> void PairContacts::run(ForceContext& ctx) {
   const int nt = ntypes_;
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
+  const Vec3 zero = Vec3::Zero();
+  const Vec3* DV = kPredict ? P.dv_pred.data() : &zero; // half kicks (predicted dashpot)
+  const double band = ctx.sep_band;
   double worst = 0;
   std::size_t worst_k = 0;
   std::int64_t cross = 0, cross_slide = 0, slide = 0;
@@ -65,15 +65,16 @@ template <bool kClip> void PairContacts::run(ForceContext& ctx) {
   // over the run of pairs that share it (same sums in the same order on every rank count).
   for (std::size_t k = 0; k < np;) {
     const std::uint32_t i = I[k];
-    const Vec3 xi = P.x[i], vi = P.v[i], wi = P.w[i];
+    const Vec3 xi = P.x[i], vi = P.v[i], wi = P.w[i], dvi = DV[kPredict ? i : 0];
     const double ri = P.radius[i];
     Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
     for (; k < np && I[k] == i; ++k) {
       const std::uint32_t j = J[k];
       const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
       const double rj = P.radius[j];
-      if (!pair_contact<kClip>(L, xi, P.x[j], vi, P.v[j], wi, P.w[j], ri, rj, pairs.sqrt_meff[k],
-                               dt, pairs.shear[k], out))
+      if (!pair_contact<kClip, kPredict>(L, xi, P.x[j], vi, P.v[j], dvi, DV[kPredict ? j : 0], wi,
+                                         P.w[j], ri, rj, pairs.sqrt_meff[k], dt, band,
+                                         pairs.shear[k], out))
         continue;
       fi += out.f;
       ti += ri * out.nxft;
@@ -83,7 +84,7 @@ template <bool kClip> void PairContacts::run(ForceContext& ctx) {
       if (out.overlap > worst * 2.0 * std::min(ri, rj))
         worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
       slide += out.sliding;
-      if (i >= no || j >= no) ++cross, cross_slide += out.sliding;
+      if ((i >= no || j >= no) && out.overlap > 0) ++cross, cross_slide += out.sliding;
     }
     P.f[i] += fi;
     P.t[i] += ti;
@@ -117,16 +118,15 @@ void PairContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t
 }
 
 void WallContacts::compute(ForceContext& ctx) {
-  if (clip_)
-    run<true>(ctx);
-  else
-    run<false>(ctx);
+  dispatch(ctx, [&]<bool kClip, bool kPredict>() { run<kClip, kPredict>(ctx); });
 }
 
-template <bool kClip> void WallContacts::run(ForceContext& ctx) {
+template <bool kClip, bool kPredict> void WallContacts::run(ForceContext& ctx) {
   const double dt = ctx.dt;
   auto& P = ctx.p;
   auto& walls = ctx.lists.walls;
+  const Vec3 zero = Vec3::Zero();
+  const Vec3* DV = kPredict ? P.dv_pred.data() : &zero;
   ContactOut out;
   for (std::size_t k = 0; k < walls.size(); ++k) {
     const std::uint32_t i = walls.i[k];
@@ -135,8 +135,9 @@ template <bool kClip> void WallContacts::run(ForceContext& ctx) {
     const double gap = wall_gap(w, P.x[i], box_);
     Vec3 n = Vec3::Zero();
     n[ax] = hi ? 1.0 : -1.0;
-    if (!wall_contact<kClip>(laws_.wall[P.type[i]], n, gap, P.v[i], P.w[i], P.radius[i],
-                             walls.sqrt_m[k], dt, walls.shear[k], out))
+    if (!wall_contact<kClip, kPredict>(laws_.wall[P.type[i]], n, gap, P.v[i], DV[kPredict ? i : 0],
+                                       P.w[i], P.radius[i], walls.sqrt_m[k], dt, walls.shear[k],
+                                       out))
       continue;
     P.f[i] += out.f;
     P.t[i] += P.radius[i] * out.nxft;

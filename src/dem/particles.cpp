@@ -136,6 +136,17 @@ void declare_ab2_history(ParticleStore& p) {
                        .init_from = "w"});
 }
 
+void declare_dashpot_predictor(ParticleStore& p) {
+  // set by every step's first kick before any use, so not checkpointed; it migrates because the
+  // rebuild comes between that kick and the forces
+  p.declare(p.dv_pred, {.name = "dv_pred",
+                        .unit = "m/s",
+                        .doc = "half kick h a^n of the step (dashpot velocity predictor)",
+                        .model = "velocity-Verlet dashpot predictor",
+                        .ghost = GhostPolicy::EveryStep,
+                        .checkpoint = false});
+}
+
 void declare_drag_state(ParticleStore& p) {
   const std::string m = "fluid coupling";
   p.declare(p.fl_v0, {.name = "fl_v0",

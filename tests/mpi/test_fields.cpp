@@ -38,6 +38,7 @@ constexpr double kCutoff = 0.004;
 void declare_all(ParticleStore& p) {
   px::dem::declare_ab2_history(p);
   px::dem::declare_drag_state(p);
+  px::dem::declare_dashpot_predictor(p);
   p.add_field<double>({.name = "test_sum",
                        .unit = "-",
                        .doc = "summed back from ghosts",

@@ -24,9 +24,9 @@ TEST(Kernels, NormalForceSpringAndDashpot) {
   dem::ContactOut out;
   const double r = 5e-4, m = 1e-6, delta = 1e-5;
   // i at origin, j on +x, approaching: v_i = +0.1, v_j = 0
-  ASSERT_TRUE(dem::pair_contact<false>(L, Vec3(0, 0, 0), Vec3(2 * r - delta, 0, 0), Vec3(0.1, 0, 0),
-                                       Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), r, r,
-                                       std::sqrt(0.5 * m), 1e-6, shear, out));
+  ASSERT_TRUE(dem::pair_contact<false>(
+      L, Vec3(0, 0, 0), Vec3(2 * r - delta, 0, 0), Vec3(0.1, 0, 0), Vec3::Zero(), Vec3::Zero(),
+      Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), r, r, std::sqrt(0.5 * m), 1e-6, 0.0, shear, out));
   // F_i = (-kn delta - eta_n vn) n, eta_n = 2 zeta sqrt(m* kn), m* = m/2 (physics.md §4.2, §4.4)
   const double eta = L.cn * std::sqrt(0.5 * m);
   EXPECT_NEAR(out.f[0], -1000.0 * delta - eta * 0.1, 1e-15);
@@ -35,13 +35,27 @@ TEST(Kernels, NormalForceSpringAndDashpot) {
   EXPECT_FALSE(out.sliding);
 }
 
+// The predicted dashpot (dem/contact.hpp) must not shift a resting contact: with no approach
+// rate and no half kick the force is kn delta (to round-off), at any step size, onset or not.
+TEST(Kernels, PredictedDashpotKeepsARestingContact) {
+  const auto L = law(1000.0, 0.5, 0.3);
+  for (double dt : {1e-7, 1e-6, 1e-5}) {
+    const double fn = dem::predicted_normal<false>(L, 1e-5, 0.0, 0.0, std::sqrt(0.5e-6), dt);
+    EXPECT_NEAR(fn, 1000.0 * 1e-5, 1e-15) << dt;
+  }
+  // the half-step dashpot and the predicted one agree as dt -> 0 (the same law)
+  const double sm = std::sqrt(0.5e-6), vn = 0.05, delta = 1e-5;
+  const double half = L.kn * delta + L.cn * sm * vn;
+  EXPECT_NEAR(dem::predicted_normal<false>(L, delta, vn, 0.0, sm, 1e-10), half, 1e-6 * half);
+}
+
 TEST(Kernels, ApartClearsHistory) {
   const auto L = law(1000.0, 0.9, 0.3);
   Vec3 shear(1e-6, 0, 0);
   dem::ContactOut out;
-  EXPECT_FALSE(dem::pair_contact<false>(L, Vec3::Zero(), Vec3(1.1e-3, 0, 0), Vec3::Zero(),
-                                        Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 5e-4, 5e-4,
-                                        std::sqrt(0.5e-6), 1e-6, shear, out));
+  EXPECT_FALSE(dem::pair_contact<false>(
+      L, Vec3::Zero(), Vec3(1.1e-3, 0, 0), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
+      Vec3::Zero(), Vec3::Zero(), 5e-4, 5e-4, std::sqrt(0.5e-6), 1e-6, 0.0, shear, out));
   EXPECT_EQ(shear.norm(), 0.0);
 }
 
@@ -51,8 +65,8 @@ TEST(Kernels, TangentialForceCappedAtCoulomb) {
   dem::ContactOut out;
   // Fast sliding along y: trial spring force exceeds mu |F_n|, so |F_t| = mu |F_n| exactly.
   const double delta = 1e-5;
-  dem::wall_contact<false>(L, Vec3(0, 0, -1), 5e-4 - delta, Vec3(0, 1.0, 0), Vec3::Zero(), 5e-4,
-                           1e-3, 1e-3, shear, out);
+  dem::wall_contact<false>(L, Vec3(0, 0, -1), 5e-4 - delta, Vec3(0, 1.0, 0), Vec3::Zero(),
+                           Vec3::Zero(), 5e-4, 1e-3, 1e-3, shear, out);
   const double fn = std::abs(out.f[2]);
   const double ft = std::hypot(out.f[0], out.f[1]);
   EXPECT_TRUE(out.sliding);

@@ -82,9 +82,13 @@ CollisionResult collide(const std::string& integrator, double e, bool clip, int 
     if (delta <= 0 && n > 0) {
       // zero crossing of the overlap, linear interpolation between the two steps: O(dt^2)
       r.duration = (n + prev_delta / (prev_delta - delta)) * dt;
-      // a few more steps are not needed: no force acts once apart (no gravity)
-      r.restitution = (b.v[0] - a.v[0]) / (2 * v0);
       r.final_delta = delta;
+      // velocity Verlet's predicted dashpot corrects the separation at this step, and the
+      // correction's second half kick comes with the next one: one more step (no gravity, so
+      // no force acts after it)
+      eng.step();
+      const auto a2 = state_of(eng, 0, MPI_COMM_WORLD), b2 = state_of(eng, 1, MPI_COMM_WORLD);
+      r.restitution = (b2.v[0] - a2.v[0]) / (2 * v0);
       break;
     }
     prev_delta = delta;
@@ -117,9 +121,10 @@ double clipped_restitution(double e) {
 //  - e = 1 (no dashpot, force continuous at delta = 0): duration order 2 for all four; velocity
 //    Verlet and symplectic Euler (the same positions: leapfrog) restitution order >= 2, AB2 2,
 //    thesis-literal forward Euler 1 (it gains energy, see the next test).
-//  - e = 0.9: the dashpot force jumps from -eta v to 0 at separation, and velocity Verlet (as
-//    LAMMPS/LIGGGHTS) evaluates it with the half-step velocity, so every integrator is first
-//    order in e: asserted >= 0.7.
+//  - e = 0.9: the dashpot force jumps from -eta v to 0 at separation. With the half-step
+//    velocity (the other integrators; velocity Verlet with contact.dashpot_velocity =
+//    "half-step", as LAMMPS/LIGGGHTS) that makes them first order in e: asserted >= 0.7.
+//    Velocity Verlet's predicted dashpot (default; dem/contact.hpp) is second order: >= 1.7.
 //  - e = 0.9 with clipped damping: no jump, but the kink where kn delta + eta delta' = 0 falls
 //    anywhere in a step, so the error is not monotone; asserted only below 2e-3 at 80 steps
 //    per contact for the second-order schemes (checks the closed-form clipped solution).
@@ -167,8 +172,9 @@ TEST(Collision, ConvergenceOrders) {
         EXPECT_GT(order(err_t), 2 - 0.3) << tag << " duration";
         EXPECT_GT(order(err_e), s.order_e1 - 0.3) << tag << " restitution";
       } else if (variant == 2) {
+        const double want = std::string(s.integrator) == "velocity-verlet" ? 2 : 1;
         if (s.monotone_e09 || s.order_e1 == 1)
-          EXPECT_GT(order(err_e), 1 - 0.3) << tag << " restitution";
+          EXPECT_GT(order(err_e), want - 0.3) << tag << " restitution";
         else
           EXPECT_LT(*std::max_element(err_e, err_e + 3), 5e-4) << tag << " restitution";
         if (s.monotone_e09)
@@ -229,6 +235,97 @@ TEST(Collision, EveryIntegratorIsFaithfulAtItsLargestSafeDt) {
         EXPECT_GT(fast.restitution, 1.1 * e) << "forward Euler at 20 steps per contact";
       }
     }
+}
+
+namespace {
+/// Head-on impact from a gap, no gravity, no friction: two spheres approaching at +-v0 along x
+/// (`pair`), or one sphere falling at v0 onto the bottom wall. The gap closes after `t_gap`.
+std::string impact_case(double dt, bool pair, double t_gap, double e, const std::string& dashpot,
+                        double v0) {
+  const double c = 5e-3, g = pair ? 2 * v0 * t_gap : v0 * t_gap;
+  auto region = [](double x, double y, double z) {
+    return fmt::format("region_lo = [{:.17g}, {:.17g}, {:.17g}]\nregion_hi = [{:.17g}, {:.17g}, "
+                       "{:.17g}]",
+                       x - kD / 2, y - kD / 2, z - kD / 2, x + kD / 2, y + kD / 2, z + kD / 2);
+  };
+  std::string place;
+  if (pair)
+    place = fmt::format("[[placement]]\nmethod = \"lattice\"\ncount = 1\nspacing = 1.0\n{}\n"
+                        "velocity = [{}, 0, 0]\n[[placement]]\nmethod = \"lattice\"\ncount = 1\n"
+                        "spacing = 1.0\n{}\nvelocity = [{}, 0, 0]\n",
+                        region(c - (kD + g) / 2, c, c), v0, region(c + (kD + g) / 2, c, c), -v0);
+  else
+    place = fmt::format("[[placement]]\nmethod = \"lattice\"\ncount = 1\nspacing = 1.0\n{}\n"
+                        "velocity = [0, 0, {}]\n",
+                        region(c, c, kD / 2 + g), -v0);
+  return fmt::format(R"(
+[run]
+dt = {:.17g}
+steps = 1
+gravity = [0, 0, 0]
+[domain]
+size = [0.01, 0.01, 0.01]
+[[particles]]
+name = "a"
+density = {}
+diameter = {}
+[contact]
+dashpot_velocity = "{}"
+[contact.particle]
+kn = {}
+restitution = {}
+friction = 0.0
+{})",
+                     dt, kRho, kD, dashpot, kKn, e, place);
+}
+} // namespace
+
+// Restitution at 50 steps per contact (issue 16): normal impacts between two spheres and
+// against a wall, starting from a gap, for e = 0.3 ... 0.95, five onset times within a step and
+// two step sizes (50 and 50.37 steps per damped half period, so that the separation falls at
+// other points of a step than the onset). With the predicted dashpot (default) the rebound speed
+// ratio is within 0.3 % of e (the issue's target; the scheme is second order, and the error
+// found is at most 0.23 % at e = 0.3 in a 1-D model of the same update); with the half-step
+// dashpot of LAMMPS/LIGGGHTS it is first order, asserted worse than 1 % at e = 0.3 (the issue's
+// finding) so that the comparison stays honest.
+TEST(Collision, RestitutionAt50StepsPerContactFromAGap) {
+  int rank = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  const double v0 = 0.1;
+  if (rank == 0)
+    std::printf("| body | e | dashpot | worst error over 10 impacts | mean error "
+                "|\n|---|---|---|---|---|\n");
+  for (bool pair : {true, false})
+    for (double e : {0.3, 0.5, 0.7, 0.9, 0.95})
+      for (const char* dashpot : {"predicted", "half-step"}) {
+        const double z = zeta(e);
+        const double ms = pair ? 0.5 * kMass : kMass; // m*: the wall has infinite mass
+        const double tc = kPi / (std::sqrt(kKn / ms) * std::sqrt(1 - z * z));
+        double worst = 0, sum = 0;
+        int runs = 0;
+        for (double per : {50.0, 50.37})
+          for (double phase : {0.05, 0.25, 0.45, 0.65, 0.85}) {
+            const double dt = tc / per;
+            const auto c = load(impact_case(dt, pair, (phase + 2) * dt, e, dashpot, v0));
+            px::dem::Engine eng(MPI_COMM_WORLD, c, true);
+            eng.setup();
+            // gap closes after 2 + phase steps; contact tc; then free flight: 3 tc is ample
+            for (int n = 0; n < int(3 * per) + 3; ++n) eng.step();
+            const auto a = state_of(eng, 0, MPI_COMM_WORLD);
+            const double ratio =
+                pair ? (state_of(eng, 1, MPI_COMM_WORLD).v[0] - a.v[0]) / (2 * v0) : a.v[2] / v0;
+            const double err = std::abs(ratio - e) / e;
+            worst = std::max(worst, err), sum += err, ++runs;
+          }
+        if (rank == 0)
+          std::printf("| %s | %.2f | %s | %.3f %% | %.3f %% |\n", pair ? "pair" : "wall", e,
+                      dashpot, 100 * worst, 100 * sum / runs);
+        if (std::string(dashpot) == "predicted") {
+          EXPECT_LT(worst, 3e-3) << (pair ? "pair" : "wall") << " e = " << e;
+        } else if (e == 0.3) {
+          EXPECT_GT(worst, 1e-2) << "half-step dashpot, " << (pair ? "pair" : "wall");
+        }
+      }
 }
 
 namespace {

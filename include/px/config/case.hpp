@@ -51,6 +51,11 @@ struct ContactLaw {
 
 struct ContactSection {
   bool clip_attractive = false; ///< clip the normal force at zero (no pull)
+  /// Velocity the normal dashpots see under velocity Verlet: true ("predicted") the end-of-step
+  /// velocity with the contact's own force implicit and the onset / separation inside a step
+  /// resolved (second order, docs/verification.md); false ("half-step") the half-step velocity
+  /// as LAMMPS/LIGGGHTS (first order in the restitution). Other integrators: half-step always.
+  bool predicted_dashpot = true;
   std::vector<ContactLaw> pair; ///< ntypes x ntypes, symmetric
   std::vector<ContactLaw> wall; ///< per type
   const ContactLaw& of(int a, int b, int ntypes) const { return pair[a * ntypes + b]; }
@@ -160,8 +165,8 @@ struct Derived {
   /// at N steps per contact (1.7 % at 300; 28 % at 20, where a restitution of 0.9 comes out as
   /// 1.15). tests/verification/test_dem_physics.cpp checks every integrator at its limit.
   int min_steps_per_contact = 10;
-  double dt_max = 0;       ///< refuse dt above t_c / min_steps_per_contact [s]
-  double dt_warn = 0;      ///< warn above dt_max / 2 [s]
+  double dt_max = 0;  ///< refuse dt above t_c / min_steps_per_contact [s]
+  double dt_warn = 0; ///< warn above dt_max / 2 [s]
 };
 Derived derive(const Case& c);
 

@@ -108,10 +108,10 @@ public:
   bool restore(const io::CheckpointReader& r);
 
 private:
-  void pre_force(double& disp2, double flags[3]);
-  void compute_forces();
+  void pre_force(double& disp2, double flags[5]);
+  void compute_forces(bool initial = false); ///< initial: the set-up evaluation at t = 0
   void post_force();
-  void check_watchdogs(double disp2, double flags[4]);
+  void check_watchdogs(double disp2, double flags[5]);
   /// Owned particles whose centre passed the open top get dest_ = -1 (removed by the migration)
   /// and are counted into exited_; collective (rebuild() with domain.remove_at_top only).
   std::size_t remove_exits();
@@ -157,6 +157,7 @@ private:
   std::vector<std::uint32_t> perm_;
   std::int64_t step_ = 0, n_global_ = 0;
   double bin_ = 0;
+  double sep_band_ = 0; ///< 2 dt max |v| of this step (separation test of the predicted dashpot)
   OverlapWatch overlap_;
   std::int64_t exited_ = 0;        ///< removed at the open top (global)
   double exited_mass_ = 0;         ///< their mass [kg] (global)

@@ -71,6 +71,12 @@ struct ForceContext {
   Vec3 gravity;       ///< of this evaluation's time (timeline) [m/s^2]
   Counters& counters; ///< this rank's
   OverlapWatch& overlap;
+  /// The set-up evaluation at t = 0: velocities are v^0 itself (no half step, no previous step
+  /// a contact could have begun in), so the contacts use the plain dashpot on them.
+  bool initial = false;
+  /// 2 dt max |v| over all particles: a pair apart now that touched at the step's start is
+  /// closer than r_i + r_j + sep_band (the predicted dashpot's separation test) [m].
+  double sep_band = 0;
 };
 
 class ForceModel {

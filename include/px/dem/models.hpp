@@ -10,6 +10,13 @@
 
 namespace px::dem {
 
+/// Whether the contacts of this case use the predicted dashpot (contact.dashpot_velocity =
+/// "predicted" under velocity Verlet; dem/contact.hpp predicted_normal()).
+inline bool predicted_dashpot(const config::Case& c) {
+  return c.ntypes() > 0 && c.contact.predicted_dashpot &&
+         c.run.integrator == config::Integrator::VelocityVerlet;
+}
+
 /// Body force m g on every particle, owned and ghost (g from the timeline). First in the list:
 /// it assigns f = m g and t = 0.
 class Gravity final : public ForceModel {
@@ -19,12 +26,33 @@ public:
   void compute(ForceContext& ctx) override;
 };
 
+/// What the pair and wall contacts share: the law tables and the two switches of the kernels
+/// (clipping, predicted dashpot), resolved once per evaluation into a template instance.
+class ContactModel : public ForceModel {
+public:
+  explicit ContactModel(const config::Case& c)
+      : laws_(c.contact, c.ntypes()), clip_(c.contact.clip_attractive),
+        predict_(predicted_dashpot(c)) {}
+
+protected:
+  /// Calls run.template operator()<kClip, kPredict>() for this evaluation's switches (the
+  /// set-up evaluation at t = 0 never predicts).
+  template <class Run> void dispatch(const ForceContext& ctx, Run&& run) const {
+    const bool predict = predict_ && !ctx.initial;
+    if (clip_)
+      predict ? run.template operator()<true, true>() : run.template operator()<true, false>();
+    else
+      predict ? run.template operator()<false, true>() : run.template operator()<false, false>();
+  }
+  LawTable laws_;
+  bool clip_, predict_;
+};
+
 /// Linear spring-dashpot contacts with Coulomb-capped tangential springs between particles
 /// (dem/contact.hpp) over the contact list.
-class PairContacts final : public ForceModel {
+class PairContacts final : public ContactModel {
 public:
-  PairContacts(const config::Case& c)
-      : laws_(c.contact, c.ntypes()), clip_(c.contact.clip_attractive), ntypes_(c.ntypes()) {}
+  explicit PairContacts(const config::Case& c) : ContactModel(c), ntypes_(c.ntypes()) {}
   const char* name() const override { return "contacts"; }
   Phase phase() const override { return Phase::Contacts; }
   double reach() const override { return 0; }
@@ -32,27 +60,22 @@ public:
   void tally(const ParticleStore& p, const Interactions& l, Tally& t) const override;
 
 private:
-  template <bool kClip> void run(ForceContext& ctx);
-  LawTable laws_;
-  bool clip_;
+  template <bool kClip, bool kPredict> void run(ForceContext& ctx);
   int ntypes_;
 };
 
 /// The same law against the planes of the box that are walls (not periodic), over the wall
 /// list.
-class WallContacts final : public ForceModel {
+class WallContacts final : public ContactModel {
 public:
-  WallContacts(const config::Case& c)
-      : laws_(c.contact, c.ntypes()), clip_(c.contact.clip_attractive), box_(c.domain.size) {}
+  explicit WallContacts(const config::Case& c) : ContactModel(c), box_(c.domain.size) {}
   const char* name() const override { return "walls"; }
   Phase phase() const override { return Phase::Walls; }
   void compute(ForceContext& ctx) override;
   void tally(const ParticleStore& p, const Interactions& l, Tally& t) const override;
 
 private:
-  template <bool kClip> void run(ForceContext& ctx);
-  LawTable laws_;
-  bool clip_;
+  template <bool kClip, bool kPredict> void run(ForceContext& ctx);
   Vec3 box_;
 };
 

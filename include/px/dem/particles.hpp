@@ -127,6 +127,9 @@ public:
   std::vector<double> fl_k; ///< drag rate k = beta/m of the current time level [1/s]
   std::vector<Vec3> fl_ku;  ///< k u (u: fluid velocity at the particle) [m/s^2]
   std::vector<Vec3> fl_j;   ///< drag impulse received since the last fluid step [kg m/s]
+  /// Velocity Verlet with the predicted dashpot: the last half kick h a^n [m/s], owned and
+  /// ghosts (refreshed every step): the contacts take v^{n+1} ~ v + dv_pred and v^n = v - dv_pred.
+  std::vector<Vec3> dv_pred;
   bool ab2() const { return has("a_prev"); }
   bool fluid() const { return has("fl_k"); }
 
@@ -200,5 +203,7 @@ template <> inline std::deque<std::vector<Vec3>>& ParticleStore::extra() {
 /// and the drag state of a coupled run's exponential velocity Verlet (fl_*).
 void declare_ab2_history(ParticleStore& p);
 void declare_drag_state(ParticleStore& p);
+/// The half kick of velocity Verlet for the predicted dashpots (dv_pred).
+void declare_dashpot_predictor(ParticleStore& p);
 
 } // namespace px::dem
