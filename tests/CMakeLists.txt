@@ -70,6 +70,15 @@ endfunction()
 px_cli_test(help "--check" --help)
 px_cli_test(version "PETSc 3\\.18" --version)
 px_cli_test(check "largest safe dt.*OK" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check)
+# per law: contact time and the impact speed that reaches watchdog.max_overlap (issue 16, item 9)
+px_cli_test(check_contact_limits
+            "contact    glass-glass: kn.*t_c [0-9.e-]+ s, overlap .* at 1 m/s, watchdog.max_overlap reached at [0-9.]+ m/s.*wall       glass: .*watchdog.max_overlap reached at"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check)
+px_cli_test(check_dashpot "dashpot_velocity = .predicted. .half-step: only velocity Verlet predicts"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check
+            --set run.integrator=\"adams-bashforth-2\" --set run.allow_unsafe_dt=true)
+px_cli_test(bad_dashpot "contact.dashpot_velocity.*predicted.*half-step"
+            ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --set contact.dashpot_velocity=\"full\")
 # frame fields come from the particle field table: a coupled run's drag rate is not a field of a
 # particle-only case (refused by --check, naming the key and the allowed fields); a coupled case
 # takes it

@@ -610,17 +610,31 @@ std::string describe(const Case& c) {
          t.density, name(t.size.kind), t.size.smallest(), t.size.largest(), ms, ml);
   }
   const int nt = c.ntypes();
+  // Per law: its contact time and the normal impact speed whose overlap v sqrt(m*/kn) reaches
+  // watchdog.max_overlap of the smaller diameter (the spring, not dt, sets that limit), for the
+  // smallest and lightest particles of the types (the stiffest, fastest contact)
+  auto limits = [&](double ms, double kn, double dmin) {
+    return fmt::format("t_c {:.4g} s, overlap {:.3g} % of d at 1 m/s, watchdog.max_overlap "
+                       "reached at {:.3g} m/s",
+                       kPi * std::sqrt(ms / kn), 100 * std::sqrt(ms / kn) / dmin,
+                       c.watchdog.max_overlap * dmin / std::sqrt(ms / kn));
+  };
+  auto mmin = [&](int a) { return c.types[a].density * sphere_volume(c.types[a].size.smallest()); };
   for (int a = 0; a < nt; ++a)
     for (int b = a; b < nt; ++b) {
       const auto& l = c.contact.of(a, b, nt);
-      line("contact    {}-{}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
+      const double ma = mmin(a), mb = mmin(b);
+      line("contact    {}-{}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}; {}",
            c.types[a].name, c.types[b].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n,
-           l.zeta_t);
+           l.zeta_t,
+           limits(ma * mb / (ma + mb), l.kn,
+                  std::min(c.types[a].size.smallest(), c.types[b].size.smallest())));
     }
   for (int a = 0; a < nt; ++a) {
     const auto& l = c.contact.wall[a];
-    line("wall       {}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
-         c.types[a].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t);
+    line("wall       {}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}; {}",
+         c.types[a].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t,
+         limits(mmin(a), l.kn, c.types[a].size.smallest()));
   }
   if (nt > 0)
     line("           clip_attractive_damping = {}, dashpot_velocity = \"{}\"{}",

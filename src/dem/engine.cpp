@@ -454,10 +454,21 @@ void Engine::fail(int code) {
   // Gather one candidate per rank (small, only on failure) and name the lowest id.
   struct Rec {
     double found, id, partner, x, y, z, vx, vy, vz, value;
+    double kn, ms, dmin; ///< overlap: the contact's stiffness, m* and smaller diameter
   } mine{};
   auto set = [&](std::size_t i, double partner, double value) {
-    mine = {1,          double(p_.id[i]), partner,    p_.x[i][0], p_.x[i][1],
-            p_.x[i][2], p_.v[i][0],       p_.v[i][1], p_.v[i][2], value};
+    mine = {1,          double(p_.id[i]), partner, p_.x[i][0], p_.x[i][1], p_.x[i][2], p_.v[i][0],
+            p_.v[i][1], p_.v[i][2],       value,   0,          0,          0};
+    if (code != 3) return;
+    const int nt = c_.ntypes();
+    mine.kn = c_.contact.wall[p_.type[i]].kn, mine.ms = p_.mass[i], mine.dmin = 2 * p_.radius[i];
+    for (std::size_t j = 0; j < p_.size() && partner >= 0; ++j) // the partner: owned or ghost
+      if (double(p_.id[j]) == partner) {
+        mine.kn = c_.contact.of(p_.type[i], p_.type[j], nt).kn;
+        mine.ms = p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]);
+        mine.dmin = 2 * std::min(p_.radius[i], p_.radius[j]);
+        break;
+      }
   };
   const Vec3& L = c_.domain.size;
   for (std::size_t i = 0; i < p_.n_owned && !mine.found; ++i) {
@@ -498,15 +509,33 @@ void Engine::fail(int code) {
                           : "it passed through a wall because dt is too large for the wall "
                             "stiffness, or it started outside",
                       dtinfo);
-  else
-    msg = fmt::format("overlap of {:.3g} % of a diameter {} between particle {} and {} at "
-                      "({:.6g}, {:.6g}, {:.6g}) m exceeds watchdog.max_overlap = {} %. Likely "
-                      "cause: dt too large for the stiffness, or kn too soft for the impact speed "
-                      "(largest overlap ~ v_impact sqrt(m*/kn)); {}",
-                      100 * r.value, when, std::int64_t(r.id),
-                      r.partner < 0 ? std::string(kWallNames[-int(r.partner) - 1])
-                                    : fmt::format("{}", std::int64_t(r.partner)),
-                      r.x, r.y, r.z, 100 * c_.watchdog.max_overlap, dtinfo);
+  else {
+    // The spring alone sets the overlap of an impact: delta_max ~ v sqrt(m*/kn) (undamped; the
+    // dashpot lowers it). So this overlap needs an impact at >= delta sqrt(kn/m*), whatever dt;
+    // dt is the cause only when it breaks the steps-per-contact rule.
+    const double delta = r.value * r.dmin, v_min = delta * std::sqrt(r.kn / r.ms);
+    const double kn_need = r.kn * std::pow(r.value / c_.watchdog.max_overlap, 2);
+    const std::string spring = fmt::format(
+        "with kn = {:.4g} N/m and m* = {:.4g} kg this overlap ({:.4g} m) needs an impact at "
+        ">= {:.3g} m/s (overlap ~ v sqrt(m*/kn)); at that speed watchdog.max_overlap needs "
+        "kn >= {:.3g} N/m, or lower impact speeds",
+        r.kn, r.ms, delta, v_min, kn_need);
+    const bool dt_ok = tc / dt >= derived_.min_steps_per_contact;
+    msg = fmt::format(
+        "overlap of {:.3g} % of a diameter {} between particle {} and {} at ({:.6g}, {:.6g}, "
+        "{:.6g}) m exceeds watchdog.max_overlap = {} %. {}; {}",
+        100 * r.value, when, std::int64_t(r.id),
+        r.partner < 0 ? std::string(kWallNames[-int(r.partner) - 1])
+                      : fmt::format("{}", std::int64_t(r.partner)),
+        r.x, r.y, r.z, 100 * c_.watchdog.max_overlap,
+        dt_ok ? fmt::format("Cause: the spring is too soft for the impact, not dt ({:.1f} steps "
+                            "per contact is within the rule): {}",
+                            tc / dt, spring)
+              : fmt::format("Likely cause: dt too large for the stiffness ({:.1f} steps per "
+                            "contact, the rule asks >= {}); if not, the spring: {}",
+                            tc / dt, derived_.min_steps_per_contact, spring),
+        dtinfo);
+  }
   throw RuntimeFailure(msg);
 }
 

@@ -675,6 +675,7 @@ void Solver::set_voidage_now(Vec eps) {
   to_local(grid_.cell_dm(), eps_, eps_loc_);
   to_local(grid_.cell_dm(), eps_old_, eps_old_loc_);
   fill_voidage_ghosts();
+  set_boundary_values(); // the inlet faces carry U / eps of this voidage from t = 0 (issue 16)
 }
 
 void Solver::set_next_voidage(Vec eps) {

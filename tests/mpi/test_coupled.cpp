@@ -11,6 +11,7 @@
 #include "px/core/error.hpp"
 #include "px/coupling/coupled.hpp"
 #include "px/coupling/drag.hpp"
+#include "px/fluid/access.hpp"
 #include "px/run/driver.hpp"
 
 #include <cmath>
@@ -490,6 +491,64 @@ voidage_abort = {}
 // rho L U / dt_f), the bed settles onto the bottom and nothing blows up. Expanded while
 // fluidized, it ends packed and at rest with its weight on the wall: the pressure drop over
 // the column returns to the hydrostatic one.
+// The inlet faces carry the interstitial velocity U / eps of the first cell layer from t = 0,
+// not U (issue 16, item 5): checked right after set-up on every owned bottom face of a bed that
+// fills the bottom cells (eps < 0.9 there, so U and U / eps differ by more than 10 %).
+// Tolerance: round-off of one division.
+TEST(Coupled, InletFacesCarryUOverEpsFromTheStart) {
+  const std::string text = R"(
+[run]
+dt = 5.0e-5
+steps = 10
+[domain]
+size = [0.02, 0.01, 0.06]
+cells = [4, 2, 12]
+periodic = [true, true]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "p"
+density = 1300.0
+diameter = 2.5e-3
+[contact.particle]
+kn = 100.0
+restitution = 0.5
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 120
+spacing = 1.1
+region_hi = [0.02, 0.01, 0.03]
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+[fluid.inlet]
+velocity = 0.02
+[coupling]
+dtratio = 10
+)";
+  Loop loop(px::config::load_case_text(text, "inlet.toml"));
+  const auto& s = loop.cs().fluid();
+  const auto& g = s.grid();
+  px::fluid::CellView eps(g.cell_dm(), s.voidage(), true);
+  px::fluid::FaceView w(g.face_dm(2), s.velocity(2), true);
+  const auto& fb = g.faces(2);
+  double worst = 0, eps_max = 0;
+  int faces = 0;
+  if (fb.lo[2] == 0)
+    for (int j = fb.lo[1]; j < fb.hi[1]; ++j)
+      for (int i = fb.lo[0]; i < fb.hi[0]; ++i) {
+        worst = std::max(worst, std::abs(w(i, j, 0) * eps(i, j, 0) - 0.02) / 0.02);
+        eps_max = std::max(eps_max, eps(i, j, 0));
+        ++faces;
+      }
+  int all = 0;
+  MPI_Allreduce(&faces, &all, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
+  EXPECT_EQ(all, 4 * 2);
+  EXPECT_LT(eps_max, 0.9);
+  EXPECT_LT(worst, 1e-12);
+}
+
 TEST(Coupled, InletStepToZeroLetsTheBedSettle) {
   const std::string text = R"(
 [run]

@@ -572,6 +572,19 @@ TEST(Watchdog, OverlapTooLarge) {
   EXPECT_NE(m.find("exceeds watchdog.max_overlap"), std::string::npos) << m;
   EXPECT_NE(m.find("between particle 0 and 1"), std::string::npos) << m;
   EXPECT_NE(m.find("safe dt"), std::string::npos) << m;
+  // dt = 2e-6 s is t_c/40: the rule holds, so the message names the spring (issue 16, item 9):
+  // 10 % of 1 mm needs >= 1e-4 m sqrt(kn/m*) = 3.9 m/s; the impact is 10 m/s, so the speed
+  // named lies between the two
+  EXPECT_NE(m.find("the spring is too soft for the impact, not dt"), std::string::npos) << m;
+  const auto at = m.find("needs an impact at >= ");
+  ASSERT_NE(at, std::string::npos) << m;
+  const double v = std::stod(m.substr(at + 22));
+  EXPECT_GE(v, 3.9) << m;
+  EXPECT_LE(v, 10.0) << m;
+  // the same impact at t_c/8 (below the rule's 10 steps) names dt first
+  const std::string m2 =
+      failure_of(two_sphere_case(1e-5, "velocity-verlet", 0.9, false, 5.0), nullptr, 100);
+  EXPECT_NE(m2.find("Likely cause: dt too large for the stiffness"), std::string::npos) << m2;
 }
 
 TEST(Watchdog, ParticleLeavesColumn) {
