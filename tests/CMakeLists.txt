@@ -68,6 +68,15 @@ function(px_cli_test name regex)
                        FAIL_REGULAR_EXPRESSION "MPI_ABORT|Segmentation|internal error")
 endfunction()
 px_cli_test(help "--check" --help)
+# px-drag: a law's force by hand; at zero slip Schiller-Naumann is Stokes' drag (F / Stokes = 1)
+add_test(NAME cli_drag COMMAND $<TARGET_FILE:px-drag> --law schiller-naumann --slip 0
+         --diameter 1e-3 --fluid-density 1000 --viscosity 1e-3 --particle-density 2500)
+set_tests_properties(cli_drag PROPERTIES LABELS cli TIMEOUT 30
+                     PASS_REGULAR_EXPRESSION "schiller-naumann +[0-9.e-]+ +0 +1 +[0-9.e-]+")
+add_test(NAME cli_drag_bad_voidage COMMAND $<TARGET_FILE:px-drag> --voidage 1.5 --slip 0.1
+         --diameter 1e-3 --fluid-density 1000 --viscosity 1e-3)
+set_tests_properties(cli_drag_bad_voidage PROPERTIES LABELS cli TIMEOUT 30
+                     PASS_REGULAR_EXPRESSION "--voidage.*1.5")
 px_cli_test(version "PETSc 3\\.18" --version)
 px_cli_test(check "largest safe dt.*OK" ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check)
 # per law: contact time and the impact speed that reaches watchdog.max_overlap (issue 16, item 9)

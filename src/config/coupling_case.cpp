@@ -35,6 +35,7 @@ void read_coupling(Table& top, Case& c) {
   k.drag.law = *drag_law_from_name(t.choice("drag", "di-felice", laws));
   k.drag.min_voidage = t.real("drag_min_voidage", 0.25, Range{0, 1, true, true});
   k.dtratio = int(t.integer("dtratio", 1, Range{1, 10000}));
+  k.two_way = t.choice("mode", "two-way", {"two-way", "one-way"}) == "two-way";
   t.finish();
   validate(k);
   if (c.run.from_end_time) // end on a fluid step: round up to a multiple of dtratio
@@ -60,10 +61,11 @@ std::string describe_coupling(const Case& c) {
       "[coupling] drag = {} (voidage clamped to >= {}), model A: -V grad P + drag on particles\n"
       "           voidage {} method on cells of {} x {} x {} fluid cells, floor {}, abort below "
       "{}\n"
-      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps\n",
+      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps; mode = {}\n",
       name(k.drag.law), k.drag.min_voidage, name(k.voidage_method), k.voidage_ratio[0],
       k.voidage_ratio[1], k.voidage_ratio[2], k.voidage_floor, k.voidage_abort, k.dtratio,
-      k.dtratio * c.run.dt, c.run.steps / k.dtratio);
+      k.dtratio * c.run.dt, c.run.steps / k.dtratio,
+      k.two_way ? "two-way" : "one-way (the fluid does not see the particles)");
 }
 
 } // namespace px::config

@@ -86,11 +86,15 @@ void CoupledSolver::make_fluid() {
 void CoupledSolver::setup() {
   engine_.setup();
   make_fluid();
-  {
-    ScopedPhase s(timers_, Phase::Voidage);
-    compute_voidage();
+  if (c_.coupling.two_way) {
+    {
+      ScopedPhase s(timers_, Phase::Voidage);
+      compute_voidage();
+    }
+    fluid_->set_voidage_now(eps_f_);
+  } else { // one-way: the fluid keeps its voidage (1), and the particles see that field
+    PX_CHECK_PETSC(VecCopy(fluid_->voidage(), eps_f_));
   }
-  fluid_->set_voidage_now(eps_f_);
   bind_fields();
   engine_.attach_fluid(this, true);
 }
@@ -279,21 +283,40 @@ void CoupledSolver::kick_particles() {
 }
 
 void CoupledSolver::fluid_step() {
+  const bool two_way = c_.coupling.two_way;
   {
     ScopedPhase s(timers_, Phase::Voidage);
-    compute_voidage();
-    deposit_exchange();
+    if (two_way) {
+      compute_voidage();
+      deposit_exchange();
+    } else { // one-way: the particles see the fluid's own field, voidage 1
+      sum_drag_impulse();
+    }
   }
   {
     ScopedPhase s(timers_, Phase::Fluid);
     sampler_->unbind();
-    fluid_->set_next_voidage(eps_f_);
+    if (two_way) fluid_->set_next_voidage(eps_f_);
     report_.fluid = fluid_->step(dtratio_ * c_.run.dt);
   }
   ScopedPhase s(timers_, Phase::Voidage);
-  kick_particles();
+  if (two_way) {
+    kick_particles();
+  } else { // no reaction on the fluid, so no implicit part to hand back
+    auto& P = engine_.particles();
+    for (std::size_t i = 0; i < P.n_owned; ++i) P.fl_j[i].setZero();
+  }
   bind_fields();
   engine_.refresh_fluid();
+}
+
+void CoupledSolver::sum_drag_impulse() {
+  const auto& P = engine_.particles();
+  double loc[3] = {0, 0, 0}, glob[3];
+  for (std::size_t i = 0; i < P.n_owned; ++i)
+    for (int k = 0; k < 3; ++k) loc[k] += P.fl_j[i][k];
+  MPI_Allreduce(loc, glob, 3, MPI_DOUBLE, MPI_SUM, comm_);
+  report_.drag_impulse = Vec3(glob[0], glob[1], glob[2]);
 }
 
 std::vector<double> CoupledSolver::layer_voidage() const {

@@ -148,6 +148,47 @@ TEST(Coupled, NeutrallyBuoyantSphereStaysPut) {
   }
 }
 
+// coupling.mode = "one-way" (issue 16, item 4): the fluid does not see the particle, so the
+// water stays at rest (to round-off) and a settling sphere reaches the terminal speed of its
+// law at eps = 1, beta(v) v = (rho_p - rho_f) V g, wherever it sits in the cells (no
+// self-induced slip). Schiller-Naumann, 2.5 mm, 1300 kg/m^3 in water (Re ~ 300), 0.5 s of
+// settling, many relaxation times. Measured 3.9e-7 at 1 and 2 ranks; tolerance 1e-4, far below
+// the two-way self-induced slip this mode is free of (percents on such grids, issue 16 item 1).
+TEST(Coupled, OneWaySettlingReachesTheLawsTerminalSpeed) {
+  const double d = 2.5e-3, rho_p = 1300.0, rho_f = 1000.0, mu = 1e-3, g = 9.81;
+  const double w = (rho_p - rho_f) * std::numbers::pi / 6 * d * d * d * g;
+  double lo = 0, hi = 1; // terminal speed by bisection (beta(v) v increases with v)
+  for (int it = 0; it < 100; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    const double b =
+        px::coupling::beta(px::config::DragLaw::SchillerNaumann, {1.0, mid, d, rho_f, mu});
+    (b * mid < w ? lo : hi) = mid;
+  }
+  const double vt = 0.5 * (lo + hi);
+  for (double x : {0.025, 0.0311}) { // on a cell face (and the rank boundary), and inside a cell
+    std::string text = single_sphere(rho_p, x, 0.0137, 0.09, kWater,
+                                     "[coupling]\nmode = \"one-way\"\ndrag = "
+                                     "\"schiller-naumann\"\ndtratio = 10\n");
+    text.replace(text.find("steps = 1000"), 12, "steps = 5000");
+    const auto c = px::config::load_case_text(text, "oneway.toml");
+    Loop loop(c);
+    CoupledSolver& cs = loop.cs();
+    loop.run(5000);
+    const auto s1 = state_of(cs.engine(), 0, MPI_COMM_WORLD);
+    double umax = 0;
+    for (int k = 0; k < 3; ++k) {
+      PetscReal m = 0;
+      VecNorm(cs.fluid().velocity(k), NORM_INFINITY, &m);
+      umax = std::max(umax, double(m));
+    }
+    PRINT0("  one-way at x = %.4f: v_z = %.6f m/s, law's terminal %.6f m/s (error %.2e), fluid "
+           "|u|max %.2e m/s\n",
+           x, s1.v[2], -vt, std::abs(-s1.v[2] - vt) / vt, umax);
+    EXPECT_NEAR(-s1.v[2], vt, 1e-4 * vt) << x;
+    EXPECT_LT(umax, 1e-8);
+  }
+}
+
 // Closed box, periodic in x and y, free-slip bottom and top, gravity with an x component, a
 // cloud of particles moving through still fluid. Along x the only external force is gravity on
 // fluid and particles (free-slip walls carry no shear, wall contacts are frictionless, the

@@ -85,6 +85,21 @@ TEST(Drag, LawsMatchHandEvaluatedValues) {
       {DragLaw::Beetstra, 0.6, 10, 7.613858660290156e-05},
       {DragLaw::Beetstra, 0.4, 100, 3.384981212447085e-04},
       {DragLaw::Beetstra, 0.5, 1000, 1.242415954750789e-03},
+      // Schiller-Naumann as 1/2 C_D rho A W^2 / W on the interstitial slip W (Re_p = Re / eps)
+      {DragLaw::SchillerNaumann, 1.0, 0.1, 9.715422646451145e-06},
+      {DragLaw::SchillerNaumann, 1.0, 50, 3.020043557511725e-05},
+      {DragLaw::SchillerNaumann, 0.8, 200, 7.219406162567968e-05},
+      {DragLaw::SchillerNaumann, 1.0, 2000, 3.455751918948773e-04}, // C_D = 0.44
+      // Tenneti as eps times the printed total force 3 pi mu d (1 - phi) W F, over W
+      {DragLaw::Tenneti, 0.9, 0.1, 1.947220988109122e-05},
+      {DragLaw::Tenneti, 0.6, 10, 7.523132984871055e-05},
+      {DragLaw::Tenneti, 0.5, 100, 1.918275867554554e-04},
+      {DragLaw::Tenneti, 0.7, 300, 1.815418757058883e-04},
+      // Rong as Di Felice's force with C_D0 = (0.63 + 4.8/sqrt(Re))^2 and the fitted exponent
+      {DragLaw::Rong, 0.4, 1, 1.152022687596213e-04},
+      {DragLaw::Rong, 0.6, 10, 5.640735172971691e-05},
+      {DragLaw::Rong, 0.9, 500, 1.959711771365213e-04},
+      {DragLaw::Rong, 0.7, 100, 1.088265759260177e-04},
   };
   for (const auto& t : table) {
     const double b = beta(t.law, at_re(t.eps, t.re));
@@ -150,8 +165,30 @@ TEST(Drag, StokesLimitsAreFiniteAndMatchTheStatedForms) {
   EXPECT_NEAR(beta_beetstra({1.0, 0.0, kD, kRho, kMu}) / (3 * kPi * kMu * kD), 1.0, 1e-15);
 }
 
+// The new laws' own limits and one published comparison (issue 16, item 4):
+// - Schiller-Naumann is Stokes' 3 pi mu d as Re -> 0 (exactly: C_D Re = 24);
+// - Tenneti at phi = 0 is the isolated-sphere curve F_isol = Schiller-Naumann below Re = 1000;
+// - Rong at eps = 1 is Di Felice (both reduce to Dallavalle's C_D0);
+// - Tenneti's and Beetstra's dense Stokes drag, two fits of independent particle-resolved
+//   simulations (each within about 10 % of its data), agree within 10 % for phi = 0.1 ... 0.5
+//   (Tenneti / Beetstra = 0.91 ... 0.94 here).
+TEST(Drag, NewLawsLimitsAndTennetiAgainstBeetstra) {
+  const double stokes = 3 * kPi * kMu * kD;
+  EXPECT_NEAR(beta_schiller_naumann({1.0, 0.0, kD, kRho, kMu}) / stokes, 1.0, 1e-15);
+  for (double re : {1e-3, 0.5, 20.0, 300.0, 999.0}) {
+    EXPECT_NEAR(beta_tenneti(at_re(1.0, re)) / beta_schiller_naumann(at_re(1.0, re)), 1.0, 1e-14)
+        << re;
+    EXPECT_NEAR(beta_rong(at_re(1.0, re)) / beta_di_felice(at_re(1.0, re)), 1.0, 1e-14) << re;
+  }
+  for (double phi : {0.1, 0.2, 0.3, 0.4, 0.5}) {
+    const DragPoint p{1.0 - phi, 0.0, kD, kRho, kMu};
+    EXPECT_NEAR(beta_tenneti(p) / beta_beetstra(p), 1.0, 0.1) << "phi " << phi;
+  }
+}
+
 TEST(Drag, AllLawsFiniteAndNonNegativeOverTheRange) {
-  for (auto law : {DragLaw::DiFelice, DragLaw::ErgunWenYu, DragLaw::Gidaspow, DragLaw::Beetstra})
+  for (auto law : {DragLaw::DiFelice, DragLaw::ErgunWenYu, DragLaw::Gidaspow, DragLaw::Beetstra,
+                   DragLaw::SchillerNaumann, DragLaw::Tenneti, DragLaw::Rong})
     for (int ie = 0; ie <= 31; ++ie) { // eps = 0.25 ... 1, and 1 + 1 ulp (round-off above 1)
       const double eps = ie == 31 ? std::nextafter(1.0, 2.0) : 0.25 + 0.025 * ie;
       for (double re : {0.0, 1e-300, 1e-12, 1e-3, 0.1, 1.0, 31.6, 999.0, 1000.0, 1e4, 1e5}) {
@@ -238,11 +275,12 @@ TEST(Drag, DispatchLoopMatchesKernelsAndClampsVoidage) {
 }
 
 TEST(Drag, LawNamesRoundTrip) {
-  for (auto law : {DragLaw::DiFelice, DragLaw::ErgunWenYu, DragLaw::Gidaspow, DragLaw::Beetstra})
+  for (auto law : {DragLaw::DiFelice, DragLaw::ErgunWenYu, DragLaw::Gidaspow, DragLaw::Beetstra,
+                   DragLaw::SchillerNaumann, DragLaw::Tenneti, DragLaw::Rong})
     EXPECT_EQ(config::drag_law_from_name(config::name(law)), law);
   EXPECT_FALSE(config::drag_law_from_name("difelice").has_value());
-  EXPECT_EQ(config::drag_law_names(),
-            "\"di-felice\", \"ergun-wen-yu\", \"gidaspow\", \"beetstra\"");
+  EXPECT_EQ(config::drag_law_names(), "\"di-felice\", \"ergun-wen-yu\", \"gidaspow\", "
+                                      "\"beetstra\", \"schiller-naumann\", \"tenneti\", \"rong\"");
 }
 
 TEST(Drag, ForceAndPressureGradientForce) {

@@ -35,6 +35,11 @@ struct Coupling {
   /// Particle (DEM) steps per fluid step: the fluid step is dtratio * run.dt and the exchange
   /// is averaged over the sub-steps (thesis DTRATIO) [-].
   int dtratio = 1;
+  /// `mode = "two-way"` (default): the fluid sees the particles' voidage and their reaction
+  /// force. `"one-way"`: the fluid flows as if there were no particles (voidage 1, no exchange
+  /// force); the particles still get its drag (with their local voidage in the law) and -V
+  /// grad P. For dilute cases and for checking a drag setup against a known flow.
+  bool two_way = true;
 };
 
 /// Throws InputError naming the key, its value and the allowed range (coupling.voidage_*).

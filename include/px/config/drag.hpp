@@ -16,11 +16,14 @@ enum class DragLaw {
   DiFelice,   ///< "di-felice": Di Felice (1994) with the Dallavalle C_D0, the thesis' adopted law
   ErgunWenYu, ///< "ergun-wen-yu": Ergun (eps <= 0.8) / Wen-Yu (eps > 0.8), discontinuous
   Gidaspow,   ///< "gidaspow": Ergun and Wen-Yu blended by Huilin-Gidaspow's arctan around 0.8
-  Beetstra    ///< "beetstra": Beetstra, van der Hoef & Kuipers (2007), monodisperse
+  Beetstra,   ///< "beetstra": Beetstra, van der Hoef & Kuipers (2007), monodisperse
+  SchillerNaumann, ///< "schiller-naumann": the isolated sphere (Schiller & Naumann 1933)
+  Tenneti,         ///< "tenneti": Tenneti, Garg & Subramaniam (2011), particle-resolved DNS
+  Rong             ///< "rong": Rong, Dong & Yu (2013), Di Felice's form with a fitted exponent
 };
-inline constexpr std::size_t kDragLaws = 4;
-inline constexpr std::array<std::string_view, kDragLaws> kDragLawNames{"di-felice", "ergun-wen-yu",
-                                                                       "gidaspow", "beetstra"};
+inline constexpr std::size_t kDragLaws = 7;
+inline constexpr std::array<std::string_view, kDragLaws> kDragLawNames{
+    "di-felice", "ergun-wen-yu", "gidaspow", "beetstra", "schiller-naumann", "tenneti", "rong"};
 
 /// The case-file name of a law.
 constexpr std::string_view name(DragLaw l) {

@@ -98,6 +98,8 @@ private:
   void bind_fields();
   void compute_voidage();
   void deposit_exchange();
+  /// One-way coupling: only the report's drag impulse (nothing goes to the fluid).
+  void sum_drag_impulse();
   void kick_particles();
   void pressure_gradient_on_voidage_cells();
 

@@ -126,6 +126,49 @@ inline double beta_beetstra(const DragPoint& p) {
   return 3.0 * detail::kPi * p.mu_f * p.d * p.eps * (stokes + inertial);
 }
 
+/// Schiller & Naumann (1933), the standard drag curve of an isolated sphere (Clift, Grace &
+/// Weber 1978, §5.4): C_D Re = 24 (1 + 0.15 Re^0.687) for Re < 1000, 0.44 Re above, on the
+/// interstitial slip Re_p = rho_f |u-v| d / mu_f, with no voidage function:
+/// beta = pi/8 mu_f d (C_D Re_p). Stokes limit: 3 pi mu_f d exactly. For single particles,
+/// dilute suspensions and one-way checks; it ignores hindrance (a bed expands far too much).
+inline double beta_schiller_naumann(const DragPoint& p) {
+  const double re = p.rho_f * p.slip * p.d / p.mu_f;
+  const double cdre = re < 1000.0 ? 24.0 * (1.0 + 0.15 * std::pow(re, 0.687)) : 0.44 * re;
+  return detail::kPi / 8 * p.mu_f * p.d * cdre;
+}
+
+/// Tenneti, Garg & Subramaniam (2011), Int. J. Multiphase Flow 37, 1072-1092, Eq. (10): fixed
+/// random arrays, particle-resolved DNS, 0.1 <= phi <= 0.5, 0.01 <= Re <= 300:
+///   F = F_isol / eps^3 + F_phi + F_phiRe,   F_isol = 1 + 0.15 Re^0.687,
+///   F_phi = 5.81 phi / eps^3 + 0.48 phi^(1/3) / eps^4,
+///   F_phiRe = phi^3 Re (0.95 + 0.61 phi^3 / eps^2),   phi = 1 - eps, Re on the superficial slip,
+/// F the whole fluid force on a particle (mean pressure gradient included) over
+/// 3 pi mu_f d eps |u-v|. The model-A drag (the pressure gradient acts on the particle
+/// separately) is eps times that force: beta = 3 pi mu_f d eps^2 F. At phi = 0 this is
+/// Schiller-Naumann's curve (without its switch at Re = 1000).
+inline double beta_tenneti(const DragPoint& p) {
+  const double re = reynolds(p);
+  const double eps = p.eps, phi = std::max(1.0 - eps, 0.0);
+  const double e3 = eps * eps * eps, phi3 = phi * phi * phi;
+  const double f = (1.0 + 0.15 * std::pow(re, 0.687)) / e3 + 5.81 * phi / e3 +
+                   0.48 * std::cbrt(phi) / (e3 * eps) +
+                   phi3 * re * (0.95 + 0.61 * phi3 / (eps * eps));
+  return 3.0 * detail::kPi * p.mu_f * p.d * eps * eps * f;
+}
+
+/// Rong, Dong & Yu (2013), Chem. Eng. Sci. 99, 44-58 (lattice-Boltzmann, 0.4 <= eps <= 0.9,
+/// 1 <= Re <= 1000): Di Felice's form with the exponent
+///   chi = 2.65 (eps + 1) - (5.3 - 3.5 eps) eps^2 exp(-(1.5 - log10 Re)^2 / 2),
+/// beta = pi/8 mu_f d eps^(1-chi) (C_D0 Re), C_D0 Re = (0.63 sqrt(Re) + 4.8)^2 (Dallavalle).
+/// At eps = 1 it is Di Felice's (the same single-sphere drag).
+inline double beta_rong(const DragPoint& p) {
+  const double re = reynolds(p), eps = p.eps;
+  const double t = 1.5 - std::log10(std::max(re, detail::kReFloor));
+  const double chi = 2.65 * (eps + 1.0) - (5.3 - 3.5 * eps) * eps * eps * std::exp(-0.5 * t * t);
+  const double s = 0.63 * std::sqrt(re) + 4.8;
+  return detail::kPi / 8 * p.mu_f * p.d * std::pow(eps, 1.0 - chi) * (s * s);
+}
+
 /// Law functors: a static `beta(DragPoint)` each, for templated loops (no call per particle
 /// through a pointer). `kLaw` ties a functor to its enum value.
 struct DiFelice {
@@ -144,6 +187,18 @@ struct Beetstra {
   static constexpr config::DragLaw kLaw = config::DragLaw::Beetstra;
   static double beta(const DragPoint& p) { return beta_beetstra(p); }
 };
+struct SchillerNaumann {
+  static constexpr config::DragLaw kLaw = config::DragLaw::SchillerNaumann;
+  static double beta(const DragPoint& p) { return beta_schiller_naumann(p); }
+};
+struct Tenneti {
+  static constexpr config::DragLaw kLaw = config::DragLaw::Tenneti;
+  static double beta(const DragPoint& p) { return beta_tenneti(p); }
+};
+struct Rong {
+  static constexpr config::DragLaw kLaw = config::DragLaw::Rong;
+  static double beta(const DragPoint& p) { return beta_rong(p); }
+};
 
 /// Calls f(Law{}) with the functor of `law`: the one switch, outside any loop. `f` is a
 /// generic lambda whose body holds the loop, instantiated once per law.
@@ -155,6 +210,12 @@ template <class F> decltype(auto) with_drag_law(config::DragLaw law, F&& f) {
     return f(Gidaspow{});
   case config::DragLaw::Beetstra:
     return f(Beetstra{});
+  case config::DragLaw::SchillerNaumann:
+    return f(SchillerNaumann{});
+  case config::DragLaw::Tenneti:
+    return f(Tenneti{});
+  case config::DragLaw::Rong:
+    return f(Rong{});
   case config::DragLaw::DiFelice:
     break;
   }
