@@ -541,7 +541,7 @@ void Engine::fail(int code) {
 
 Stats Engine::stats() const {
   double loc[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // ke_t, ke_r, contacts, walls, p[3], n, potential
-  double mx[3] = {0, -1e300, -1e300};          // overlap ratio, top, top centre
+  double mx[4] = {0, -1e300, -1e300, 0};       // overlap ratio, top, top centre, wall overlap
   const std::size_t no = p_.n_owned;
   for (std::size_t i = 0; i < no; ++i) {
     loc[0] += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
@@ -554,15 +554,16 @@ Stats Engine::stats() const {
   Tally t;
   for (const auto& m : models_) m->tally(p_, lists_, t);
   loc[2] = t.contacts, loc[3] = t.wall_contacts, loc[8] = t.potential, mx[0] = t.max_overlap;
-  double glob[9], gmx[3];
+  mx[3] = t.max_wall_overlap;
+  double glob[9], gmx[4];
   MPI_Allreduce(loc, glob, 9, MPI_DOUBLE, MPI_SUM, comm_);
-  MPI_Allreduce(mx, gmx, 3, MPI_DOUBLE, MPI_MAX, comm_);
+  MPI_Allreduce(mx, gmx, 4, MPI_DOUBLE, MPI_MAX, comm_);
   Stats s;
   s.ke_trans = glob[0], s.ke_rot = glob[1], s.contacts = glob[2], s.wall_contacts = glob[3];
   s.momentum[0] = glob[4], s.momentum[1] = glob[5], s.momentum[2] = glob[6];
   s.n = std::int64_t(glob[7]);
   s.potential = glob[8];
-  s.max_overlap = gmx[0], s.top = gmx[1], s.top_centre = gmx[2];
+  s.max_overlap = gmx[0], s.top = gmx[1], s.top_centre = gmx[2], s.max_wall_overlap = gmx[3];
   return s;
 }
 

@@ -154,6 +154,7 @@ void WallContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t
     const double gap = wall_gap(walls.wall[k], p.x[i], box_);
     if (gap < p.radius[i]) {
       t.wall_contacts += 1;
+      t.max_wall_overlap = std::max(t.max_wall_overlap, (p.radius[i] - gap) / (2 * p.radius[i]));
       const auto& W = laws_.wall[p.type[i]];
       const double delta = p.radius[i] - gap;
       t.potential += 0.5 * (W.kn * delta * delta + W.kt * walls.shear[k].squaredNorm());

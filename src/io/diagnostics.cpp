@@ -399,7 +399,7 @@ ParticleSeries::ParticleSeries(MPI_Comm comm, const config::Case& c, const grid:
       comm, c.output.directory + "/diagnostics.csv", from,
       std::string("step,time_s,particles,ke_trans_J,ke_rot_J,contacts,contacts_per_particle,"
                   "wall_contacts,max_overlap_ratio,top_m,bed_height_m,bed_height_topcell_m,"
-                  "mean_voidage") +
+                  "mean_voidage,max_wall_overlap_ratio") +
           (c.domain.remove_at_top ? ",exited,exited_mass_kg" : ""));
   if (c.ntypes() >= 2) // profiles.csv: binary (or more) beds only
     profiles_ = std::make_unique<Series>(comm, c.output.directory + "/profiles.csv", from,
@@ -419,10 +419,10 @@ void ParticleSeries::row(const dem::Engine& e) {
                                 ? fmt::format(",{},{:.9g}", e.exited_count(), e.exited_mass())
                                 : std::string();
   series_->row("{},{:.9g},{},{:.9g},{:.9g},{:.0f},{:.6f},{:.0f},{:.6g},{:.9g},{:.9g},{:.9g},"
-               "{:.9g}{}",
+               "{:.9g},{:.6g}{}",
                e.step_index(), e.time(), s.n, s.ke_trans, s.ke_rot, s.contacts,
                s.n ? 2 * s.contacts / double(s.n) : 0.0, s.wall_contacts, s.max_overlap, s.top,
-               b.height, b.height_topcell, b.mean_voidage, exits);
+               b.height, b.height_topcell, b.mean_voidage, s.max_wall_overlap, exits);
   if (profiles_)
     profiles_->lines(profile_rows(e.step_index(), e.time(), bed_->profile(e.particles())));
 }

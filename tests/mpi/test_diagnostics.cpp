@@ -354,10 +354,11 @@ diagnostics_every = 1
     std::vector<double> v;
     std::stringstream ss(line);
     for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
-    ASSERT_EQ(v.size(), 13u);
+    ASSERT_EQ(v.size(), 14u);
     EXPECT_NEAR(v[10], b.height, 1e-8 * b.height);
     EXPECT_NEAR(v[11], b.height_topcell, 1e-8 * b.height_topcell);
     EXPECT_NEAR(v[12], b.mean_voidage, 1e-8);
+    EXPECT_EQ(v[13], 0.0); // max_wall_overlap_ratio: nobody touches a wall here
   }
 }
 

@@ -363,6 +363,23 @@ velocity = [{}, {}, {}]
 }
 } // namespace
 
+// The wall overlap of diagnostics.csv (Stats::max_wall_overlap, issue 16 item 9): a sphere at
+// rest on the bottom wall sinks to delta = m g / kn; after 40 contact times with e = 0.5 the
+// oscillation has decayed by exp(-zeta w t) ~ 1e-11, so the ratio delta / d is exact to 1e-6.
+TEST(WallOverlap, RestingSphereSinksByItsWeightOverKn) {
+  const double tc = kPi * std::sqrt(kMass / kKn), dt = tc / 40;
+  const auto c =
+      load(wall_case(dt, Vec3(0.005, 0.005, kD / 2), Vec3::Zero(), 0.5, 0.3, false, -9.81, 0.0, 1));
+  px::dem::Engine eng(MPI_COMM_WORLD, c, true);
+  eng.setup();
+  for (int n = 0; n < 40 * 40; ++n) eng.step();
+  const auto s = eng.stats();
+  const double expect = kMass * 9.81 / kKn / kD;
+  EXPECT_NEAR(s.max_wall_overlap, expect, 1e-6 * expect);
+  EXPECT_EQ(s.wall_contacts, 1.0);
+  EXPECT_EQ(s.max_overlap, 0.0); // no pair
+}
+
 // A sphere dropped on the bottom wall rebounds to e^2 of its previous height. Tolerance 1 %
 // on each of three rebounds: the contact takes 1/800 of a flight, gravity during contact
 // changes the rebound speed by ~ g/(omega v) = 1e-3, and velocity Verlet with the dashpot's

@@ -43,6 +43,7 @@ struct Stats {
   double contacts = 0;             ///< particle-particle contacts (delta > 0)
   double wall_contacts = 0;
   double max_overlap = 0;         ///< largest delta / smaller diameter [-]
+  double max_wall_overlap = 0;    ///< largest delta / diameter against a wall [-]
   double top = 0;                 ///< highest z + r [m]
   double top_centre = 0;          ///< highest particle centre z [m]
   double momentum[3] = {0, 0, 0}; ///< [kg m/s]

@@ -56,10 +56,11 @@ struct Interactions {
 
 /// Local sums of the state for Engine::stats() (one rank's share; the engine reduces them).
 struct Tally {
-  double contacts = 0;      ///< particle-particle contacts (a cross-rank pair counts 1/2)
-  double wall_contacts = 0; ///< particle-wall contacts
-  double potential = 0;     ///< elastic energy [J]
-  double max_overlap = 0;   ///< largest delta / smaller diameter of the pairs [-]
+  double contacts = 0;         ///< particle-particle contacts (a cross-rank pair counts 1/2)
+  double wall_contacts = 0;    ///< particle-wall contacts
+  double potential = 0;        ///< elastic energy [J]
+  double max_overlap = 0;      ///< largest delta / smaller diameter of the pairs [-]
+  double max_wall_overlap = 0; ///< largest delta / diameter against a wall [-]
 };
 
 /// What a model's compute() works on. Forces and torques go into p.f and p.t (owned and ghost
