@@ -5,9 +5,12 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fmt/format.h>
 #include <map>
 #include <mpi.h>
+#include <string>
+#include <unistd.h>
 
 namespace pxtest {
 
@@ -89,6 +92,18 @@ velocity_jitter = 1.5
 }
 
 /// id -> position of the particles this rank owns.
+/// A fresh folder shared by all ranks of WORLD, named after rank 0's pid, `tag` and the rank
+/// count (the 1- and 2-rank runs of a test may run at the same time).
+inline std::string scratch_dir(const std::string& tag) {
+  long pid = long(::getpid());
+  MPI_Bcast(&pid, 1, MPI_LONG, 0, MPI_COMM_WORLD);
+  const auto d =
+      std::filesystem::temp_directory_path() / fmt::format("px-{}-{}-np{}", tag, pid, world_size());
+  if (world_rank() == 0) std::filesystem::remove_all(d), std::filesystem::create_directories(d);
+  MPI_Barrier(MPI_COMM_WORLD);
+  return d.string();
+}
+
 inline std::map<std::int64_t, px::Vec3> owned_positions(const px::dem::Engine& e) {
   std::map<std::int64_t, px::Vec3> m;
   const auto& p = e.particles();

@@ -525,11 +525,18 @@ double Case::smallest_diameter() const {
   return d;
 }
 
+namespace {
+/// The lightest particle of type a (smallest diameter): it sets the stiffest contact time [kg].
+double lightest_mass(const Case& c, int a) {
+  return c.types[a].density * sphere_volume(c.types[a].size.smallest());
+}
+} // namespace
+
 Derived derive(const Case& c) {
   Derived d;
   d.t_contact = std::numeric_limits<double>::infinity();
   const int nt = c.ntypes();
-  auto mmin = [&](int a) { return c.types[a].density * sphere_volume(c.types[a].size.smallest()); };
+  auto mmin = [&](int a) { return lightest_mass(c, a); };
   for (int a = 0; a < nt; ++a) {
     for (int b = a; b < nt; ++b) {
       const double ma = mmin(a), mb = mmin(b), ms = ma * mb / (ma + mb);
@@ -619,7 +626,7 @@ std::string describe(const Case& c) {
                        kPi * std::sqrt(ms / kn), 100 * std::sqrt(ms / kn) / dmin,
                        c.watchdog.max_overlap * dmin / std::sqrt(ms / kn));
   };
-  auto mmin = [&](int a) { return c.types[a].density * sphere_volume(c.types[a].size.smallest()); };
+  auto mmin = [&](int a) { return lightest_mass(c, a); };
   for (int a = 0; a < nt; ++a)
     for (int b = a; b < nt; ++b) {
       const auto& l = c.contact.of(a, b, nt);

@@ -29,7 +29,7 @@ const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
 
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
-      models_(build_force_models(c)) {
+      models_(build_force_models(c)), predict_dashpot_(predicted_dashpot(c)) {
   MPI_Comm_rank(comm, &rank_);
   declare_integrator_fields(c, p_);
   for (const auto& m : models_) m->declare_fields(p_);
@@ -286,7 +286,7 @@ void Engine::pre_force(double& disp2, double flags[5]) {
     else
       out |= ax >= 0;
   };
-  const bool predict = p_.has("dv_pred"); // the predicted dashpot's half kicks (dem/contact.hpp)
+  const bool predict = predict_dashpot_; // the predicted dashpot's half kicks (dem/contact.hpp)
   if (coupled()) { // exponential velocity Verlet (dem/relaxation.hpp), drag exact over dt
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 a0 = P.inv_mass[i] * P.f[i];

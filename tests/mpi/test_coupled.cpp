@@ -532,15 +532,14 @@ voidage_abort = {}
 // rho L U / dt_f), the bed settles onto the bottom and nothing blows up. Expanded while
 // fluidized, it ends packed and at rest with its weight on the wall: the pressure drop over
 // the column returns to the hydrostatic one.
-// The inlet faces carry the interstitial velocity U / eps of the first cell layer from t = 0,
-// not U (issue 16, item 5): checked right after set-up on every owned bottom face of a bed that
-// fills the bottom cells (eps < 0.9 there, so U and U / eps differ by more than 10 %).
-// Tolerance: round-off of one division.
-TEST(Coupled, InletFacesCarryUOverEpsFromTheStart) {
-  const std::string text = R"(
+namespace {
+/// 120 spheres (2.5 mm, 1300 kg/m^3) in water at 0.02 m/s, laterally periodic, 4 x 2 x 12
+/// cells, dtratio 10: the fluidized bed of the inlet tests.
+std::string small_bed(int steps) {
+  return fmt::format(R"(
 [run]
 dt = 5.0e-5
-steps = 10
+steps = {}
 [domain]
 size = [0.02, 0.01, 0.06]
 cells = [4, 2, 12]
@@ -567,8 +566,17 @@ viscosity = 1.0e-3
 velocity = 0.02
 [coupling]
 dtratio = 10
-)";
-  Loop loop(px::config::load_case_text(text, "inlet.toml"));
+)",
+                     steps);
+}
+} // namespace
+
+// The inlet faces carry the interstitial velocity U / eps of the first cell layer from t = 0,
+// not U (issue 16, item 5): checked right after set-up on every owned bottom face of a bed that
+// fills the bottom cells (eps < 0.9 there, so U and U / eps differ by more than 10 %).
+// Tolerance: round-off of one division.
+TEST(Coupled, InletFacesCarryUOverEpsFromTheStart) {
+  Loop loop(px::config::load_case_text(small_bed(10), "inlet.toml"));
   const auto& s = loop.cs().fluid();
   const auto& g = s.grid();
   px::fluid::CellView eps(g.cell_dm(), s.voidage(), true);
@@ -591,36 +599,7 @@ dtratio = 10
 }
 
 TEST(Coupled, InletStepToZeroLetsTheBedSettle) {
-  const std::string text = R"(
-[run]
-dt = 5.0e-5
-steps = 14000
-[domain]
-size = [0.02, 0.01, 0.06]
-cells = [4, 2, 12]
-periodic = [true, true]
-[parallel]
-ranks = [0, 1, 1]
-[[particles]]
-name = "p"
-density = 1300.0
-diameter = 2.5e-3
-[contact.particle]
-kn = 100.0
-restitution = 0.5
-friction = 0.3
-[[placement]]
-method = "lattice"
-count = 120
-spacing = 1.1
-region_hi = [0.02, 0.01, 0.03]
-[fluid]
-density = 1000.0
-viscosity = 1.0e-3
-[fluid.inlet]
-velocity = 0.02
-[coupling]
-dtratio = 10
+  const std::string text = small_bed(14000) + R"(
 [[timeline]]
 parameter = "inlet_factor"
 type = "constant"

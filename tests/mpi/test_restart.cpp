@@ -31,15 +31,8 @@ using pxtest::world_size;
 
 namespace {
 
-/// A fresh folder shared by all ranks (named after rank 0's pid).
 std::string scratch(const std::string& what) {
-  long pid = long(::getpid());
-  MPI_Bcast(&pid, 1, MPI_LONG, 0, MPI_COMM_WORLD);
-  const auto d =
-      fs::temp_directory_path() / fmt::format("px-restart-{}-{}-np{}", pid, what, world_size());
-  if (world_rank() == 0) fs::remove_all(d), fs::create_directories(d);
-  MPI_Barrier(MPI_COMM_WORLD);
-  return d.string();
+  return pxtest::scratch_dir("restart-" + what);
 }
 
 // The drifting gas of the parallel tests (tests/test_util.hpp) with a gravity event active

@@ -135,6 +135,7 @@ private:
   ParticleStore p_;
   NeighborGrid grid_;
   ForceModels models_;
+  bool predict_dashpot_; ///< velocity Verlet writes the half kicks dv_pred (predicted_dashpot)
   FluidForces* fluid_ = nullptr; ///< in models_ (coupled cases)
   Interactions lists_;
   double reach_ = 0, ghost_cutoff_ = 0;
