@@ -74,7 +74,7 @@ px_layer(px_core
   USES MPI::MPI_CXX PkgConfig::PETSC Eigen3::Eigen fmt::fmt
   PRIVATE PkgConfig::HDF5)
 px_layer(px_config # the case file and the timeline of events
-  SOURCES src/config/reader.cpp src/config/case.cpp src/config/fluid_case.cpp
+  SOURCES src/config/reader.cpp src/config/case.cpp src/config/hertz.cpp src/config/fluid_case.cpp
           src/config/timeline_case.cpp src/config/coupling.cpp src/config/coupling_case.cpp
           src/timeline/timeline.cpp
   USES px_core

@@ -58,6 +58,9 @@ px_mpi_test(px_diagnostics_tests SOURCES mpi/test_diagnostics.cpp RANKS 1 2 3 TI
             LABEL mpi)
 px_mpi_test(px_verification_tests SOURCES verification/test_dem_physics.cpp RANKS 1 2
             TIMEOUT 600 LABEL verification)
+# Hertz-Mindlin and the rolling resistance against closed forms
+px_mpi_test(px_contact_law_tests SOURCES verification/test_contact_laws.cpp RANKS 1 2
+            TIMEOUT 300 LABEL verification)
 
 # ---- command line: error paths of the executable ---------------------------------------------
 set(bad ${PROJECT_SOURCE_DIR}/cases/tests)

@@ -1,4 +1,5 @@
 #include "px/config/case.hpp"
+#include "px/config/hertz.hpp"
 
 #include "reader.hpp"
 #include "sections.hpp"
@@ -110,23 +111,69 @@ void read_probes(Table& t, Case& c) {
   }
 }
 
-ContactLaw read_law(Table& t, const ContactLaw* def) {
+/// One law table. `def`: the parent law (nullptr for [contact.particle]); `wall`: a wall table
+/// (it may name the wall's material under Hertz-Mindlin).
+ContactLaw read_law(Table& t, const ContactLaw* def, const ContactSection& cs, bool wall) {
   ContactLaw c;
-  c.kn = t.real("kn", def ? std::optional(def->kn) : std::nullopt, Range::positive());
-  // kt defaults to 2/7 kn (equal normal and tangential periods, physics.md §4.8), or to the
-  // inherited kt when this table only overrides other keys.
-  const double kt_def = (def && !t.has("kn")) ? def->kt : 2.0 / 7.0 * c.kn;
-  c.kt = t.real("kt", kt_def, Range::nonnegative());
-  c.restitution = t.real("restitution", def ? std::optional(def->restitution) : std::nullopt,
-                         Range{0.0, 1.0, true, false});
+  const bool hertz = cs.kind == ContactKind::HertzMindlin;
+  const char* ktxt = hertz ? "hertz-mindlin" : "linear";
+  if (hertz) {
+    for (const char* k : {"kn", "kt", "tangential_damping_ratio"})
+      if (t.has(k))
+        t.fail(k, "is a key of contact.model = \"linear\"; with \"hertz-mindlin\" the "
+                  "stiffnesses follow from youngs_modulus and poisson_ratio of the [[particles]] "
+                  "(and of [contact.wall] for the walls), the damping from restitution");
+    if (wall) {
+      c.wall_youngs_modulus =
+          t.real("youngs_modulus", def ? def->wall_youngs_modulus : 0.0, Range{1e3, 1e13});
+      c.wall_poisson_ratio = t.real("poisson_ratio", def ? def->wall_poisson_ratio : 0.0,
+                                    Range{0.0, 0.5, false, true});
+      if (t.has("poisson_ratio") && c.wall_youngs_modulus == 0)
+        t.fail("poisson_ratio", "is given without youngs_modulus: the wall's material needs both");
+    } else {
+      for (const char* k : {"youngs_modulus", "poisson_ratio"})
+        if (t.has(k))
+          t.fail(k, "is a property of a material: give it in [[particles]] (per type) or in "
+                    "[contact.wall] / [[contact.walls]] (the walls)");
+    }
+  } else {
+    for (const char* k : {"youngs_modulus", "poisson_ratio"})
+      if (t.has(k))
+        t.fail(k, fmt::format("is a key of contact.model = \"hertz-mindlin\"; the {} law takes "
+                              "kn and kt",
+                              ktxt));
+    c.kn = t.real("kn", def ? std::optional(def->kn) : std::nullopt, Range::positive());
+    // kt defaults to 2/7 kn (equal normal and tangential periods, physics.md §4.8), or to the
+    // inherited kt when this table only overrides other keys.
+    const double kt_def = (def && !t.has("kn")) ? def->kt : 2.0 / 7.0 * c.kn;
+    c.kt = t.real("kt", kt_def, Range::nonnegative());
+  }
+  // Hertz: below e = 0.01 the contact lasts over 25 scaled times and e stops meaning much
+  c.restitution =
+      t.real("restitution", def ? std::optional(def->restitution) : std::nullopt,
+             hertz ? Range{kHertzMinRestitution, 1.0, false, false} : Range{0.0, 1.0, true, false});
   c.friction =
       t.real("friction", def ? std::optional(def->friction) : std::nullopt, Range::nonnegative());
-  c.zeta_n = zeta_from_restitution(c.restitution);
-  c.zeta_t =
-      t.real("tangential_damping_ratio",
-             def && !t.has("restitution") ? std::optional(def->zeta_t) : std::optional(c.zeta_n),
-             Range{0.0, 1.0, false, true});
+  c.rolling_friction =
+      t.real("rolling_friction", def ? def->rolling_friction : 0.0, Range::nonnegative());
+  if (hertz) {
+    c.alpha = def && def->restitution == c.restitution
+                  ? def->alpha
+                  : tsuji_alpha(c.restitution, cs.clip_attractive);
+  } else {
+    c.zeta_n = zeta_from_restitution(c.restitution);
+    c.zeta_t =
+        t.real("tangential_damping_ratio",
+               def && !t.has("restitution") ? std::optional(def->zeta_t) : std::optional(c.zeta_n),
+               Range{0.0, 1.0, false, true});
+  }
   return c;
+}
+
+/// Hertz-Mindlin: the effective moduli of materials (E_a, nu_a) and (E_b, nu_b).
+void set_moduli(ContactLaw& l, double ea, double na, double eb, double nb) {
+  l.e_star = 1.0 / ((1 - na * na) / ea + (1 - nb * nb) / eb);
+  l.g_star = 1.0 / (2 * (2 - na) * (1 + na) / ea + 2 * (2 - nb) * (1 + nb) / eb);
 }
 
 int type_index(const Case& c, Table& t, const std::string& key, const std::string& name) {
@@ -208,6 +255,10 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       if (o.name == p.name) t.fail("name", fmt::format("= \"{}\" is defined twice", p.name));
     p.density = t.real("density", std::nullopt, Range{1.0, 1e5}); // aerogel .. osmium x 4
     p.size = read_size(t);
+    // the material (contact.model = "hertz-mindlin"; checked against the model below)
+    if (t.has("youngs_modulus")) p.youngs_modulus = t.real("youngs_modulus", 0.0, Range{1e3, 1e13});
+    if (t.has("poisson_ratio"))
+      p.poisson_ratio = t.real("poisson_ratio", 0.0, Range{0.0, 0.5, false, true});
     t.finish();
     c.types.push_back(p);
   }
@@ -295,16 +346,41 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
   // ---- contact laws (none without particles: the section is then an unknown key) -------------
   if (nt > 0) {
     Table t = top.sub("contact");
+    const std::string model = t.choice("model", "linear", {"linear", "hertz-mindlin"});
+    c.contact.kind = model == "linear" ? ContactKind::Linear : ContactKind::HertzMindlin;
+    const bool hertz = c.contact.kind == ContactKind::HertzMindlin;
+    if (hertz)
+      c.contact.impact_speed = t.real("impact_speed", 1.0, Range{1e-4, 1e3});
+    else if (t.has("impact_speed"))
+      t.fail("impact_speed", "is a key of contact.model = \"hertz-mindlin\" (the linear law's "
+                             "contact time does not depend on the impact speed)");
+    // the materials: every type under Hertz-Mindlin, none under the linear law
+    for (int a = 0; a < nt; ++a) {
+      const auto& p = c.types[a];
+      for (const char* k : {"youngs_modulus", "poisson_ratio"}) {
+        if (hertz && !ptabs[a].has(k))
+          ptabs[a].missing(k, "a number: contact.model = \"hertz-mindlin\" takes each type's "
+                              "stiffness from youngs_modulus [Pa] and poisson_ratio");
+        if (!hertz && ptabs[a].has(k))
+          ptabs[a].fail(k, fmt::format("is used by contact.model = \"hertz-mindlin\" only; "
+                                       "this case's contact.model is \"{}\" (kn, kt in "
+                                       "[contact.particle])",
+                                       model));
+      }
+      (void)p;
+    }
     c.contact.clip_attractive = t.boolean("clip_attractive_damping", false);
     c.contact.predicted_dashpot =
         t.choice("dashpot_velocity", "predicted", {"predicted", "half-step"}) == "predicted";
     Table tp = t.sub("particle");
-    const ContactLaw dpp = read_law(tp, nullptr);
+    const ContactLaw dpp = read_law(tp, nullptr, c.contact, false);
     tp.finish();
     Table tw = t.sub("wall");
-    const bool own_wall_law = tw.has("kn") || tw.has("kt") || tw.has("restitution") ||
-                              tw.has("friction") || tw.has("tangential_damping_ratio");
-    const ContactLaw dpw = own_wall_law ? read_law(tw, &dpp) : dpp;
+    bool own_wall_law = false;
+    for (const char* k : {"kn", "kt", "restitution", "friction", "tangential_damping_ratio",
+                          "rolling_friction", "youngs_modulus", "poisson_ratio"})
+      own_wall_law = own_wall_law || tw.has(k);
+    const ContactLaw dpw = own_wall_law ? read_law(tw, &dpp, c.contact, true) : dpp;
     tw.finish();
     c.contact.pair.assign(nt * nt, dpp);
     c.contact.wall.assign(nt, dpw);
@@ -312,16 +388,33 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       auto names = pt.strings("types");
       if (names.size() != 2) pt.fail("types", "must name exactly two particle types");
       const int a = type_index(c, pt, "types", names[0]), b = type_index(c, pt, "types", names[1]);
-      const ContactLaw l = read_law(pt, &dpp);
+      const ContactLaw l = read_law(pt, &dpp, c.contact, false);
       pt.finish();
       c.contact.pair[a * nt + b] = c.contact.pair[b * nt + a] = l;
     }
     for (auto& wt : t.array_of_tables("walls")) {
       const int a = type_index(c, wt, "type", wt.string("type", std::nullopt));
-      c.contact.wall[a] = read_law(wt, &dpw);
+      c.contact.wall[a] = read_law(wt, &dpw, c.contact, true);
       wt.finish();
     }
     t.finish();
+    if (hertz) {
+      for (int a = 0; a < nt; ++a) {
+        const auto& A = c.types[a];
+        for (int b = 0; b < nt; ++b)
+          set_moduli(c.contact.pair[a * nt + b], A.youngs_modulus, A.poisson_ratio,
+                     c.types[b].youngs_modulus, c.types[b].poisson_ratio);
+        auto& w = c.contact.wall[a];
+        const bool own = w.wall_youngs_modulus > 0; // else: a wall of the type's material
+        set_moduli(w, A.youngs_modulus, A.poisson_ratio,
+                   own ? w.wall_youngs_modulus : A.youngs_modulus,
+                   own ? w.wall_poisson_ratio : A.poisson_ratio);
+      }
+    }
+    for (const auto& l : c.contact.pair)
+      c.contact.rolling = c.contact.rolling || l.rolling_friction > 0;
+    for (const auto& l : c.contact.wall)
+      c.contact.rolling = c.contact.rolling || l.rolling_friction > 0;
   }
 
   // ---- placement -------------------------------------------------------------------------
@@ -456,6 +549,10 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
 
 } // namespace
 
+const char* name(ContactKind k) {
+  return k == ContactKind::Linear ? "linear" : "hertz-mindlin";
+}
+
 const char* name(Integrator i) {
   return kIntegrators[int(i)].c_str();
 }
@@ -530,6 +627,32 @@ namespace {
 double lightest_mass(const Case& c, int a) {
   return c.types[a].density * sphere_volume(c.types[a].size.smallest());
 }
+
+/// One law's normal impact at speed v between bodies of effective mass ms and radius rs: the
+/// contact time [s] and the largest overlap [m]. Linear: pi sqrt(m*/kn) and the undamped
+/// v sqrt(m*/kn) (independent of v but for the overlap). Hertz-Mindlin: the damped scaled impact
+/// (config/hertz.hpp) at that speed.
+struct LawImpact {
+  double t_c, overlap;
+};
+LawImpact law_impact(const ContactSection& cs, const ContactLaw& l, double ms, double rs,
+                     double v) {
+  if (cs.kind == ContactKind::Linear) return {kPi * std::sqrt(ms / l.kn), v * std::sqrt(ms / l.kn)};
+  const double K = 4.0 / 3.0 * l.e_star * std::sqrt(rs);
+  const HertzImpact h = hertz_impact(l.alpha, cs.clip_attractive);
+  const double d0 = hertz_overlap_scale(ms, K, v);
+  return {h.duration * d0 / v, h.max_overlap * d0};
+}
+/// The impact speed [m/s] whose largest overlap is `overlap` [m] (overlap ~ v, Hertz ~ v^{4/5}).
+double speed_for_overlap(const ContactSection& cs, const ContactLaw& l, double ms, double rs,
+                         double overlap) {
+  const double at1 = law_impact(cs, l, ms, rs, 1.0).overlap;
+  return cs.kind == ContactKind::Linear ? overlap / at1 : std::pow(overlap / at1, 1.25);
+}
+/// The speed the contact time of the dt rule is evaluated at (Hertz: contact.impact_speed).
+double rule_speed(const ContactSection& cs) {
+  return cs.kind == ContactKind::Linear ? 1.0 : cs.impact_speed;
+}
 } // namespace
 
 Derived derive(const Case& c) {
@@ -537,15 +660,19 @@ Derived derive(const Case& c) {
   d.t_contact = std::numeric_limits<double>::infinity();
   const int nt = c.ntypes();
   auto mmin = [&](int a) { return lightest_mass(c, a); };
+  auto rmin = [&](int a) { return 0.5 * c.types[a].size.smallest(); };
+  const double v = rule_speed(c.contact);
   for (int a = 0; a < nt; ++a) {
     for (int b = a; b < nt; ++b) {
       const double ma = mmin(a), mb = mmin(b), ms = ma * mb / (ma + mb);
-      const double tc = kPi * std::sqrt(ms / c.contact.of(a, b, nt).kn);
+      const double rs = rmin(a) * rmin(b) / (rmin(a) + rmin(b));
+      const double tc = law_impact(c.contact, c.contact.of(a, b, nt), ms, rs, v).t_c;
       if (tc < d.t_contact)
         d.t_contact = tc,
         d.t_contact_setter = fmt::format("particle pair {}-{}", c.types[a].name, c.types[b].name);
     }
-    const double tc = kPi * std::sqrt(mmin(a) / c.contact.wall[a].kn); // wall: m* = m
+    // wall: m* = m, R* = r
+    const double tc = law_impact(c.contact, c.contact.wall[a], mmin(a), rmin(a), v).t_c;
     if (tc < d.t_contact)
       d.t_contact = tc, d.t_contact_setter = fmt::format("wall-{}", c.types[a].name);
   }
@@ -617,31 +744,47 @@ std::string describe(const Case& c) {
          t.density, name(t.size.kind), t.size.smallest(), t.size.largest(), ms, ml);
   }
   const int nt = c.ntypes();
-  // Per law: its contact time and the normal impact speed whose overlap v sqrt(m*/kn) reaches
+  // Per law: its contact time and the normal impact speed whose overlap reaches
   // watchdog.max_overlap of the smaller diameter (the spring, not dt, sets that limit), for the
   // smallest and lightest particles of the types (the stiffest, fastest contact)
-  auto limits = [&](double ms, double kn, double dmin) {
-    return fmt::format("t_c {:.4g} s, overlap {:.3g} % of d at 1 m/s, watchdog.max_overlap "
-                       "reached at {:.3g} m/s",
-                       kPi * std::sqrt(ms / kn), 100 * std::sqrt(ms / kn) / dmin,
-                       c.watchdog.max_overlap * dmin / std::sqrt(ms / kn));
+  const bool hertz = c.contact.kind == ContactKind::HertzMindlin;
+  auto limits = [&](const ContactLaw& l, double ms, double rs, double dmin) {
+    const LawImpact at1 = law_impact(c.contact, l, ms, rs, 1.0);
+    std::string tc = fmt::format("t_c {:.4g} s{}", at1.t_c, hertz ? " at 1 m/s" : "");
+    if (hertz && c.contact.impact_speed != 1.0)
+      tc += fmt::format(", {:.4g} s at impact_speed {} m/s",
+                        law_impact(c.contact, l, ms, rs, c.contact.impact_speed).t_c,
+                        c.contact.impact_speed);
+    return fmt::format(
+        "{}, overlap {:.3g} % of d at 1 m/s, watchdog.max_overlap reached at "
+        "{:.3g} m/s{}",
+        tc, 100 * at1.overlap / dmin,
+        speed_for_overlap(c.contact, l, ms, rs, c.watchdog.max_overlap * dmin),
+        l.rolling_friction > 0 ? fmt::format(", rolling_friction {}", l.rolling_friction) : "");
+  };
+  auto law_text = [&](const ContactLaw& l) {
+    return hertz ? fmt::format("E* {:.6g} Pa, G* {:.6g} Pa, e {}, mu {}, alpha {:.6g}", l.e_star,
+                               l.g_star, l.restitution, l.friction, l.alpha)
+                 : fmt::format("kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}",
+                               l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t);
   };
   auto mmin = [&](int a) { return lightest_mass(c, a); };
+  auto rmin = [&](int a) { return 0.5 * c.types[a].size.smallest(); };
+  if (nt > 0)
+    line("contact    model = \"{}\"{}", name(c.contact.kind),
+         hertz ? " (Hertz normal force, Mindlin no-slip tangential stiffness, Tsuji damping)" : "");
   for (int a = 0; a < nt; ++a)
     for (int b = a; b < nt; ++b) {
       const auto& l = c.contact.of(a, b, nt);
       const double ma = mmin(a), mb = mmin(b);
-      line("contact    {}-{}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}; {}",
-           c.types[a].name, c.types[b].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n,
-           l.zeta_t,
-           limits(ma * mb / (ma + mb), l.kn,
+      line("contact    {}-{}: {}; {}", c.types[a].name, c.types[b].name, law_text(l),
+           limits(l, ma * mb / (ma + mb), rmin(a) * rmin(b) / (rmin(a) + rmin(b)),
                   std::min(c.types[a].size.smallest(), c.types[b].size.smallest())));
     }
   for (int a = 0; a < nt; ++a) {
     const auto& l = c.contact.wall[a];
-    line("wall       {}: kn {} N/m, kt {} N/m, e {}, mu {}, zeta_n {:.6g}, zeta_t {:.6g}; {}",
-         c.types[a].name, l.kn, l.kt, l.restitution, l.friction, l.zeta_n, l.zeta_t,
-         limits(mmin(a), l.kn, c.types[a].size.smallest()));
+    line("wall       {}: {}; {}", c.types[a].name, law_text(l),
+         limits(l, mmin(a), rmin(a), c.types[a].size.smallest()));
   }
   if (nt > 0)
     line("           clip_attractive_damping = {}, dashpot_velocity = \"{}\"{}",
@@ -666,8 +809,11 @@ std::string describe(const Case& c) {
   o += describe_coupling(c);
   o += describe_timeline(c);
   if (nt > 0) {
-    line("derived    contact time t_c = pi sqrt(m*/kn) = {:.6g} s, set by {}", d.t_contact,
-         d.t_contact_setter);
+    line("derived    contact time t_c = {} = {:.6g} s, set by {}",
+         c.contact.kind == ContactKind::Linear
+             ? std::string("pi sqrt(m*/kn)")
+             : fmt::format("the Hertz impact at {} m/s", c.contact.impact_speed),
+         d.t_contact, d.t_contact_setter);
     line("           largest safe dt (t_c/{} for {}) = {:.6g} s; dt gives {:.1f} steps per "
          "contact",
          d.min_steps_per_contact, name(c.run.integrator), d.dt_max, d.t_contact / c.run.dt);

@@ -4,10 +4,11 @@ namespace px::dem {
 
 LawCoeffs coeffs(const config::ContactLaw& l) {
   LawCoeffs c;
-  c.kn = l.kn, c.kt = l.kt, c.mu = l.friction;
+  c.kn = l.kn, c.kt = l.kt, c.mu = l.friction, c.mu_r = l.rolling_friction;
   c.cn = 2.0 * l.zeta_n * std::sqrt(l.kn);
   c.ct = 2.0 * l.zeta_t * std::sqrt(l.kt);
   c.inv_kt = l.kt > 0 ? 1.0 / l.kt : 0.0;
+  c.e43 = 4.0 / 3.0 * l.e_star, c.g8 = 8.0 * l.g_star, c.alpha = l.alpha;
   return c;
 }
 

@@ -454,19 +454,25 @@ void Engine::fail(int code) {
   // Gather one candidate per rank (small, only on failure) and name the lowest id.
   struct Rec {
     double found, id, partner, x, y, z, vx, vy, vz, value;
-    double kn, ms, dmin; ///< overlap: the contact's stiffness, m* and smaller diameter
+    double kn, ms, dmin; ///< overlap: the contact's stiffness (Hertz: E*), m*, smaller diameter
+    double rstar;        ///< Hertz: the contact's R*
   } mine{};
   auto set = [&](std::size_t i, double partner, double value) {
     mine = {1,          double(p_.id[i]), partner, p_.x[i][0], p_.x[i][1], p_.x[i][2], p_.v[i][0],
-            p_.v[i][1], p_.v[i][2],       value,   0,          0,          0};
+            p_.v[i][1], p_.v[i][2],       value,   0,          0,          0,          0};
     if (code != 3) return;
     const int nt = c_.ntypes();
-    mine.kn = c_.contact.wall[p_.type[i]].kn, mine.ms = p_.mass[i], mine.dmin = 2 * p_.radius[i];
+    auto stiffness = [&](const config::ContactLaw& l) {
+      return c_.contact.kind == config::ContactKind::Linear ? l.kn : l.e_star;
+    };
+    mine.kn = stiffness(c_.contact.wall[p_.type[i]]), mine.ms = p_.mass[i];
+    mine.dmin = 2 * p_.radius[i], mine.rstar = p_.radius[i];
     for (std::size_t j = 0; j < p_.size() && partner >= 0; ++j) // the partner: owned or ghost
       if (double(p_.id[j]) == partner) {
-        mine.kn = c_.contact.of(p_.type[i], p_.type[j], nt).kn;
+        mine.kn = stiffness(c_.contact.of(p_.type[i], p_.type[j], nt));
         mine.ms = p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]);
         mine.dmin = 2 * std::min(p_.radius[i], p_.radius[j]);
+        mine.rstar = p_.radius[i] * p_.radius[j] / (p_.radius[i] + p_.radius[j]);
         break;
       }
   };
@@ -513,13 +519,23 @@ void Engine::fail(int code) {
     // The spring alone sets the overlap of an impact: delta_max ~ v sqrt(m*/kn) (undamped; the
     // dashpot lowers it). So this overlap needs an impact at >= delta sqrt(kn/m*), whatever dt;
     // dt is the cause only when it breaks the steps-per-contact rule.
-    const double delta = r.value * r.dmin, v_min = delta * std::sqrt(r.kn / r.ms);
-    const double kn_need = r.kn * std::pow(r.value / c_.watchdog.max_overlap, 2);
-    const std::string spring = fmt::format(
-        "with kn = {:.4g} N/m and m* = {:.4g} kg this overlap ({:.4g} m) needs an impact at "
-        ">= {:.3g} m/s (overlap ~ v sqrt(m*/kn)); at that speed watchdog.max_overlap needs "
-        "kn >= {:.3g} N/m, or lower impact speeds",
-        r.kn, r.ms, delta, v_min, kn_need);
+    const double delta = r.value * r.dmin, ratio = r.value / c_.watchdog.max_overlap;
+    std::string spring;
+    if (c_.contact.kind == config::ContactKind::Linear)
+      spring = fmt::format(
+          "with kn = {:.4g} N/m and m* = {:.4g} kg this overlap ({:.4g} m) needs an impact at "
+          ">= {:.3g} m/s (overlap ~ v sqrt(m*/kn)); at that speed watchdog.max_overlap needs "
+          "kn >= {:.3g} N/m, or lower impact speeds",
+          r.kn, r.ms, delta, delta * std::sqrt(r.kn / r.ms), r.kn * ratio * ratio);
+    else // undamped Hertz: overlap = (15 m* v^2 / (16 E* sqrt R*))^{2/5}
+      spring = fmt::format(
+          "with E* = {:.4g} Pa, R* = {:.4g} m and m* = {:.4g} kg this overlap ({:.4g} m) needs an "
+          "impact at >= {:.3g} m/s (Hertz: overlap = (15 m* v^2 / (16 E* sqrt R*))^(2/5)); at "
+          "that speed watchdog.max_overlap needs E* >= {:.3g} Pa (a stiffer youngs_modulus), or "
+          "lower impact speeds",
+          r.kn, r.rstar, r.ms, delta,
+          std::sqrt(16 * r.kn * std::sqrt(r.rstar) * std::pow(delta, 2.5) / (15 * r.ms)),
+          r.kn * std::pow(ratio, 2.5));
     const bool dt_ok = tc / dt >= derived_.min_steps_per_contact;
     msg = fmt::format(
         "overlap of {:.3g} % of a diameter {} between particle {} and {} at ({:.6g}, {:.6g}, "

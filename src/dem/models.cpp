@@ -43,10 +43,13 @@ void Gravity::compute(ForceContext& ctx) {
 }
 
 void PairContacts::compute(ForceContext& ctx) {
-  dispatch(ctx, [&]<bool kClip, bool kPredict>() { run<kClip, kPredict>(ctx); });
+  dispatch(ctx, [&]<config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>() {
+    run<kLaw, kClip, kPredict, kRoll>(ctx);
+  });
 }
 
-template <bool kClip, bool kPredict> void PairContacts::run(ForceContext& ctx) {
+template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
+void PairContacts::run(ForceContext& ctx) {
   const double dt = ctx.dt;
   auto& P = ctx.p;
   auto& pairs = ctx.lists.contacts;
@@ -72,14 +75,17 @@ template <bool kClip, bool kPredict> void PairContacts::run(ForceContext& ctx) {
       const std::uint32_t j = J[k];
       const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
       const double rj = P.radius[j];
-      if (!pair_contact<kClip, kPredict>(L, xi, P.x[j], vi, P.v[j], dvi, DV[kPredict ? j : 0], wi,
-                                         P.w[j], ri, rj, pairs.sqrt_meff[k], dt, band,
-                                         pairs.shear[k], out))
+      double istar = 0; // I* = Ii Ij / (Ii + Ij)
+      if constexpr (kRoll) istar = 1.0 / (P.inv_inertia[i] + P.inv_inertia[j]);
+      if (!pair_contact<kClip, kPredict, kLaw, kRoll>(
+              L, xi, P.x[j], vi, P.v[j], dvi, DV[kPredict ? j : 0], wi, P.w[j], ri, rj,
+              pairs.sqrt_meff[k], dt, band, pairs.shear[k], out, istar))
         continue;
       fi += out.f;
       ti += ri * out.nxft;
       P.f[j] -= out.f;
       P.t[j] += rj * out.nxft;
+      if constexpr (kRoll) ti += out.mr, P.t[j] -= out.mr;
       // overlap / smaller diameter, tested without a division in the common case
       if (out.overlap > worst * 2.0 * std::min(ri, rj))
         worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
@@ -98,6 +104,17 @@ template <bool kClip, bool kPredict> void PairContacts::run(ForceContext& ctx) {
   }
 }
 
+/// Elastic energy of a contact at overlap delta > 0 with tangential spring s [J]: linear
+/// kn delta^2 / 2 + kt s^2 / 2; Hertz 2/5 K delta^{5/2} + kt(a) s^2 / 2 (K delta^{5/2} =
+/// e43 a delta^2).
+double ContactModel::spring_energy(const LawCoeffs& L, double delta, double rstar,
+                                   const Vec3& s) const {
+  if (kind_ == config::ContactKind::Linear)
+    return 0.5 * (L.kn * delta * delta + L.kt * s.squaredNorm());
+  const double a = std::sqrt(rstar * delta);
+  return 0.4 * L.e43 * a * delta * delta + 0.5 * L.g8 * a * s.squaredNorm();
+}
+
 void PairContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t) const {
   const auto& pairs = l.contacts;
   const std::size_t no = p.n_owned;
@@ -110,7 +127,8 @@ void PairContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t
       t.contacts += share;
       const auto& L = laws_.of(ntypes_ == 1 ? 0 : p.type[i], ntypes_ == 1 ? 0 : p.type[j]);
       const double delta = rs - std::sqrt(d2);
-      t.potential += share * 0.5 * (L.kn * delta * delta + L.kt * pairs.shear[k].squaredNorm());
+      const double rstar = p.radius[i] * p.radius[j] / rs;
+      t.potential += share * spring_energy(L, delta, rstar, pairs.shear[k]);
       t.max_overlap =
           std::max(t.max_overlap, (rs - std::sqrt(d2)) / (2 * std::min(p.radius[i], p.radius[j])));
     }
@@ -118,10 +136,13 @@ void PairContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t
 }
 
 void WallContacts::compute(ForceContext& ctx) {
-  dispatch(ctx, [&]<bool kClip, bool kPredict>() { run<kClip, kPredict>(ctx); });
+  dispatch(ctx, [&]<config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>() {
+    run<kLaw, kClip, kPredict, kRoll>(ctx);
+  });
 }
 
-template <bool kClip, bool kPredict> void WallContacts::run(ForceContext& ctx) {
+template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
+void WallContacts::run(ForceContext& ctx) {
   const double dt = ctx.dt;
   auto& P = ctx.p;
   auto& walls = ctx.lists.walls;
@@ -135,12 +156,13 @@ template <bool kClip, bool kPredict> void WallContacts::run(ForceContext& ctx) {
     const double gap = wall_gap(w, P.x[i], box_);
     Vec3 n = Vec3::Zero();
     n[ax] = hi ? 1.0 : -1.0;
-    if (!wall_contact<kClip, kPredict>(laws_.wall[P.type[i]], n, gap, P.v[i], DV[kPredict ? i : 0],
-                                       P.w[i], P.radius[i], walls.sqrt_m[k], dt, walls.shear[k],
-                                       out))
+    if (!wall_contact<kClip, kPredict, kLaw, kRoll>(
+            laws_.wall[P.type[i]], n, gap, P.v[i], DV[kPredict ? i : 0], P.w[i], P.radius[i],
+            walls.sqrt_m[k], dt, walls.shear[k], out, kRoll ? 1.0 / P.inv_inertia[i] : 0.0))
       continue;
     P.f[i] += out.f;
     P.t[i] += P.radius[i] * out.nxft;
+    if constexpr (kRoll) P.t[i] += out.mr;
     const double ratio = out.overlap / (2.0 * P.radius[i]);
     if (ratio > ctx.overlap.max)
       ctx.overlap.max = ratio, ctx.overlap.id = P.id[i], ctx.overlap.partner = -(w + 1);
@@ -157,7 +179,7 @@ void WallContacts::tally(const ParticleStore& p, const Interactions& l, Tally& t
       t.max_wall_overlap = std::max(t.max_wall_overlap, (p.radius[i] - gap) / (2 * p.radius[i]));
       const auto& W = laws_.wall[p.type[i]];
       const double delta = p.radius[i] - gap;
-      t.potential += 0.5 * (W.kn * delta * delta + W.kt * walls.shear[k].squaredNorm());
+      t.potential += spring_energy(W, delta, p.radius[i], walls.shear[k]);
     }
   }
 }

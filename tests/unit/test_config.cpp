@@ -246,3 +246,76 @@ TEST(Config, DtLimitDependsOnTheIntegrator) {
   EXPECT_EQ(error_of({fmt::format("run.dt={}", tc / 301), "run.integrator=\"euler\""}),
             "(no error)");
 }
+
+// contact.model = "hertz-mindlin" (issue 16, item 7): the stiffness comes from the materials,
+// the damping from the restitution; the linear keys are refused with the reason, and so are
+// materials under the linear law.
+namespace {
+std::string hertz_text(const std::string& particle_law, const std::string& material) {
+  std::string t = base_case_text();
+  const auto at = t.find("[contact.particle]");
+  t = t.substr(0, at) + "[contact]\nmodel = \"hertz-mindlin\"\n[contact.particle]\n" +
+      particle_law + "\n" + t.substr(t.find("[[placement]]"));
+  return t.replace(t.find("diameter = 1.0e-3"), 17, "diameter = 1.0e-3\n" + material);
+}
+} // namespace
+
+TEST(Config, HertzMindlinModuliAndDamping) {
+  const auto c = load(hertz_text("restitution = 0.5\nfriction = 0.3\nrolling_friction = 0.02",
+                                 "youngs_modulus = 5e6\npoisson_ratio = 0.25"));
+  ASSERT_EQ(c.contact.kind, px::config::ContactKind::HertzMindlin);
+  const auto& l = c.contact.pair[0];
+  // like materials: E* = E / (2 (1 - nu^2)), G* = E / (4 (2 - nu)(1 + nu))
+  EXPECT_NEAR(l.e_star, 5e6 / (2 * (1 - 0.0625)), 1e-6);
+  EXPECT_NEAR(l.g_star, 5e6 / (4 * 1.75 * 1.25), 1e-6);
+  // the wall defaults to the particle's material: the same moduli
+  EXPECT_NEAR(c.contact.wall[0].e_star, l.e_star, 1e-6);
+  // alpha = sqrt(5) zeta(0.5) = sqrt(5) * 0.21545376 (zeta from the linear law's closed form)
+  EXPECT_NEAR(l.alpha, std::sqrt(5.0) * 0.2154537619, 1e-9);
+  EXPECT_DOUBLE_EQ(l.rolling_friction, 0.02);
+  EXPECT_TRUE(c.contact.rolling);
+  // a rigid-ish steel wall: E* = 1 / ((1 - nu^2)/E + (1 - nu_w^2)/E_w)
+  const auto w = load(hertz_text("restitution = 0.5\nfriction = 0.3\n[contact.wall]\n"
+                                 "youngs_modulus = 2e11\npoisson_ratio = 0.3",
+                                 "youngs_modulus = 5e6\npoisson_ratio = 0.25"));
+  EXPECT_NEAR(w.contact.wall[0].e_star, 1 / ((1 - 0.0625) / 5e6 + (1 - 0.09) / 2e11), 1e-3);
+  // the dt rule uses the Hertz impact at contact.impact_speed (1 m/s): t_c = 3.2181 t0 x
+  // (damped: 3.5185 at e = 0.5), t0 = (m* v^2 / K)^{2/5} / v, K = 4/3 E* sqrt(R*)
+  const auto d = px::config::derive(c);
+  const double m = 2500.0 * std::numbers::pi * 1e-9 / 6.0, ms = 0.5 * m;
+  const double K = 4.0 / 3.0 * l.e_star * std::sqrt(0.25e-3);
+  EXPECT_NEAR(d.t_contact, 3.5185 * std::pow(ms / K, 0.4), 1e-4 * d.t_contact);
+}
+
+TEST(Config, HertzMindlinRefusesLinearKeysAndMissingMaterials) {
+  const std::string mat = "youngs_modulus = 5e6\npoisson_ratio = 0.25";
+  std::string e;
+  try {
+    load(hertz_text("kn = 1000\nrestitution = 0.5\nfriction = 0.3", mat));
+  } catch (const px::InputError& x) {
+    e = x.what();
+  }
+  EXPECT_NE(e.find("contact.particle.kn"), std::string::npos) << e;
+  EXPECT_NE(e.find("youngs_modulus"), std::string::npos) << e;
+  e.clear();
+  try {
+    load(hertz_text("restitution = 0.5\nfriction = 0.3", "poisson_ratio = 0.25"));
+  } catch (const px::InputError& x) {
+    e = x.what();
+  }
+  EXPECT_NE(e.find("youngs_modulus"), std::string::npos) << e;
+  EXPECT_NE(e.find("hertz-mindlin"), std::string::npos) << e;
+  // a material under the linear law does nothing: refused
+  const std::string lin = error_of({"particles.0.youngs_modulus=1e7"});
+  EXPECT_NE(lin.find("youngs_modulus"), std::string::npos) << lin;
+  EXPECT_NE(lin.find("\"linear\""), std::string::npos) << lin;
+  // restitution below 0.01 is refused under Hertz (a contact of more than 8 scaled times)
+  e.clear();
+  try {
+    load(hertz_text("restitution = 0.001\nfriction = 0.3", mat));
+  } catch (const px::InputError& x) {
+    e = x.what();
+  }
+  EXPECT_NE(e.find("restitution"), std::string::npos) << e;
+  EXPECT_NE(error_of({"contact.impact_speed=2.0"}).find("hertz-mindlin"), std::string::npos);
+}

@@ -1,4 +1,5 @@
 // Contact kernels and size sampling against formulas.
+#include "px/config/hertz.hpp"
 #include "px/dem/contact.hpp"
 #include "px/dem/placement.hpp"
 
@@ -120,4 +121,28 @@ TEST(Kernels, SizeDistributionsRespectCutoffsAndMoments) {
   for (int i = 0; i < n; ++i) big += dem::sample_diameter(s, 1, std::uint64_t(i)) > 1.5e-3;
   // binomial: sd = sqrt(n p q) = 61 -> 5 sigma = 306
   EXPECT_NEAR(big, 0.75 * n, 306);
+}
+
+// The scaled Hertz impact (config/hertz.hpp) against its closed forms: undamped, the largest
+// overlap is (5/4)^{2/5} and the duration 2 (5/4)^{2/5} (2/5) Gamma(2/5) sqrt(pi) / Gamma(9/10)
+// = 3.21807 (energy integral); the RK4 step 5e-4 is good to 1e-6 (tolerance). Damped, the
+// rebound of alpha = sqrt(5) zeta(e) is e (tolerance 5e-6: the step's error where x^{1/4} is
+// singular, at onset and separation, measured 3.2e-6 at e = 0.3; 2e-9 at a step of 2e-6), and
+// the clipped law needs a larger alpha for the same e.
+TEST(Kernels, HertzScaledImpactClosedForms) {
+  const auto h = px::config::hertz_impact(0, false);
+  const double xm = std::pow(1.25, 0.4);
+  const double tau =
+      2 * xm * 0.4 * std::tgamma(0.4) * std::sqrt(std::numbers::pi) / std::tgamma(0.9);
+  EXPECT_NEAR(h.max_overlap, xm, 1e-6);
+  EXPECT_NEAR(h.duration, tau, 1e-6);
+  EXPECT_NEAR(h.restitution, 1.0, 1e-6);
+  for (double e : {0.1, 0.3, 0.5, 0.7, 0.9, 0.99}) {
+    EXPECT_NEAR(px::config::hertz_impact(px::config::tsuji_alpha(e, false), false).restitution, e,
+                5e-6)
+        << "e = " << e;
+    const double ac = px::config::tsuji_alpha(e, true);
+    EXPECT_NEAR(px::config::hertz_impact(ac, true).restitution, e, 1e-9) << "clipped e = " << e;
+    EXPECT_GT(ac, px::config::tsuji_alpha(e, false));
+  }
 }

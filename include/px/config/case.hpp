@@ -37,19 +37,42 @@ struct ParticleType {
   std::string name;
   double density = 0; ///< [kg/m^3]
   SizeDistribution size;
+  /// Material of the type (contact.model = "hertz-mindlin" only; 0 otherwise)
+  double youngs_modulus = 0; ///< [Pa]
+  double poisson_ratio = 0;  ///< [-]
 };
 
-/// Linear spring-dashpot with Coulomb slider (physics.md §4) for one pair of types or a wall.
+/// The normal/tangential force law of all contacts (contact.model).
+enum class ContactKind { Linear, HertzMindlin };
+const char* name(ContactKind k);
+
+/// One pair of types or a type against the walls (physics.md §4). The linear law is a spring-
+/// dashpot with a Coulomb slider; Hertz-Mindlin takes its stiffnesses from the two materials
+/// (e_star, g_star) and damps with Tsuji's delta^{1/4} dashpot (alpha from the restitution).
 struct ContactLaw {
-  double kn = 0;          ///< normal stiffness [N/m]
-  double kt = 0;          ///< tangential stiffness [N/m]
+  double kn = 0;          ///< linear: normal stiffness [N/m]
+  double kt = 0;          ///< linear: tangential stiffness [N/m]
   double restitution = 1; ///< normal coefficient of restitution e in (0, 1]
   double friction = 0;    ///< Coulomb coefficient mu >= 0
-  double zeta_n = 0;      ///< normal damping ratio, from e: -ln e / sqrt(pi^2 + ln^2 e)
-  double zeta_t = 0;      ///< tangential damping ratio (default zeta_n, thesis Eq. 2.3.4)
+  double zeta_n = 0;      ///< linear: normal damping ratio, from e: -ln e / sqrt(pi^2 + ln^2 e)
+  double zeta_t = 0;      ///< linear: tangential damping ratio (default zeta_n, thesis Eq. 2.3.4)
+  /// Rolling resistance mu_r >= 0 (both laws): a torque mu_r R* |F_n| against the relative
+  /// rolling rotation (constant directional torque, Ai et al. 2011 model A); 0 = none.
+  double rolling_friction = 0;
+  /// Hertz-Mindlin: 1/E* = (1 - nu_a^2)/E_a + (1 - nu_b^2)/E_b [Pa],
+  /// 1/G* = 2 (2 - nu_a)(1 + nu_a)/E_a + 2 (2 - nu_b)(1 + nu_b)/E_b [Pa]
+  double e_star = 0, g_star = 0;
+  double alpha = 0; ///< Hertz-Mindlin: Tsuji damping, eta_n = alpha sqrt(m* K) delta^{1/4}
+  /// Hertz-Mindlin wall laws: the wall's material (0: a wall of the particle's own material)
+  double wall_youngs_modulus = 0, wall_poisson_ratio = 0;
 };
 
 struct ContactSection {
+  ContactKind kind = ContactKind::Linear;
+  /// Hertz-Mindlin: the normal impact speed its contact time (and so the dt rule) and the
+  /// overlap figures of --check are evaluated at [m/s] (t_c ~ v^{-1/5})
+  double impact_speed = 1.0;
+  bool rolling = false;         ///< some law has rolling_friction > 0 (derived)
   bool clip_attractive = false; ///< clip the normal force at zero (no pull)
   /// Velocity the normal dashpots see under velocity Verlet: true ("predicted") the end-of-step
   /// velocity with the contact's own force implicit and the onset / separation inside a step

@@ -1,7 +1,8 @@
 #pragma once
-/// \file Contact kernels: linear spring-dashpot normal force with a Coulomb-capped tangential
-/// history spring (Cundall & Strack 1979; physics.md §4). Pure functions of the pair state;
-/// loops and communication live elsewhere.
+/// \file Contact kernels: linear spring-dashpot or Hertz-Mindlin normal force with a
+/// Coulomb-capped tangential history spring (Cundall & Strack 1979; physics.md §4), and an
+/// optional rolling resistance. Pure functions of the pair state; loops and communication live
+/// elsewhere.
 #include "px/config/case.hpp"
 #include "px/core/vec.hpp"
 
@@ -12,9 +13,15 @@ namespace px::dem {
 
 /// Contact law coefficients in the form the kernels use. Damping coefficients scale with the
 /// effective mass: eta = c * sqrt(m*), c = 2 zeta sqrt(k) (physics.md §4.4).
+/// Hertz-Mindlin (config::ContactKind::HertzMindlin) uses e43, g8 and alpha instead of the
+/// linear kn, kt, cn, ct; mu and mu_r belong to both.
 struct LawCoeffs {
   double kn = 0, kt = 0, cn = 0, ct = 0, mu = 0;
   double inv_kt = 0; ///< 1/kt, 0 when kt = 0
+  double mu_r = 0;   ///< rolling resistance coefficient
+  /// Hertz-Mindlin: 4/3 E* (normal stiffness per contact radius: K delta^{1/2} = e43 a with
+  /// a = sqrt(R* delta)), 8 G* (Mindlin's tangential stiffness per contact radius), Tsuji's alpha
+  double e43 = 0, g8 = 0, alpha = 0;
 };
 LawCoeffs coeffs(const config::ContactLaw& l);
 
@@ -30,6 +37,7 @@ struct LawTable {
 struct ContactOut {
   Vec3 f;         ///< force on the first body [N]
   Vec3 nxft;      ///< n x F_t: torque on body i is r_i n x F_t, on j r_j n x F_t [N]
+  Vec3 mr;        ///< rolling resistance torque on body i, -mr on j [N m] (kRoll only)
   double overlap; ///< delta_n [m], > 0 in contact
   bool sliding;   ///< Coulomb limit reached
 };
@@ -38,9 +46,11 @@ struct ContactOut {
 /// into the current tangent plane keeping its length (physics.md §4.8), add vt dt, evaluate
 /// F_t = -kt s - eta_t vt and cap it at mu |F_n| (Cundall-Strack: the trial force is scaled and
 /// the spring reset so that kt s + eta_t vt equals the capped force).
-[[gnu::always_inline]] inline Vec3 tangential(const LawCoeffs& L, const Vec3& n, const Vec3& vt,
-                                              double eta_t, double fn_abs, double dt, Vec3& shear,
-                                              bool& sliding) {
+/// `kt` the tangential stiffness (linear: L.kt; Hertz-Mindlin: 8 G* a) and `inv_kt` its
+/// inverse (0 when kt = 0).
+[[gnu::always_inline]] inline Vec3 tangential(double kt, double inv_kt, double mu, const Vec3& n,
+                                              const Vec3& vt, double eta_t, double fn_abs,
+                                              double dt, Vec3& shear, bool& sliding) {
   const double s2 = shear.squaredNorm();
   if (s2 > 0) {
     // Project onto the tangent plane and restore the length: |s|/|s_p| = 1/sqrt(1 - q),
@@ -57,14 +67,14 @@ struct ContactOut {
     }
   }
   shear += vt * dt;
-  Vec3 ft = -L.kt * shear - eta_t * vt;
+  Vec3 ft = -kt * shear - eta_t * vt;
   const double fs2 = ft.squaredNorm();
-  const double fmax = L.mu * fn_abs;
+  const double fmax = mu * fn_abs;
   sliding = fs2 > fmax * fmax;
   if (sliding) {
     const double scale = fs2 > 0 ? fmax / std::sqrt(fs2) : 0.0;
     ft *= scale;
-    shear = -(ft + eta_t * vt) * L.inv_kt;
+    shear = -(ft + eta_t * vt) * inv_kt;
   }
   return ft;
 }
@@ -107,15 +117,86 @@ template <bool kClip>
   return (L.kn * delta * sm + s * L.cn * (ms * (vn + dvn) + h * fn0)) / (sm + s * L.cn * h);
 }
 
+/// Hertz normal force parts at overlap delta > 0 between bodies of effective radius `rstar` and
+/// sqrt(m*) `sm`: the contact radius a = sqrt(R* delta), the spring K delta^{3/2} = 4/3 E* a
+/// delta and Tsuji's dashpot coefficient eta = alpha sqrt(m* K) delta^{1/4} = alpha sm
+/// sqrt(4/3 E* a) (config/hertz.hpp).
+struct HertzNormal {
+  double a, spring, eta;
+};
+[[gnu::always_inline]] inline HertzNormal hertz_normal(const LawCoeffs& L, double rstar,
+                                                       double delta, double sm) {
+  const double a = std::sqrt(rstar * delta), k = L.e43 * a;
+  return {a, k * delta, L.alpha * sm * std::sqrt(k)};
+}
+
+/// The first and the last step of a Hertz contact (predicted dashpot): the dashpot force grows
+/// as delta^{1/4}, i.e. as (t - t_on)^{1/4}, which velocity Verlet's kicks integrate with an
+/// O(1) error in that step. The kick of the step's end force f covers [t - dt/2, t + dt/2]; the
+/// exact impulse over the same span from the onset, part p of the step before it, is
+/// 0.8 (p + 1/2)^{5/4} dt / p^{1/4} f: this weight (the linear dashpot's constant force gives
+/// p + 1/2, predicted_normal()) makes the first step exact for a rate constant over it, and
+/// the mirror image does the separation (separation_force()).
+[[gnu::always_inline]] inline double hertz_edge_weight(double p) {
+  const double q = p + 0.5;
+  return 0.8 * q * std::sqrt(std::sqrt(q)) / std::sqrt(std::sqrt(p));
+}
+
 /// Separation inside this step (predicted dashpot, no clipping): the pair touched at the step's
 /// start (overlap delta0 > 0) and is apart now (delta1 <= 0). Velocity Verlet gave its last
-/// dashpot force fd0 = cn sm (vn - dvn) a weight of dt, the contact lasted dt/2 + psi dt of it
-/// (psi = delta0 / (delta0 - delta1)); this force at the current time, with weight dt as
-/// well, removes the difference: -(1/2 - psi) fd0 along -n on the first body.
-inline double separation_force(const LawCoeffs& L, double delta0, double delta1, double vn,
-                               double dvn, double sm) {
+/// dashpot force fd0 (linear: cn sm (vn - dvn); Hertz: eta(delta0) (vn - dvn)) a weight of dt;
+/// the contact lasted psi dt of this step, psi = delta0 / (delta0 - delta1), and the exact
+/// weight of the span from dt/2 before the step's start to the separation is (psi + 1/2) dt for
+/// the linear dashpot's constant force and hertz_edge_weight(psi) dt for Hertz's delta^{1/4}.
+/// This force at the current time, with weight dt as well, removes the difference (along -n on
+/// the first body); `rstar` is R* (Hertz only).
+template <config::ContactKind kLaw>
+inline double separation_force(const LawCoeffs& L, double rstar, double delta0, double delta1,
+                               double vn, double dvn, double sm) {
   const double psi = delta0 / (delta0 - delta1);
-  return -(0.5 - psi) * L.cn * sm * (vn - dvn);
+  if constexpr (kLaw == config::ContactKind::HertzMindlin) {
+    const double eta0 = hertz_normal(L, rstar, delta0, sm).eta;
+    return (hertz_edge_weight(psi) - 1.0) * eta0 * (vn - dvn);
+  } else {
+    (void)rstar;
+    return -(0.5 - psi) * L.cn * sm * (vn - dvn);
+  }
+}
+
+/// The Hertz normal force (magnitude along -n on the first body) with the predicted dashpot:
+/// the dashpot sees the end-of-step rate vn + dvn + h (fn0 - fn) / m*, fn0 the force at the
+/// step's start recomputed from its overlap delta - dt vn and rate vn - dvn (as
+/// predicted_normal()); in the step of the onset the dashpot is weighted by
+/// hertz_edge_weight(phi) (below).
+template <bool kClip>
+[[gnu::always_inline]] inline double hertz_predicted(const LawCoeffs& L, const HertzNormal& hn,
+                                                     double rstar, double delta, double vn,
+                                                     double dvn, double sm, double dt) {
+  const double h = 0.5 * dt, delta0 = delta - dt * vn, ms = sm * sm;
+  double fn0 = 0, eta = hn.eta;
+  if (delta0 > 0) {
+    const HertzNormal h0 = hertz_normal(L, rstar, delta0, sm);
+    fn0 = h0.spring + h0.eta * (vn - dvn);
+    if constexpr (kClip) fn0 = fn0 > 0 ? fn0 : 0.0;
+  } else if (vn > 0) { // began in this step, part phi = delta / (dt vn) of it
+    const double phi = delta / (dt * vn);
+    eta *= hertz_edge_weight(phi < 1.0 ? phi : 1.0);
+  }
+  return (hn.spring * ms + eta * (ms * (vn + dvn) + h * fn0)) / (ms + eta * h);
+}
+
+/// Rolling resistance (constant directional torque, Ai et al. 2011 model A): the torque on the
+/// first body, mu_r R* |F_n| against the relative rolling rotation w_r (wi - wj without its
+/// twist about n), capped at I* |w_r| / dt so that it stops the rotation instead of reversing it
+/// (I* = Ii Ij / (Ii + Ij), a wall: Ii): a resting contact carries no torque jitter.
+[[gnu::always_inline]] inline Vec3 rolling_torque(double mu_r, double rstar, double fn_abs,
+                                                  const Vec3& wrel, const Vec3& n, double istar,
+                                                  double dt) {
+  const Vec3 wr = wrel - wrel.dot(n) * n;
+  const double w2 = wr.squaredNorm();
+  if (!(w2 > 0)) return Vec3::Zero();
+  const double w = std::sqrt(w2), m = mu_r * rstar * fn_abs, cap = istar * w / dt;
+  return -((m < cap ? m : cap) / w) * wr;
 }
 
 /// Pair contact, n from i to j. `clip`: clip an attractive normal force to zero. `kPredict`:
@@ -125,11 +206,15 @@ inline double separation_force(const LawCoeffs& L, double delta0, double delta1,
 /// pair); updates the tangential displacement `shear` (zeroed when the spheres are apart).
 /// `band` (kPredict): 2 dt max|v|, the separation test's shell beyond contact.
 /// Returns false when no force acts; a separation correction returns true with overlap <= 0.
-template <bool kClip, bool kPredict = false>
+/// `kLaw`: the normal and tangential law; `kRoll`: add the rolling resistance torque out.mr
+/// (`istar` the pair's effective moment of inertia).
+template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::ContactKind::Linear,
+          bool kRoll = false>
 [[gnu::always_inline]] inline bool
 pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi, const Vec3& vj,
              const Vec3& dvi, const Vec3& dvj, const Vec3& wi, const Vec3& wj, double ri, double rj,
-             double sm, double dt, double band, Vec3& shear, ContactOut& out) {
+             double sm, double dt, double band, Vec3& shear, ContactOut& out, double istar = 0) {
+  constexpr bool kHertz = kLaw == config::ContactKind::HertzMindlin;
   const Vec3 d = xj - xi;
   const double r2 = d.squaredNorm();
   const double rs = ri + rj;
@@ -146,10 +231,11 @@ pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi,
         if (r02 < rs * rs) { // apart now, touching at the step's start: separated in this step
           const double r = std::sqrt(r2);
           const Vec3 n = d * (1.0 / r);
-          const double fn =
-              separation_force(L, rs - std::sqrt(r02), rs - r, vr.dot(n), (dvi - dvj).dot(n), sm);
+          const double fn = separation_force<kLaw>(L, ri * rj / rs, rs - std::sqrt(r02), rs - r,
+                                                   vr.dot(n), (dvi - dvj).dot(n), sm);
           out.f = -fn * n;
           out.nxft.setZero();
+          if constexpr (kRoll) out.mr.setZero();
           out.overlap = rs - r;
           out.sliding = false;
           return true;
@@ -164,34 +250,58 @@ pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi,
   const double vn = vr.dot(n);
   const Vec3 vt = vr - vn * n + (ri * wi + rj * wj).cross(n);
   double fn; // magnitude along -n on i (physics.md §4.2)
-  if constexpr (kPredict)
-    fn = predicted_normal<kClip>(L, delta, vn, (dvi - dvj).dot(n), sm, dt);
-  else
-    fn = L.kn * delta + L.cn * sm * vn;
-  if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
-  const Vec3 ft = tangential(L, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
+  Vec3 ft;
+  [[maybe_unused]] double rstar = 0;
+  if constexpr (kHertz || kRoll) rstar = ri * rj / (ri + rj);
+  if constexpr (kHertz) {
+    const HertzNormal hn = hertz_normal(L, rstar, delta, sm);
+    if constexpr (kPredict)
+      fn = hertz_predicted<kClip>(L, hn, rstar, delta, vn, (dvi - dvj).dot(n), sm, dt);
+    else
+      fn = hn.spring + hn.eta * vn;
+    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
+    // Mindlin's no-slip stiffness kt = 8 G* a; the damping ratio of EDEM/LIGGGHTS,
+    // eta_t / eta_n = sqrt(kt / S_n) with S_n = 2 E* a: eta_n = alpha sm sqrt(2/3 S_n), so
+    // eta_t = alpha sm sqrt(2/3 kt)
+    const double kt = L.g8 * hn.a;
+    ft = tangential(kt, 1.0 / kt, L.mu, n, vt, L.alpha * sm * std::sqrt(2.0 / 3.0 * kt),
+                    std::abs(fn), dt, shear, out.sliding);
+  } else {
+    if constexpr (kPredict)
+      fn = predicted_normal<kClip>(L, delta, vn, (dvi - dvj).dot(n), sm, dt);
+    else
+      fn = L.kn * delta + L.cn * sm * vn;
+    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
+    ft = tangential(L.kt, L.inv_kt, L.mu, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
+  }
   out.f = -fn * n + ft;
   out.nxft = n.cross(ft);
   out.overlap = delta;
+  if constexpr (kRoll) out.mr = rolling_torque(L.mu_r, rstar, std::abs(fn), wi - wj, n, istar, dt);
   return true;
 }
 
 /// Wall contact for a plane normal to `axis`; `n` is the unit normal from the centre towards the
 /// wall and `gap` the centre-wall distance. The wall has infinite mass (m* = m, `sm` = sqrt m).
-/// `kPredict` as for pair_contact, with the particle's half kick dv.
-template <bool kClip, bool kPredict = false>
-[[gnu::always_inline]] inline bool
-wall_contact(const LawCoeffs& L, const Vec3& n, double gap, const Vec3& v, const Vec3& dv,
-             const Vec3& w, double r, double sm, double dt, Vec3& shear, ContactOut& out) {
+/// `kPredict`, `kLaw` and `kRoll` as for pair_contact, with the particle's half kick dv and its
+/// moment of inertia `inertia`; R* = r.
+template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::ContactKind::Linear,
+          bool kRoll = false>
+[[gnu::always_inline]] inline bool wall_contact(const LawCoeffs& L, const Vec3& n, double gap,
+                                                const Vec3& v, const Vec3& dv, const Vec3& w,
+                                                double r, double sm, double dt, Vec3& shear,
+                                                ContactOut& out, double inertia = 0) {
+  constexpr bool kHertz = kLaw == config::ContactKind::HertzMindlin;
   const double delta = r - gap;
   if (delta <= 0) {
     shear.setZero();
     if constexpr (kPredict && !kClip) {
       const double vn = v.dot(n), delta0 = delta - dt * vn;
       if (delta0 > 0) { // separated in this step
-        const double fn = separation_force(L, delta0, delta, vn, dv.dot(n), sm);
+        const double fn = separation_force<kLaw>(L, r, delta0, delta, vn, dv.dot(n), sm);
         out.f = -fn * n;
         out.nxft.setZero();
+        if constexpr (kRoll) out.mr.setZero();
         out.overlap = delta;
         out.sliding = false;
         return true;
@@ -202,15 +312,29 @@ wall_contact(const LawCoeffs& L, const Vec3& n, double gap, const Vec3& v, const
   const double vn = v.dot(n);
   const Vec3 vt = v - vn * n + r * w.cross(n);
   double fn;
-  if constexpr (kPredict)
-    fn = predicted_normal<kClip>(L, delta, vn, dv.dot(n), sm, dt);
-  else
-    fn = L.kn * delta + L.cn * sm * vn;
-  if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
-  const Vec3 ft = tangential(L, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
+  Vec3 ft;
+  if constexpr (kHertz) {
+    const HertzNormal hn = hertz_normal(L, r, delta, sm);
+    if constexpr (kPredict)
+      fn = hertz_predicted<kClip>(L, hn, r, delta, vn, dv.dot(n), sm, dt);
+    else
+      fn = hn.spring + hn.eta * vn;
+    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
+    const double kt = L.g8 * hn.a;
+    ft = tangential(kt, 1.0 / kt, L.mu, n, vt, L.alpha * sm * std::sqrt(2.0 / 3.0 * kt),
+                    std::abs(fn), dt, shear, out.sliding);
+  } else {
+    if constexpr (kPredict)
+      fn = predicted_normal<kClip>(L, delta, vn, dv.dot(n), sm, dt);
+    else
+      fn = L.kn * delta + L.cn * sm * vn;
+    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
+    ft = tangential(L.kt, L.inv_kt, L.mu, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
+  }
   out.f = -fn * n + ft;
   out.nxft = n.cross(ft);
   out.overlap = delta;
+  if constexpr (kRoll) out.mr = rolling_torque(L.mu_r, r, std::abs(fn), w, n, inertia, dt);
   return true;
 }
 

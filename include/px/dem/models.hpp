@@ -26,30 +26,44 @@ public:
   void compute(ForceContext& ctx) override;
 };
 
-/// What the pair and wall contacts share: the law tables and the two switches of the kernels
-/// (clipping, predicted dashpot), resolved once per evaluation into a template instance.
+/// What the pair and wall contacts share: the law tables and the switches of the kernels
+/// (law, clipping, predicted dashpot, rolling resistance), resolved once per evaluation into a
+/// template instance.
 class ContactModel : public ForceModel {
 public:
   explicit ContactModel(const config::Case& c)
-      : laws_(c.contact, c.ntypes()), clip_(c.contact.clip_attractive),
-        predict_(predicted_dashpot(c)) {}
+      : laws_(c.contact, c.ntypes()), kind_(c.contact.kind), clip_(c.contact.clip_attractive),
+        predict_(predicted_dashpot(c)), roll_(c.contact.rolling) {}
 
 protected:
-  /// Calls run.template operator()<kClip, kPredict>() for this evaluation's switches (the
-  /// set-up evaluation at t = 0 never predicts).
+  /// Calls run.template operator()<kLaw, kClip, kPredict, kRoll>() for this evaluation's
+  /// switches (the set-up evaluation at t = 0 never predicts).
   template <class Run> void dispatch(const ForceContext& ctx, Run&& run) const {
+    using K = config::ContactKind;
     const bool predict = predict_ && !ctx.initial;
-    if (clip_)
-      predict ? run.template operator()<true, true>() : run.template operator()<true, false>();
-    else
-      predict ? run.template operator()<false, true>() : run.template operator()<false, false>();
+    auto roll = [&]<K kLaw, bool kClip, bool kPredict>() {
+      roll_ ? run.template operator()<kLaw, kClip, kPredict, true>()
+            : run.template operator()<kLaw, kClip, kPredict, false>();
+    };
+    auto pred = [&]<K kLaw, bool kClip>() {
+      predict ? roll.template operator()<kLaw, kClip, true>()
+              : roll.template operator()<kLaw, kClip, false>();
+    };
+    auto clip = [&]<K kLaw>() {
+      clip_ ? pred.template operator()<kLaw, true>() : pred.template operator()<kLaw, false>();
+    };
+    kind_ == K::Linear ? clip.template operator()<K::Linear>()
+                       : clip.template operator()<K::HertzMindlin>();
   }
+  /// Elastic energy of one contact (the tallies' potential energy) [J].
+  double spring_energy(const LawCoeffs& L, double delta, double rstar, const Vec3& s) const;
   LawTable laws_;
-  bool clip_, predict_;
+  config::ContactKind kind_;
+  bool clip_, predict_, roll_;
 };
 
-/// Linear spring-dashpot contacts with Coulomb-capped tangential springs between particles
-/// (dem/contact.hpp) over the contact list.
+/// Linear spring-dashpot or Hertz-Mindlin contacts with Coulomb-capped tangential springs
+/// between particles (dem/contact.hpp) over the contact list.
 class PairContacts final : public ContactModel {
 public:
   explicit PairContacts(const config::Case& c) : ContactModel(c), ntypes_(c.ntypes()) {}
@@ -60,7 +74,8 @@ public:
   void tally(const ParticleStore& p, const Interactions& l, Tally& t) const override;
 
 private:
-  template <bool kClip, bool kPredict> void run(ForceContext& ctx);
+  template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
+  void run(ForceContext& ctx);
   int ntypes_;
 };
 
@@ -75,7 +90,8 @@ public:
   void tally(const ParticleStore& p, const Interactions& l, Tally& t) const override;
 
 private:
-  template <bool kClip, bool kPredict> void run(ForceContext& ctx);
+  template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
+  void run(ForceContext& ctx);
   Vec3 box_;
 };
 
