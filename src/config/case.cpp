@@ -296,9 +296,15 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
   {
     Table t = top.sub("domain");
     c.domain.size = t.vec3("size", std::nullopt, Range::positive());
-    auto per = t.booleans("periodic", 2, std::vector<bool>{false, false});
-    c.domain.periodic = {per[0], per[1]};
-    c.domain.top_wall = t.boolean("top_wall", true);
+    // [x, y] (laterally periodic, walls at the bottom and top) or [x, y, z]
+    const std::size_t nper = t.array_size("periodic") == 3 ? 3 : 2;
+    auto per = t.booleans("periodic", nper, std::vector<bool>{false, false});
+    c.domain.periodic = {per[0], per[1], nper == 3 && per[2]};
+    if (c.domain.periodic[2])
+      for (const char* k : {"top_wall", "top_exit"})
+        if (t.has(k))
+          t.fail(k, "is given but domain.periodic[2] = true: a periodic z has no bottom or top");
+    c.domain.top_wall = !c.domain.periodic[2] && t.boolean("top_wall", true);
     const bool exit_given = t.has("top_exit");
     c.domain.remove_at_top = t.choice("top_exit", "stop", {"stop", "remove"}) == "remove";
     if (exit_given && c.domain.top_wall)
@@ -724,12 +730,13 @@ std::string describe(const Case& c) {
        c.run.steps, c.run.dt * double(c.run.steps), name(c.run.integrator), c.run.seed);
   line("           gravity = [{}, {}, {}] m/s^2, allow_unsafe_dt = {}", c.run.gravity[0],
        c.run.gravity[1], c.run.gravity[2], c.run.allow_unsafe_dt);
-  line("[domain]   size = [{}, {}, {}] m, periodic x/y = {}/{}, top_wall = {}{}, "
+  line("[domain]   size = [{}, {}, {}] m, periodic x/y/z = {}/{}/{}, top_wall = {}{}, "
        "cells = [{}, {}, {}]",
        c.domain.size[0], c.domain.size[1], c.domain.size[2], c.domain.periodic[0],
-       c.domain.periodic[1], c.domain.top_wall,
-       c.domain.top_wall ? ""
-                         : (c.domain.remove_at_top ? " (top_exit = remove)" : " (top_exit = stop)"),
+       c.domain.periodic[1], c.domain.periodic[2], c.domain.top_wall,
+       c.domain.top_wall || c.domain.periodic[2]
+           ? ""
+           : (c.domain.remove_at_top ? " (top_exit = remove)" : " (top_exit = stop)"),
        c.domain.cells[0], c.domain.cells[1], c.domain.cells[2]);
   line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
   if (c.ntypes() > 0)

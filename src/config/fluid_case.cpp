@@ -108,6 +108,25 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
   const std::string conv = t.choice("convection", "upwind", {"upwind", "van-leer"});
   f.convection = conv == "van-leer" ? Convection::VanLeer : Convection::Upwind;
   f.initial_velocity = t.vec3("initial_velocity", Vec3(0, 0, 0));
+  if (t.has("mean_pressure_gradient")) {
+    if (!t.is_array("mean_pressure_gradient")) {
+      t.choice("mean_pressure_gradient", std::nullopt, {"weight"});
+      f.weight_gradient = true;
+    } else {
+      f.mean_pressure_gradient = t.vec3("mean_pressure_gradient", std::nullopt, Range{-1e9, 1e9});
+    }
+    bool any = false;
+    for (int k = 0; k < 3; ++k) {
+      any = any || c.domain.periodic[k];
+      if (!c.domain.periodic[k] && f.mean_pressure_gradient[k] != 0)
+        t.fail("mean_pressure_gradient",
+               fmt::format("[{}] = {} Pa/m is along {}, which is not periodic: there the walls "
+                           "or the inlet and outlet set the pressure",
+                           k, f.mean_pressure_gradient[k], "xyz"[k]));
+    }
+    if (!any)
+      t.fail("mean_pressure_gradient", "is given but no axis is periodic (domain.periodic)");
+  }
 
   // ---- boundaries ----------------------------------------------------------------------------
   {
@@ -124,10 +143,18 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
         f.bc[2 * k] = f.bc[2 * k + 1] = wall_bc(b.choice(key, "no-slip", kWallNames));
       }
     }
-    const std::string bottom = b.choice("bottom", "inlet", {"inlet", "no-slip", "free-slip"});
-    f.bc[4] = bottom == "inlet" ? FaceBC::Inlet : wall_bc(bottom);
-    const std::string topb = b.choice("top", "outlet", {"outlet", "no-slip", "free-slip"});
-    f.bc[5] = topb == "outlet" ? FaceBC::Outlet : wall_bc(topb);
+    if (c.domain.periodic[2]) {
+      for (const char* key : {"bottom", "top", "top_velocity", "outlet_pressure"})
+        if (b.has(key))
+          b.fail(key, "is given but domain.periodic[2] = true: a periodic z has no bottom or "
+                      "top (drive the flow with fluid.mean_pressure_gradient)");
+      f.bc[4] = f.bc[5] = FaceBC::Periodic;
+    } else {
+      const std::string bottom = b.choice("bottom", "inlet", {"inlet", "no-slip", "free-slip"});
+      f.bc[4] = bottom == "inlet" ? FaceBC::Inlet : wall_bc(bottom);
+      const std::string topb = b.choice("top", "outlet", {"outlet", "no-slip", "free-slip"});
+      f.bc[5] = topb == "outlet" ? FaceBC::Outlet : wall_bc(topb);
+    }
     if (f.bc[4] == FaceBC::Inlet && f.bc[5] != FaceBC::Outlet)
       b.fail("bottom", "= \"inlet\" needs top = \"outlet\": an inflow into a closed column has "
                        "nowhere to go");
@@ -265,7 +292,7 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
 
   // Block widths: the van Leer correction reads two neighbours, so the fluid DMs have stencil
   // width 2 and every block needs at least 2 cells per direction (pitfalls.md).
-  for (int k = 0; k < 2; ++k)
+  for (int k = 0; k < 3; ++k)
     if (c.domain.cells[k] < 2 && c.domain.periodic[k])
       throw InputError(fmt::format("{}: domain.cells[{}] = {}: the fluid needs at least 2 cells "
                                    "along a periodic direction",
@@ -284,6 +311,12 @@ std::string describe_fluid(const Case& c) {
        f.convection == Convection::VanLeer ? "van-leer (deferred correction)" : "upwind");
   line("           faces x-/x+ {}/{}, y-/y+ {}/{}, bottom {}, top {}", name(f.bc[0]), name(f.bc[1]),
        name(f.bc[2]), name(f.bc[3]), name(f.bc[4]), name(f.bc[5]));
+  if (f.weight_gradient)
+    line("           mean pressure gradient: the mixture's weight per volume along the periodic "
+         "axes (fluid.mean_pressure_gradient = \"weight\")");
+  else if (f.mean_pressure_gradient.norm() > 0)
+    line("           mean pressure gradient [{}, {}, {}] Pa/m", f.mean_pressure_gradient[0],
+         f.mean_pressure_gradient[1], f.mean_pressure_gradient[2]);
   if (f.bc[4] == FaceBC::Inlet) {
     const char* kinds[] = {"uniform", "distributor", "profile"};
     line("           inlet {} superficial velocity {} m/s{}", kinds[int(f.inlet.kind)],

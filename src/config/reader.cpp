@@ -57,6 +57,10 @@ bool Table::is_array(const std::string& key) const {
   return t_ && t_->get(key) && t_->get(key)->is_array();
 }
 
+std::size_t Table::array_size(const std::string& key) const {
+  return is_array(key) ? t_->get(key)->as_array()->size() : 0;
+}
+
 std::string Table::where(const std::string& key) const {
   std::string full = path_.empty() ? key : path_ + "." + key;
   if (t_) {

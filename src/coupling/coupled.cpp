@@ -58,6 +58,17 @@ CoupledSolver::~CoupledSolver() {
 void CoupledSolver::make_fluid() {
   fluid_ = std::make_unique<fluid::Solver>(comm_, c_, engine_.decomposition());
   fluid_->initialize();
+  if (c_.fluid.weight_gradient && c_.coupling.two_way) {
+    // the mixture's weight: rho_f (V - V_p) + m_p per volume (one-way: the fluid's alone)
+    const auto& p = engine_.particles();
+    double loc[2] = {0, 0}, glob[2];
+    for (std::size_t i = 0; i < p.n_owned; ++i)
+      loc[0] += p.mass[i], loc[1] += 4.0 / 3.0 * std::numbers::pi * std::pow(p.radius[i], 3);
+    MPI_Allreduce(loc, glob, 2, MPI_DOUBLE, MPI_SUM, comm_);
+    const Vec3& L = c_.domain.size;
+    const double V = L[0] * L[1] * L[2];
+    fluid_->set_mixture_density((c_.fluid.density * (V - glob[1]) + glob[0]) / V);
+  }
   voidage_ = std::make_unique<VoidageMesh>(engine_.decomposition(), c_.coupling,
                                            c_.largest_diameter(), c_.skin);
   const auto& g = fluid_->grid();
@@ -176,6 +187,7 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
   const std::size_t n = p.n_owned;
   grad_p_.resize(n);
   voidage_->gather(p, raw(gv_loc_), grad_p_.data());
+  const Vec3 G = fluid_->mean_pressure_gradient(); // periodic axes: P = P' + G.x
   with_drag_law(c_.coupling.drag.law, [&](auto L) {
     using Law = decltype(L);
     for (std::size_t i = 0; i < n; ++i) {
@@ -186,7 +198,7 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
       const double beta = Law::beta({eps, (u - v_slip[i]).norm(), d, rho, mu});
       k[i] = beta * p.inv_mass[i];
       ku[i] = k[i] * u;
-      fp[i] = pressure_gradient_force(d, grad_p_[i]);
+      fp[i] = pressure_gradient_force(d, grad_p_[i] + G);
     }
     return 0;
   });

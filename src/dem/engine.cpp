@@ -17,9 +17,9 @@ using config::Integrator;
 
 namespace {
 /// Axis (0..2) along which centre x lies outside the column, or -1 (periodic axes never).
-int outside_axis(const Vec3& x, const Vec3& L, const std::array<bool, 2>& periodic) {
+int outside_axis(const Vec3& x, const Vec3& L, const std::array<bool, 3>& periodic) {
   for (int k = 0; k < 3; ++k)
-    if (!(k < 2 && periodic[k]) && (x[k] < 0 || x[k] > L[k])) return k;
+    if (!periodic[k] && (x[k] < 0 || x[k] > L[k])) return k;
   return -1;
 }
 const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
@@ -37,8 +37,8 @@ Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
   check_output_fields(c, p_);
   active_wall_[0] = active_wall_[1] = !c.domain.periodic[0];
   active_wall_[2] = active_wall_[3] = !c.domain.periodic[1];
-  active_wall_[4] = true;
-  active_wall_[5] = c.domain.top_wall;
+  active_wall_[4] = !c.domain.periodic[2];
+  active_wall_[5] = c.domain.top_wall; // false when z is periodic
   timeline_ = timeline::Timeline(c);
 }
 

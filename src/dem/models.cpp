@@ -23,7 +23,8 @@ ForceModels build_force_models(const config::Case& c) {
   ForceModels m;
   m.add(std::make_unique<Gravity>());
   if (c.ntypes() > 0) m.add(std::make_unique<PairContacts>(c));
-  m.add(std::make_unique<WallContacts>(c)); // the bottom is always a wall
+  // the walls: every box has a bottom but a fully periodic one (which pays nothing for walls)
+  if (!c.domain.periodic[2]) m.add(std::make_unique<WallContacts>(c));
   if (c.coupling.enabled) m.add(std::make_unique<FluidForces>());
   return m;
 }

@@ -27,7 +27,7 @@ double normal(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
 
 void check_inside(const config::Case& c, const Vec3& x, double r, const std::string& what) {
   for (int k = 0; k < 3; ++k) {
-    const bool per = k < 2 && c.domain.periodic[k];
+    const bool per = c.domain.periodic[k];
     if (per) continue;
     if (x[k] - r < -1e-12 * c.domain.size[k] || x[k] + r > c.domain.size[k] * (1 + 1e-12))
       throw InputError(fmt::format("{}: particle at ({}, {}, {}) with radius {} lies outside the "
@@ -38,7 +38,7 @@ void check_inside(const config::Case& c, const Vec3& x, double r, const std::str
 }
 
 Vec3 wrap(const config::Case& c, Vec3 x) {
-  for (int k = 0; k < 2; ++k)
+  for (int k = 0; k < 3; ++k)
     if (c.domain.periodic[k]) {
       x[k] = std::fmod(x[k], c.domain.size[k]);
       if (x[k] < 0) x[k] += c.domain.size[k];

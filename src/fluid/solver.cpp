@@ -50,6 +50,7 @@ OwnedVec create_local(DM dm) {
 
 Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& dec)
     : comm_(comm), case_(c), f_(c.fluid), grid_(dec), coupled_(c.coupling.enabled) {
+  mixture_density_ = f_.density;
   DM cdm = grid_.cell_dm();
   p_ = create_global(cdm), p_loc_ = create_local(cdm);
   pc_ = create_global(cdm), pc_loc_ = create_local(cdm);
@@ -389,7 +390,8 @@ void Solver::scatter_velocity() {
 double Solver::assemble_momentum(int c, double dt, double relax) {
   const auto& g = grid_;
   const double rho = f_.density, mu = f_.viscosity, dV = g.cell_volume();
-  const double Ac = g.area(c), hc = g.h(c), gc = gravity_[c];
+  // body force per fluid volume: rho g minus the mean pressure gradient of a periodic axis
+  const double Ac = g.area(c), hc = g.h(c), gc = gravity_[c] - grad_p_mean_[c] / rho;
   const bool vanleer = f_.convection == config::Convection::VanLeer;
   const int nc = g.n(c);
   CellView e(g.cell_dm(), eps_loc_, true), e0(g.cell_dm(), eps_old_loc_, true);
@@ -604,7 +606,8 @@ void Solver::assemble_pressure_correction(bool build_matrix, double dt) {
           }
           if (ahi != 0) {
             diag += ahi;
-            const bool outlet_face = c == 2 && hi[2] == g.n(2); // P' = 0 beyond the outlet
+            // P' = 0 beyond the outlet (a periodic z wraps instead)
+            const bool outlet_face = c == 2 && !g.periodic(2) && hi[2] == g.n(2);
             if (!outlet_face) {
               cols[nn].i = hi[0], cols[nn].j = hi[1], cols[nn].k = hi[2], cols[nn].c = 0;
               vals[nn++] = -ahi;
@@ -656,10 +659,23 @@ void Solver::correct(double relax_p) {
 
 // ---- one step ---------------------------------------------------------------------------------
 
+void Solver::set_mixture_density(double rho_mix) {
+  mixture_density_ = rho_mix;
+  update_mean_pressure_gradient();
+}
+
+void Solver::update_mean_pressure_gradient() {
+  grad_p_mean_ = f_.mean_pressure_gradient;
+  if (f_.weight_gradient)
+    for (int a = 0; a < 3; ++a)
+      grad_p_mean_[a] = grid_.periodic(a) ? mixture_density_ * gravity_[a] : 0.0;
+}
+
 void Solver::apply_timeline(double t) {
   using timeline::Param;
   if (timeline_.any(Param::InletFactor)) inlet_factor_ = timeline_.value(Param::InletFactor, t);
   gravity_ = timeline_.gravity(t);
+  update_mean_pressure_gradient();
   // The fluid is incompressible: a new outlet pressure shifts the whole pressure field at once.
   // Shifting the iterate too spares SIMPLE finding a datum jump (1e5 Pa) through its pressure
   // relaxation, which it does not survive; the flow does not depend on the datum.

@@ -35,13 +35,14 @@ Decomposition::Decomposition(MPI_Comm comm, const config::Domain& domain, std::a
   // for the fluid). Stencil BOX, width 1, as the fluid will need (pitfalls.md).
   const DMBoundaryType bx = periodic_[0] ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE;
   const DMBoundaryType by = periodic_[1] ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE;
+  const DMBoundaryType bz = periodic_[2] ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE;
   const PetscInt* l[3] = {nullptr, nullptr, nullptr};
   if (ranges)
     for (int k = 0; k < 3; ++k) l[k] = (*ranges)[k].empty() ? nullptr : (*ranges)[k].data();
   auto decide = [](int r) { return r > 0 ? PetscInt(r) : PetscInt(PETSC_DECIDE); };
-  PX_CHECK_PETSC(DMDACreate3d(comm, bx, by, DM_BOUNDARY_NONE, DMDA_STENCIL_BOX, cells_[0],
-                              cells_[1], cells_[2], decide(ranks[0]), decide(ranks[1]),
-                              decide(ranks[2]), 1, 1, l[0], l[1], l[2], dm_.out()));
+  PX_CHECK_PETSC(DMDACreate3d(comm, bx, by, bz, DMDA_STENCIL_BOX, cells_[0], cells_[1], cells_[2],
+                              decide(ranks[0]), decide(ranks[1]), decide(ranks[2]), 1, 1, l[0],
+                              l[1], l[2], dm_.out()));
   PetscErrorCode ierr = DMSetUp(dm_);
   if (ierr) {
     dm_.reset();

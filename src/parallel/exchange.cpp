@@ -86,7 +86,7 @@ void ParticleExchange::assign_owners(dem::ParticleStore& p, std::vector<int>& de
   dest.resize(p.n_owned);
   int bad = 0;
   for (std::size_t i = 0; i < p.n_owned; ++i) {
-    for (int k = 0; k < 2; ++k)
+    for (int k = 0; k < 3; ++k)
       if (dec_.periodic(k)) {
         if (p.x[i][k] < 0)
           p.x[i][k] += L[k];

@@ -285,6 +285,48 @@ double terminal(px::config::DragLaw law, double d, double rho_p, double rho_f, d
 }
 } // namespace
 
+// A fully periodic suspension (issue 16, item 8; cases/verification/periodic-suspension.toml):
+// with the mean pressure gradient carrying the mixture's weight, no external force acts on the
+// mixture, so its momentum stays 0 up to the fluid's momentum form rho eps^n (u^{n+1} - u^n)
+// with the voidage changing between steps (ClosedPeriodicBoxMomentumChangesOnlyByGravity: 7e-4
+// of the particle momentum over 400 steps); over these 2.8e4 steps it wanders between 2e-4 and
+// 8e-3 (measured at eight times; no drift), tolerance 1.5e-2. The particles settle
+// through the fluid at the slip where the law balances eps (rho_p - rho_f) V g (model A). The
+// slip <v_p> - <u_f> (mass-weighted particle velocity; fluid momentum over fluid mass) over the
+// last 40 % of 1 s (tau_p = 0.45 s in Stokes flow; the slip is steady after 0.3 s) is asserted
+// within 3.5 % of the law's: the issue's 0.01 in voidage at the Di Felice exponent n = 2.5-3.7
+// and eps = 0.70 is 3.5-5 % in slip. The self-induced slip of item 1 (the particles see their
+// own wake in 2 d cells) is part of what is measured.
+TEST(Coupled, PeriodicSuspensionSlipMatchesTheLawsEquilibrium) {
+  auto c = px::config::load_case(std::string(PX_SOURCE_DIR) +
+                                 "/cases/verification/periodic-suspension.toml");
+  Loop loop(c);
+  CoupledSolver& cs = loop.cs();
+  const Totals t0 = particle_totals(cs.engine());
+  const Vec3& L = c.domain.size;
+  const double V = L[0] * L[1] * L[2], eps = 1 - t0.volume / V;
+  const double Mf = c.fluid.density * (V - t0.volume);
+  const std::int64_t steps = c.run.steps;
+  double slip = 0, worst = 0, scale = 0;
+  long n = 0;
+  loop.run(steps, [&](std::int64_t k) {
+    const Totals t = particle_totals(cs.engine());
+    const Vec3 Pf = cs.fluid_momentum();
+    worst = std::max(worst, (t.momentum + Pf).norm());
+    scale = std::max(scale, t.momentum.norm());
+
+    if (k > 0.6 * steps) slip += t.momentum[2] / t.mass - Pf[2] / Mf, ++n;
+  });
+  slip /= double(n);
+  const double d = 2.5e-3;
+  const double law = terminal(c.coupling.drag.law, d, 1300.0, 1000.0, 1e-3, eps, eps * 9.81);
+  PRINT0("  periodic suspension eps %.4f: slip %.5f m/s, the law's %.5f m/s (error %+.2f %%); "
+         "largest |P_mixture| %.2e of the particle momentum\n",
+         eps, -slip, law, 100 * (-slip - law) / law, worst / scale);
+  EXPECT_NEAR(-slip, law, 0.035 * law);
+  EXPECT_LT(worst, 1.5e-2 * scale);
+}
+
 // Stiff drag: a 1 mm glass sphere in a viscous liquid (mu = 1 Pa s) has the relaxation time
 // tau = rho_p d^2 / (18 mu) = 1.39e-4 s; dt = 100 tau. Exact relaxation reaches the terminal
 // velocity in one step and never overshoots; the result matches a run at dt = tau/2.

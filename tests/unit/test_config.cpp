@@ -319,3 +319,39 @@ TEST(Config, HertzMindlinRefusesLinearKeysAndMissingMaterials) {
   EXPECT_NE(e.find("restitution"), std::string::npos) << e;
   EXPECT_NE(error_of({"contact.impact_speed=2.0"}).find("hertz-mindlin"), std::string::npos);
 }
+
+// A fully periodic box (issue 16, item 8): domain.periodic takes three values; a periodic z has
+// no top wall, no bottom or top fluid boundary, and a mean pressure gradient only along
+// periodic axes.
+TEST(Config, FullyPeriodicBoxKeys) {
+  const auto c = load(base_case_text(), {"domain.periodic=[true, true, true]"});
+  EXPECT_TRUE(c.domain.periodic[2]);
+  EXPECT_FALSE(c.domain.top_wall);
+  EXPECT_NE(error_of({"domain.periodic=[true, true, true]", "domain.top_wall=true"})
+                .find("domain.top_wall"),
+            std::string::npos);
+  EXPECT_NE(error_of({"domain.periodic=[true, true, true, true]"}).find("domain.periodic"),
+            std::string::npos);
+  const std::string fluid = R"(
+[run]
+dt = 1e-3
+steps = 1
+[domain]
+size = [0.01, 0.01, 0.01]
+cells = [4, 4, 4]
+periodic = [false, true, true]
+[fluid]
+density = 1000.0
+viscosity = 1e-3
+)";
+  const auto f = load(fluid + "mean_pressure_gradient = [0, 0, -5]\n");
+  EXPECT_DOUBLE_EQ(f.fluid.mean_pressure_gradient[2], -5.0);
+  EXPECT_EQ(f.fluid.bc[4], px::config::FaceBC::Periodic);
+  EXPECT_TRUE(f.fluid.closed()); // the pressure has a null space
+  const std::string e = error_of({}, fluid + "mean_pressure_gradient = [1, 0, 0]\n");
+  EXPECT_NE(e.find("fluid.mean_pressure_gradient"), std::string::npos) << e;
+  EXPECT_NE(e.find("not periodic"), std::string::npos) << e;
+  const std::string b = error_of({}, fluid + "[fluid.boundary]\nbottom = \"no-slip\"\n");
+  EXPECT_NE(b.find("fluid.boundary.bottom"), std::string::npos) << b;
+  EXPECT_TRUE(load(fluid + "mean_pressure_gradient = \"weight\"\n").fluid.weight_gradient);
+}

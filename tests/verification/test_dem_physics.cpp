@@ -515,6 +515,63 @@ velocity_jitter = 0.2
   EXPECT_LT(worst, 1e-3);
 }
 
+// A fully periodic box (issue 16, item 8): the same elastic gas with every axis periodic, split
+// along z at 2 ranks, so particles and their contacts cross the periodic z boundary and the rank
+// boundary. No walls: the momentum is conserved to round-off (pair forces are equal and
+// opposite; tolerance 1e-12 of sum m |v|) and the energy as in the walled box (1e-3); no
+// particle is lost.
+TEST(EnergyConservation, FullyPeriodicGasConservesMomentum) {
+  const double tc = kPi * std::sqrt(0.5 * kMass / kKn), dt = tc / 50;
+  const std::string text = fmt::format(R"(
+[run]
+dt = {}
+steps = 1
+gravity = [0, 0, 0]
+[domain]
+size = [0.012, 0.012, 0.012]
+periodic = [true, true, true]
+[parallel]
+ranks = [1, 1, 0]
+[[particles]]
+name = "a"
+density = {}
+diameter = {}
+[contact.particle]
+kn = {}
+restitution = 1.0
+friction = 0.0
+[[placement]]
+method = "lattice"
+count = 500
+spacing = 1.3
+velocity = [0.05, 0, 0.3]
+velocity_jitter = 0.2
+)",
+                                       dt, kRho, kD, kKn);
+  const auto c = load(text);
+  px::dem::Engine eng(MPI_COMM_WORLD, c, true);
+  eng.setup();
+  const auto s0 = eng.stats();
+  const double e0 = s0.ke_trans + s0.ke_rot + s0.potential;
+  const double p_scale = 500 * kMass * 0.5; // sum m |v|, |v| ~ 0.3-0.5 m/s
+  double worst_e = 0, worst_p = 0;
+  for (int n = 1; n <= 10000; ++n) {
+    eng.step();
+    if (n % 1000 == 0) {
+      const auto s = eng.stats();
+      worst_e = std::max(worst_e, std::abs(s.ke_trans + s.ke_rot + s.potential - e0) / e0);
+      for (int k = 0; k < 3; ++k)
+        worst_p = std::max(worst_p, std::abs(s.momentum[k] - s0.momentum[k]) / p_scale);
+      ASSERT_EQ(s.n, 500);
+      EXPECT_EQ(s.wall_contacts, 0.0);
+    }
+  }
+  std::printf("fully periodic gas: max |E - E0| / E0 = %.3e, max |P - P0| / sum m|v| = %.3e\n",
+              worst_e, worst_p);
+  EXPECT_LT(worst_e, 1e-3);
+  EXPECT_LT(worst_p, 1e-12);
+}
+
 // A polydisperse bed with size ratio 5 (0.4-2 mm, uniform in d) settles under gravity without
 // a watchdog firing, conserves the particle count and ends with small overlaps.
 TEST(Polydisperse, SizeRatioFiveBedRuns) {

@@ -100,6 +100,63 @@ TEST(Fluid, PlanePoiseuilleSecondOrder) {
   EXPECT_LT(rows.back().l2, 2e-3);
 }
 
+// A fully periodic box along y and z with walls at x = 0, H (issue 16, item 8): the flow along
+// z driven by fluid.mean_pressure_gradient = -kF (instead of a force source) is the plane
+// Poiseuille profile w(x) = kF x (H - x) / (2 mu); the same field as the force-driven channel
+// of PlanePoiseuilleSecondOrder at 16 cells (tolerance: its measured 16-cell error, 4e-3 of
+// u_max, times 1.5), and the periodic pressure P' stays uniform (its spread below 1e-9 of
+// kF H: the gradient is carried by G alone). Split along z at 2 ranks ([1, 1, 0]).
+TEST(Fluid, MeanPressureGradientDrivesPoiseuilleAlongPeriodicZ) {
+  std::string text = R"(
+[run]
+dt = 1000.0
+steps = 3
+gravity = [0.0, 0.0, -9.81]
+[domain]
+size = [0.01, 0.001, 0.004]
+periodic = [false, true, true]
+cells = [16, 2, 4]
+[parallel]
+ranks = [1, 1, 0]
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+mean_pressure_gradient = "weight"
+[fluid.boundary]
+x = "no-slip"
+[fluid.simple]
+momentum_tolerance = 1e-10
+mass_tolerance = 1e-10
+max_iterations = 500
+algorithm = "simplec"
+relax_velocity = 1.0
+[fluid.momentum_solver]
+rtol = 1e-8
+)";
+  // "weight" carries the fluid's own weight: at rest whatever g (no flow, P' uniform)
+  {
+    FluidRun r(MPI_COMM_WORLD, load(text));
+    r.run();
+    const auto e = pxtest::face_error(*r.s, 2, [](const Vec3&) { return 0.0; });
+    EXPECT_LT(e.linf, 1e-12) << "the weight gradient holds the fluid at rest";
+    EXPECT_NEAR(r.s->mean_pressure_gradient()[2], -1000.0 * 9.81, 1e-9);
+  }
+  // a gradient beyond the weight drives the flow: G = rho g - kF
+  text.replace(text.find("mean_pressure_gradient = \"weight\""), 33,
+               fmt::format("mean_pressure_gradient = [0, 0, {:.17g}]", -1000.0 * 9.81 - kF));
+  FluidRun r(MPI_COMM_WORLD, load(text));
+  r.run();
+  const auto e = pxtest::face_error(*r.s, 2, plane_exact);
+  const double umax = plane_exact(Vec3(0.5 * kH, 0, 0));
+  say("mean pressure gradient, periodic z: L2 error / u_max {:.3e}", e.l2 / umax);
+  EXPECT_LT(e.l2 / umax, 6e-3);
+  EXPECT_GT(e.n, 0);
+  PetscReal pmax, pmin;
+  VecMax(r.s->pressure(), nullptr, &pmax);
+  VecMin(r.s->pressure(), nullptr, &pmin);
+  EXPECT_LT(pmax - pmin, 1e-9 * kF * kH) << "P' carries no mean gradient";
+}
+
 TEST(Fluid, RectangularDuctSecondOrder) {
   const auto rows = convergence(true);
   print_order("square duct", rows);

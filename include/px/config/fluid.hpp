@@ -97,6 +97,12 @@ struct Fluid {
   double viscosity = 0; ///< [Pa s]
   Convection convection = Convection::Upwind;
   Vec3 initial_velocity{0, 0, 0}; ///< interstitial, everywhere but the boundaries [m/s]
+  /// Mean pressure gradient along the periodic axes [Pa/m]: P = P' + G.x with P' periodic. It
+  /// drives a periodic flow (the fluid gets -eps G per volume, a particle -V G). `weight_gradient`:
+  /// G is the weight of the mixture per volume, (rho_f V_fluid + m_particles) g / V along the
+  /// periodic axes, renewed with g (a suspension that neither sinks nor rises as a whole).
+  Vec3 mean_pressure_gradient{0, 0, 0};
+  bool weight_gradient = false;
   /// Faces x-, x+, y-, y+, z- (bottom), z+ (top).
   std::array<FaceBC, 6> bc{FaceBC::NoSlip, FaceBC::NoSlip, FaceBC::NoSlip,
                            FaceBC::NoSlip, FaceBC::Inlet,  FaceBC::Outlet};

@@ -87,6 +87,13 @@ public:
   double inlet_factor() const { return inlet_factor_; }
   /// Gravity [m/s^2] and outlet pressure [Pa] of the current step (timeline, physics.md §10).
   const Vec3& gravity() const { return gravity_; }
+  /// The mean pressure gradient G of the periodic axes [Pa/m] (P = P' + G.x; pressure() holds
+  /// P'): fluid.mean_pressure_gradient, or with "weight" rho_mix g along the periodic axes
+  /// (renewed with g by the timeline).
+  const Vec3& mean_pressure_gradient() const { return grad_p_mean_; }
+  /// The mixture density of the "weight" gradient [kg/m^3]: the fluid's own density until a
+  /// coupled run gives (rho_f V_fluid + m_particles) / V.
+  void set_mixture_density(double rho_mix);
   double outlet_pressure() const { return outlet_pressure_; }
   double time() const { return time_; }
   const grid::StaggeredGrid& grid() const { return grid_; }
@@ -183,6 +190,9 @@ private:
   OwnedVec eps_next_;    // coupled: the voidage of the next step
   timeline::Timeline timeline_;
   Vec3 gravity_{0, 0, 0};      // run.gravity or its timeline value at the current step [m/s^2]
+  Vec3 grad_p_mean_{0, 0, 0};  // mean pressure gradient along the periodic axes [Pa/m]
+  double mixture_density_ = 0; // of fluid.mean_pressure_gradient = "weight" [kg/m^3]
+  void update_mean_pressure_gradient();
   double outlet_pressure_ = 0; // fluid outlet pressure or its timeline value [Pa]
 };
 

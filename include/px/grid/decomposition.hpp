@@ -38,7 +38,7 @@ public:
   const Vec3& block_hi() const { return hi_; }
   const Vec3& length() const { return len_; }
   const Vec3& cell_size() const { return h_; }
-  bool periodic(int axis) const { return axis < 2 && periodic_[axis]; }
+  bool periodic(int axis) const { return periodic_[axis]; }
 
   /// Rank at rank-grid coordinates (no wrapping).
   int rank_at(int cx, int cy, int cz) const { return cx + procs_[0] * (cy + procs_[1] * cz); }
@@ -52,7 +52,7 @@ private:
   int rank_ = 0, size_ = 1;
   OwnedDM dm_;
   std::array<int, 3> procs_{1, 1, 1}, coord_{0, 0, 0}, cells_{1, 1, 1};
-  std::array<bool, 2> periodic_{false, false};
+  std::array<bool, 3> periodic_{false, false, false};
   std::array<std::vector<PetscInt>, 3> ranges_;
   std::array<std::vector<int>, 3> cell_to_coord_;
   Vec3 lo_, hi_, len_, h_;
