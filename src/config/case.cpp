@@ -362,7 +362,6 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
                              "contact time does not depend on the impact speed)");
     // the materials: every type under Hertz-Mindlin, none under the linear law
     for (int a = 0; a < nt; ++a) {
-      const auto& p = c.types[a];
       for (const char* k : {"youngs_modulus", "poisson_ratio"}) {
         if (hertz && !ptabs[a].has(k))
           ptabs[a].missing(k, "a number: contact.model = \"hertz-mindlin\" takes each type's "
@@ -373,7 +372,6 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
                                        "[contact.particle])",
                                        model));
       }
-      (void)p;
     }
     c.contact.clip_attractive = t.boolean("clip_attractive_damping", false);
     c.contact.predicted_dashpot =

@@ -473,15 +473,19 @@ TEST(ObliqueImpact, StickingRegimeMatchesTangentialSpring) {
 // per contact onset/end. Over 20000 steps (~ 3000 collisions) at 50 steps per contact the drift
 // stays below 1e-3 of the total (bound from the 20/40/80 convergence: per-collision error
 // < 1e-6 for this integrator).
-TEST(EnergyConservation, ElasticFrictionlessGas) {
+namespace {
+/// An elastic frictionless gas of 500 spheres in a 12 mm box at 50 steps per contact; `domain`
+/// adds keys to [domain] (and may open [parallel]), `velocity` the lattice's drift.
+std::string elastic_gas(const std::string& domain, const std::string& velocity) {
   const double tc = kPi * std::sqrt(0.5 * kMass / kKn), dt = tc / 50;
-  const std::string text = fmt::format(R"(
+  return fmt::format(R"(
 [run]
 dt = {}
 steps = 1
 gravity = [0, 0, 0]
 [domain]
 size = [0.012, 0.012, 0.012]
+{}
 [[particles]]
 name = "a"
 density = {}
@@ -494,9 +498,15 @@ friction = 0.0
 method = "lattice"
 count = 500
 spacing = 1.3
+velocity = {}
 velocity_jitter = 0.2
 )",
-                                       dt, kRho, kD, kKn);
+                     dt, domain, kRho, kD, kKn, velocity);
+}
+} // namespace
+
+TEST(EnergyConservation, ElasticFrictionlessGas) {
+  const std::string text = elastic_gas("", "[0, 0, 0]");
   const auto c = load(text);
   px::dem::Engine eng(MPI_COMM_WORLD, c, true);
   eng.setup();
@@ -521,33 +531,8 @@ velocity_jitter = 0.2
 // opposite; tolerance 1e-12 of sum m |v|) and the energy as in the walled box (1e-3); no
 // particle is lost.
 TEST(EnergyConservation, FullyPeriodicGasConservesMomentum) {
-  const double tc = kPi * std::sqrt(0.5 * kMass / kKn), dt = tc / 50;
-  const std::string text = fmt::format(R"(
-[run]
-dt = {}
-steps = 1
-gravity = [0, 0, 0]
-[domain]
-size = [0.012, 0.012, 0.012]
-periodic = [true, true, true]
-[parallel]
-ranks = [1, 1, 0]
-[[particles]]
-name = "a"
-density = {}
-diameter = {}
-[contact.particle]
-kn = {}
-restitution = 1.0
-friction = 0.0
-[[placement]]
-method = "lattice"
-count = 500
-spacing = 1.3
-velocity = [0.05, 0, 0.3]
-velocity_jitter = 0.2
-)",
-                                       dt, kRho, kD, kKn);
+  const std::string text =
+      elastic_gas("periodic = [true, true, true]\n[parallel]\nranks = [1, 1, 0]", "[0.05, 0, 0.3]");
   const auto c = load(text);
   px::dem::Engine eng(MPI_COMM_WORLD, c, true);
   eng.setup();
