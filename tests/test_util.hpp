@@ -14,6 +14,16 @@
 
 namespace pxtest {
 
+/// A [[placement]] of one sphere of diameter d centred at x with velocity v (a lattice of one
+/// site; every number printed to round-trip).
+inline std::string one_sphere(const px::Vec3& x, double d, const px::Vec3& v) {
+  return fmt::format("[[placement]]\nmethod = \"lattice\"\ncount = 1\nspacing = 1.0\n"
+                     "region_lo = [{:.17g}, {:.17g}, {:.17g}]\nregion_hi = [{:.17g}, {:.17g}, "
+                     "{:.17g}]\nvelocity = [{:.17g}, {:.17g}, {:.17g}]\n",
+                     x[0] - d / 2, x[1] - d / 2, x[2] - d / 2, x[0] + d / 2, x[1] + d / 2,
+                     x[2] + d / 2, v[0], v[1], v[2]);
+}
+
 inline int world_rank() {
   int r = 0;
   MPI_Comm_rank(MPI_COMM_WORLD, &r);

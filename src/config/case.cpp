@@ -148,7 +148,7 @@ ContactLaw read_law(Table& t, const ContactLaw* def, const ContactSection& cs, b
     const double kt_def = (def && !t.has("kn")) ? def->kt : 2.0 / 7.0 * c.kn;
     c.kt = t.real("kt", kt_def, Range::nonnegative());
   }
-  // Hertz: below e = 0.01 the contact lasts over 25 scaled times and e stops meaning much
+  // Hertz: below e = 0.01 the contact lasts over 8.4 scaled times (3.2 undamped): overdamped
   c.restitution =
       t.real("restitution", def ? std::optional(def->restitution) : std::nullopt,
              hertz ? Range{kHertzMinRestitution, 1.0, false, false} : Range{0.0, 1.0, true, false});

@@ -5,11 +5,11 @@
 
 namespace px::config {
 
-HertzImpact hertz_impact(double alpha, bool clip) {
+HertzImpact hertz_impact(double alpha, bool clip, double step) {
   // Classical RK4 in scaled time. The step 5e-4 gives the restitution to 4e-6 (measured: 3.2e-6
   // at e = 0.3 against the exact sqrt(5) zeta(e); x^{1/4}, singular at onset and separation,
   // costs the order, not the accuracy) and the undamped duration to 1e-9.
-  constexpr double h = 5e-4;
+  const double h = step;
   auto acc = [&](double x, double v) {
     const double xp = x > 0 ? x : 0.0, q = std::sqrt(std::sqrt(xp)); // x^{1/4}
     double a = -xp * q * q - alpha * q * v;
@@ -17,7 +17,8 @@ HertzImpact hertz_impact(double alpha, bool clip) {
     return a;
   };
   double x = 0, v = 1, t = 0, xm = 0;
-  for (long k = 0; k < 400000; ++k) { // 200 t0: far beyond any e >= 0.01 (25 t0)
+  const long max_steps = long(200.0 / h); // 200 t0: far beyond any e >= 0.01 (8.4 t0)
+  for (long k = 0; k < max_steps; ++k) {
     const double k1x = v, k1v = acc(x, v);
     const double k2x = v + 0.5 * h * k1v, k2v = acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
     const double k3x = v + 0.5 * h * k2v, k3v = acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v);

@@ -4,6 +4,7 @@
 #include "px/dem/placement.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <gtest/gtest.h>
 #include <numbers>
 
@@ -127,8 +128,9 @@ TEST(Kernels, SizeDistributionsRespectCutoffsAndMoments) {
 // overlap is (5/4)^{2/5} and the duration 2 (5/4)^{2/5} (2/5) Gamma(2/5) sqrt(pi) / Gamma(9/10)
 // = 3.21807 (energy integral); the RK4 step 5e-4 is good to 1e-6 (tolerance). Damped, the
 // rebound of alpha = sqrt(5) zeta(e) is e (tolerance 5e-6: the step's error where x^{1/4} is
-// singular, at onset and separation, measured 3.2e-6 at e = 0.3; 2e-9 at a step of 2e-6), and
-// the clipped law needs a larger alpha for the same e.
+// singular, at onset and separation, measured 3.2e-6 at e = 0.3), and the clipped law needs a
+// larger alpha for the same e. That sqrt(5) zeta(e) is exact, not a close fit: at a step of
+// 2e-6 the rebound is e to 2e-9 (tolerance 1e-8; the step's error falls as h^1.25 from 3.2e-6).
 TEST(Kernels, HertzScaledImpactClosedForms) {
   const auto h = px::config::hertz_impact(0, false);
   const double xm = std::pow(1.25, 0.4);
@@ -144,5 +146,12 @@ TEST(Kernels, HertzScaledImpactClosedForms) {
     const double ac = px::config::tsuji_alpha(e, true);
     EXPECT_NEAR(px::config::hertz_impact(ac, true).restitution, e, 1e-9) << "clipped e = " << e;
     EXPECT_GT(ac, px::config::tsuji_alpha(e, false));
+  }
+  for (double e : {0.3, 0.9}) {
+    const double fine =
+        px::config::hertz_impact(px::config::tsuji_alpha(e, false), false, 2e-6).restitution;
+    std::printf("Hertz: alpha = sqrt(5) zeta(%.1f) rebounds at %.10f with a step of 2e-6\n", e,
+                fine);
+    EXPECT_NEAR(fine, e, 1e-8) << "e = " << e;
   }
 }

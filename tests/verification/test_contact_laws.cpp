@@ -30,11 +30,7 @@ int rank() {
 }
 
 std::string one_sphere(double x, double y, double z, const Vec3& v) {
-  return fmt::format("[[placement]]\nmethod = \"lattice\"\ncount = 1\nspacing = 1.0\n"
-                     "region_lo = [{:.17g}, {:.17g}, {:.17g}]\nregion_hi = [{:.17g}, {:.17g}, "
-                     "{:.17g}]\nvelocity = [{:.17g}, {:.17g}, {:.17g}]\n",
-                     x - kD / 2, y - kD / 2, z - kD / 2, x + kD / 2, y + kD / 2, z + kD / 2, v[0],
-                     v[1], v[2]);
+  return pxtest::one_sphere(Vec3(x, y, z), kD, v);
 }
 
 /// A case with one type of 1 mm glass-density spheres; `law` the [contact.particle] keys

@@ -243,21 +243,10 @@ namespace {
 std::string impact_case(double dt, bool pair, double t_gap, double e, const std::string& dashpot,
                         double v0) {
   const double c = 5e-3, g = pair ? 2 * v0 * t_gap : v0 * t_gap;
-  auto region = [](double x, double y, double z) {
-    return fmt::format("region_lo = [{:.17g}, {:.17g}, {:.17g}]\nregion_hi = [{:.17g}, {:.17g}, "
-                       "{:.17g}]",
-                       x - kD / 2, y - kD / 2, z - kD / 2, x + kD / 2, y + kD / 2, z + kD / 2);
-  };
-  std::string place;
-  if (pair)
-    place = fmt::format("[[placement]]\nmethod = \"lattice\"\ncount = 1\nspacing = 1.0\n{}\n"
-                        "velocity = [{}, 0, 0]\n[[placement]]\nmethod = \"lattice\"\ncount = 1\n"
-                        "spacing = 1.0\n{}\nvelocity = [{}, 0, 0]\n",
-                        region(c - (kD + g) / 2, c, c), v0, region(c + (kD + g) / 2, c, c), -v0);
-  else
-    place = fmt::format("[[placement]]\nmethod = \"lattice\"\ncount = 1\nspacing = 1.0\n{}\n"
-                        "velocity = [0, 0, {}]\n",
-                        region(c, c, kD / 2 + g), -v0);
+  const std::string place =
+      pair ? pxtest::one_sphere(Vec3(c - (kD + g) / 2, c, c), kD, Vec3(v0, 0, 0)) +
+                 pxtest::one_sphere(Vec3(c + (kD + g) / 2, c, c), kD, Vec3(-v0, 0, 0))
+           : pxtest::one_sphere(Vec3(c, c, kD / 2 + g), kD, Vec3(0, 0, -v0));
   return fmt::format(R"(
 [run]
 dt = {:.17g}

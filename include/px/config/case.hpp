@@ -109,7 +109,7 @@ struct Placement {
 };
 
 struct Domain {
-  Vec3 size{0, 0, 0};                         ///< column [0,Lx] x [0,Ly] x [0,Lz] [m]
+  Vec3 size{0, 0, 0};                                ///< column [0,Lx] x [0,Ly] x [0,Lz] [m]
   std::array<bool, 3> periodic{false, false, false}; ///< x, y, z (z: a fully periodic box)
   bool top_wall = true;
   /// With an open top (top_wall = false): a particle whose centre passes z = Lz is removed and

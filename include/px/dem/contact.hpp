@@ -199,6 +199,55 @@ template <bool kClip>
   return -((m < cap ? m : cap) / w) * wr;
 }
 
+/// The force of a touching contact (overlap delta > 0) along the unit normal n (from the first
+/// body towards the other: the pair's j, the wall): normal rate vn, the half kicks' normal rate
+/// dvn (kPredict), contact-point velocity vt, relative spin wrel, R* `rstar` (Hertz, kRoll),
+/// sqrt(m*) `sm` and I* `istar` (kRoll). Shared by pair_contact and wall_contact; fills `out`.
+template <bool kClip, bool kPredict, config::ContactKind kLaw, bool kRoll>
+[[gnu::always_inline]] inline void
+touching_contact(const LawCoeffs& L, const Vec3& n, double delta, double vn, double dvn,
+                 const Vec3& vt, const Vec3& wrel, double rstar, double sm, double istar, double dt,
+                 Vec3& shear, ContactOut& out) {
+  double fn; // magnitude along -n on the first body (physics.md §4.2)
+  Vec3 ft;
+  if constexpr (kLaw == config::ContactKind::HertzMindlin) {
+    const HertzNormal hn = hertz_normal(L, rstar, delta, sm);
+    if constexpr (kPredict)
+      fn = hertz_predicted<kClip>(L, hn, rstar, delta, vn, dvn, sm, dt);
+    else
+      fn = hn.spring + hn.eta * vn;
+    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
+    // Mindlin's no-slip stiffness kt = 8 G* a; the damping ratio of EDEM/LIGGGHTS,
+    // eta_t / eta_n = sqrt(kt / S_n) with S_n = 2 E* a: eta_n = alpha sm sqrt(2/3 S_n), so
+    // eta_t = alpha sm sqrt(2/3 kt)
+    const double kt = L.g8 * hn.a;
+    ft = tangential(kt, 1.0 / kt, L.mu, n, vt, L.alpha * sm * std::sqrt(2.0 / 3.0 * kt),
+                    std::abs(fn), dt, shear, out.sliding);
+  } else {
+    if constexpr (kPredict)
+      fn = predicted_normal<kClip>(L, delta, vn, dvn, sm, dt);
+    else
+      fn = L.kn * delta + L.cn * sm * vn;
+    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
+    ft = tangential(L.kt, L.inv_kt, L.mu, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
+  }
+  out.f = -fn * n + ft;
+  out.nxft = n.cross(ft);
+  out.overlap = delta;
+  if constexpr (kRoll) out.mr = rolling_torque(L.mu_r, rstar, std::abs(fn), wrel, n, istar, dt);
+}
+
+/// The output of a separation correction: the normal force fn (along -n on the first body) alone.
+template <bool kRoll>
+[[gnu::always_inline]] inline void separated(double fn, const Vec3& n, double overlap,
+                                             ContactOut& out) {
+  out.f = -fn * n;
+  out.nxft.setZero();
+  if constexpr (kRoll) out.mr.setZero();
+  out.overlap = overlap;
+  out.sliding = false;
+}
+
 /// Pair contact, n from i to j. `clip`: clip an attractive normal force to zero. `kPredict`:
 /// the predicted dashpot (predicted_normal(), separation_force()) with the half kicks dvi, dvj;
 /// otherwise the dashpot sees the half-step velocity (dvi, dvj unused).
@@ -231,13 +280,9 @@ pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi,
         if (r02 < rs * rs) { // apart now, touching at the step's start: separated in this step
           const double r = std::sqrt(r2);
           const Vec3 n = d * (1.0 / r);
-          const double fn = separation_force<kLaw>(L, ri * rj / rs, rs - std::sqrt(r02), rs - r,
-                                                   vr.dot(n), (dvi - dvj).dot(n), sm);
-          out.f = -fn * n;
-          out.nxft.setZero();
-          if constexpr (kRoll) out.mr.setZero();
-          out.overlap = rs - r;
-          out.sliding = false;
+          separated<kRoll>(separation_force<kLaw>(L, ri * rj / rs, rs - std::sqrt(r02), rs - r,
+                                                  vr.dot(n), (dvi - dvj).dot(n), sm),
+                           n, rs - r, out);
           return true;
         }
       }
@@ -249,35 +294,11 @@ pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi,
   const Vec3 vr = vi - vj;
   const double vn = vr.dot(n);
   const Vec3 vt = vr - vn * n + (ri * wi + rj * wj).cross(n);
-  double fn; // magnitude along -n on i (physics.md §4.2)
-  Vec3 ft;
   [[maybe_unused]] double rstar = 0;
   if constexpr (kHertz || kRoll) rstar = ri * rj / (ri + rj);
-  if constexpr (kHertz) {
-    const HertzNormal hn = hertz_normal(L, rstar, delta, sm);
-    if constexpr (kPredict)
-      fn = hertz_predicted<kClip>(L, hn, rstar, delta, vn, (dvi - dvj).dot(n), sm, dt);
-    else
-      fn = hn.spring + hn.eta * vn;
-    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
-    // Mindlin's no-slip stiffness kt = 8 G* a; the damping ratio of EDEM/LIGGGHTS,
-    // eta_t / eta_n = sqrt(kt / S_n) with S_n = 2 E* a: eta_n = alpha sm sqrt(2/3 S_n), so
-    // eta_t = alpha sm sqrt(2/3 kt)
-    const double kt = L.g8 * hn.a;
-    ft = tangential(kt, 1.0 / kt, L.mu, n, vt, L.alpha * sm * std::sqrt(2.0 / 3.0 * kt),
-                    std::abs(fn), dt, shear, out.sliding);
-  } else {
-    if constexpr (kPredict)
-      fn = predicted_normal<kClip>(L, delta, vn, (dvi - dvj).dot(n), sm, dt);
-    else
-      fn = L.kn * delta + L.cn * sm * vn;
-    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
-    ft = tangential(L.kt, L.inv_kt, L.mu, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
-  }
-  out.f = -fn * n + ft;
-  out.nxft = n.cross(ft);
-  out.overlap = delta;
-  if constexpr (kRoll) out.mr = rolling_torque(L.mu_r, rstar, std::abs(fn), wi - wj, n, istar, dt);
+  touching_contact<kClip, kPredict, kLaw, kRoll>(L, n, delta, vn,
+                                                 kPredict ? (dvi - dvj).dot(n) : 0.0, vt, wi - wj,
+                                                 rstar, sm, istar, dt, shear, out);
   return true;
 }
 
@@ -291,19 +312,14 @@ template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::
                                                 const Vec3& v, const Vec3& dv, const Vec3& w,
                                                 double r, double sm, double dt, Vec3& shear,
                                                 ContactOut& out, double inertia = 0) {
-  constexpr bool kHertz = kLaw == config::ContactKind::HertzMindlin;
   const double delta = r - gap;
   if (delta <= 0) {
     shear.setZero();
     if constexpr (kPredict && !kClip) {
       const double vn = v.dot(n), delta0 = delta - dt * vn;
       if (delta0 > 0) { // separated in this step
-        const double fn = separation_force<kLaw>(L, r, delta0, delta, vn, dv.dot(n), sm);
-        out.f = -fn * n;
-        out.nxft.setZero();
-        if constexpr (kRoll) out.mr.setZero();
-        out.overlap = delta;
-        out.sliding = false;
+        separated<kRoll>(separation_force<kLaw>(L, r, delta0, delta, vn, dv.dot(n), sm), n, delta,
+                         out);
         return true;
       }
     }
@@ -311,30 +327,8 @@ template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::
   }
   const double vn = v.dot(n);
   const Vec3 vt = v - vn * n + r * w.cross(n);
-  double fn;
-  Vec3 ft;
-  if constexpr (kHertz) {
-    const HertzNormal hn = hertz_normal(L, r, delta, sm);
-    if constexpr (kPredict)
-      fn = hertz_predicted<kClip>(L, hn, r, delta, vn, dv.dot(n), sm, dt);
-    else
-      fn = hn.spring + hn.eta * vn;
-    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
-    const double kt = L.g8 * hn.a;
-    ft = tangential(kt, 1.0 / kt, L.mu, n, vt, L.alpha * sm * std::sqrt(2.0 / 3.0 * kt),
-                    std::abs(fn), dt, shear, out.sliding);
-  } else {
-    if constexpr (kPredict)
-      fn = predicted_normal<kClip>(L, delta, vn, dv.dot(n), sm, dt);
-    else
-      fn = L.kn * delta + L.cn * sm * vn;
-    if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
-    ft = tangential(L.kt, L.inv_kt, L.mu, n, vt, L.ct * sm, std::abs(fn), dt, shear, out.sliding);
-  }
-  out.f = -fn * n + ft;
-  out.nxft = n.cross(ft);
-  out.overlap = delta;
-  if constexpr (kRoll) out.mr = rolling_torque(L.mu_r, r, std::abs(fn), w, n, inertia, dt);
+  touching_contact<kClip, kPredict, kLaw, kRoll>(L, n, delta, vn, kPredict ? dv.dot(n) : 0.0, vt, w,
+                                                 r, sm, inertia, dt, shear, out);
   return true;
 }
 
