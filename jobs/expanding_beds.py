@@ -12,7 +12,15 @@ core_voidage) it reports:
 
 usage: jobs/expanding_beds.py [--exe build/px-hpc] [--out DIR] [--np 1]
            [--laws di-felice beetstra] [--ar 1e2 1e4 1e6] [--sides periodic walled]
-           [--end-time 2.4] [--set key=value ...]
+           [--end-time T] [--wall-hindrance] [--set key=value ...]
+
+--wall-hindrance runs the walled beds with coupling.wall_hindrance = "richardson-zaki"; their
+eps_law is then the law's equilibrium with its drag times the factor f = F(u_t) / F(u_i), u_i =
+u_t 10^(-d/D), computed here independently of px-hpc.
+
+The run lasts max(2.4 s, H0 / U) unless --end-time is given: the bed settles from its loose
+lattice (H0 = 0.065 m) by kinematic waves that travel at about U, so the viscous beds (Ar = 1e2,
+U = 5-8 mm/s) need ~8 s; their 2.4 s runs were still 0.015 denser than the settled bed.
 """
 import argparse
 import math
@@ -26,6 +34,21 @@ import validate as V  # noqa: E402
 CASE = os.path.join(HERE, "..", "cases", "verification", "homogeneous-bed.toml")
 D, RHO_P, RHO_F = 2.5e-3, 1300.0, 1000.0  # as the case file
 LX = LY = 0.0225
+H0 = 0.065  # height of the loose lattice the bed starts from [m]
+
+
+def wall_factor(law, mu):
+    """Richardson & Zaki's wall term as a drag factor: F(u_t) / F(u_i) at eps = 1, u_i = u_t
+    10^(-d/D), D the hydraulic diameter of the walled LX x LY column."""
+    ut = V.terminal_velocity(law, D, RHO_P, RHO_F, mu)
+    ui = ut * 10 ** (-D / (2 * LX * LY / (LX + LY)))
+    return V.LAWS[law](1.0, ut, D, RHO_F, mu) * ut / (V.LAWS[law](1.0, ui, D, RHO_F, mu) * ui)
+
+
+def hindered_voidage(law, U, mu, f):
+    """The homogeneous bed's eps at U with the law's drag times f (f = 1: the law's own)."""
+    w = (RHO_P - RHO_F) * math.pi / 6 * D ** 3 * V.G
+    return V.bisect(lambda e: e * w - f * V.LAWS[law](e, U / e, D, RHO_F, mu) * U / e, 0.3, 1.0)
 
 
 def main():
@@ -37,8 +60,11 @@ def main():
     ap.add_argument("--laws", nargs="+", default=["di-felice", "beetstra"])
     ap.add_argument("--ar", nargs="+", type=float, default=[1e2, 1e4, 1e6])
     ap.add_argument("--sides", nargs="+", default=["periodic", "walled"])
-    ap.add_argument("--end-time", type=float, default=2.4)
+    ap.add_argument("--end-time", type=float, default=None,
+                    help="run length [s] (default max(2.4, H0 / U))")
     ap.add_argument("--eps", type=float, default=0.70, help="the law's voidage at the inlet U")
+    ap.add_argument("--wall-hindrance", action="store_true",
+                    help='walled beds with coupling.wall_hindrance = "richardson-zaki"')
     ap.add_argument("--set", action="append", default=[])
     a = ap.parse_args()
     print("| law | Ar | sides | U [m/s] | eps | eps - eps_law | n | eps - eps_RZ | wall [s] |")
@@ -48,20 +74,25 @@ def main():
             mu = math.sqrt(D ** 3 * RHO_F * (RHO_P - RHO_F) * V.G / ar)
             # homogeneous equilibrium at eps: slip = the law's terminal slip at eps, U = eps slip
             U = a.eps * V.terminal_velocity(law, D, RHO_P, RHO_F, mu, a.eps)
+            end = a.end_time if a.end_time else max(2.4, H0 / U)
             for sides in a.sides:
                 walled = sides == "walled"
                 out = os.path.join(a.out, f"{law}-Ar{ar:.0e}-{sides}")
                 # the viscous beds relax slowly: dt stays the case's (contacts set it)
                 sets = [f"fluid.viscosity={mu!r}", f"fluid.inlet.velocity={U!r}",
-                        f'coupling.drag="{law}"', f"run.end_time={a.end_time!r}",
+                        f'coupling.drag="{law}"', f"run.end_time={end!r}",
                         f"domain.periodic=[{str(not walled).lower()}, {str(not walled).lower()}]"]
+                f = 1.0
+                if walled and a.wall_hindrance:
+                    sets.append('coupling.wall_hindrance="richardson-zaki"')
+                    f = wall_factor(law, mu)
                 info = V.run_case(a.exe, CASE, a.np, out, sets + a.set, a.mpiexec)
                 dg = V.read_csv(os.path.join(out, "diagnostics.csv"))
-                dtail = [r for r in dg if r["time_s"] >= 0.5 * a.end_time]
+                dtail = [r for r in dg if r["time_s"] >= 0.5 * end]
                 height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
                 vl = V.read_csv(os.path.join(out, "voidage_layers.csv"))
-                eps, _ = V.core_voidage(vl, height, 0.5 * a.end_time, a.end_time)
-                e_law = V.homogeneous_voidage(law, U, D, RHO_P, RHO_F, mu)
+                eps, _ = V.core_voidage(vl, height, 0.5 * end, end)
+                e_law = hindered_voidage(law, U, mu, f)
                 ut = V.standard_terminal_velocity(D, RHO_P, RHO_F, mu)
                 if walled:
                     e_rz, n, _, _ = V.richardson_zaki(U, ut, D, RHO_F, mu, LX, LY)

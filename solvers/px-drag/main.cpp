@@ -14,21 +14,6 @@
 
 namespace {
 constexpr double kPi = std::numbers::pi;
-
-/// Slip s with beta(s) s = w (the terminal slip at this voidage), by bisection; beta(s) s grows
-/// with s for every law. Returns -1 if w is not reached below 1e3 m/s.
-double terminal_slip(px::config::DragLaw law, px::coupling::DragPoint p, double w) {
-  double lo = 0.0, hi = 1e3;
-  p.slip = hi;
-  if (px::coupling::beta(law, p) * hi < w) return -1;
-  for (int it = 0; it < 200; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    if (mid <= lo || mid >= hi) break;
-    p.slip = mid;
-    (px::coupling::beta(law, p) * mid < w ? lo : hi) = mid;
-  }
-  return 0.5 * (lo + hi);
-}
 } // namespace
 
 int main(int argc, char** argv) {
@@ -81,7 +66,7 @@ int main(int argc, char** argv) {
     const double b = px::coupling::beta(l, p);
     std::string term;
     if (rho_p > 0 && w > 0) {
-      const double s = terminal_slip(l, p, w);
+      const double s = px::coupling::terminal_slip(l, p, w);
       term = s < 0 ? fmt::format(" {:>18}", "> 1e3") : fmt::format(" {:>18.6g}", s);
     }
     fmt::print("{:>17} {:>14.6g} {:>14.6g} {:>12.6g}{}\n", name, b, b * slip, b / stokes, term);

@@ -25,6 +25,12 @@
 
 namespace {
 
+/// The wall hindrance factor of each particle type (coupling.wall_hindrance), one line each.
+void log_wall_hindrance(px::Log& log, const px::config::Case& c) {
+  const std::string s = px::coupling::WallHindrance(c).describe(c);
+  log.info(std::string_view(s).substr(0, s.size() - 1));
+}
+
 int run_case(const std::string& file, const std::vector<std::string>& sets,
              const std::string& outdir, const std::string& restart, bool check_only) {
   MPI_Comm comm = PETSC_COMM_WORLD;
@@ -67,6 +73,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       }
       if (c.coupling.enabled) // the voidage mesh: ratio against the blocks, ghost width
         px::coupling::VoidageMesh mesh(dec, c.coupling, c.largest_diameter(), c.skin);
+      if (c.coupling.wall_hindrance) log_wall_hindrance(log, c);
       if (!restart.empty()) { // the restart file against this case (integrity, identity, step)
         const auto r = px::io::open_restart(comm, c, restart);
         log.infof("restart    {}: step {}, t = {:.9g} s, written by {} rank(s)", r->path(),
@@ -91,6 +98,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
                   c.run.dt, d.t_contact / c.run.dt, d.t_contact, d.t_contact_setter,
                   2 * d.min_steps_per_contact, px::config::name(c.run.integrator));
     }
+    if (c.coupling.wall_hindrance) log_wall_hindrance(log, c);
     px::run::Driver driver(comm, c);
     driver.start(restart);
     const auto r = driver.run();

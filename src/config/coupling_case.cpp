@@ -12,6 +12,12 @@ namespace {
 constexpr double kMinFilterCells = 1.0;
 } // namespace
 
+double hydraulic_diameter(const Domain& d) {
+  const double lx = d.size[0], ly = d.size[1];
+  const double perimeter = (d.periodic[0] ? 0.0 : 2 * ly) + (d.periodic[1] ? 0.0 : 2 * lx);
+  return perimeter > 0 ? 4 * lx * ly / perimeter : 0.0;
+}
+
 void read_coupling(Table& top, Case& c) {
   Coupling& k = c.coupling;
   k.enabled = c.fluid.enabled && c.ntypes() > 0;
@@ -63,6 +69,11 @@ void read_coupling(Table& top, Case& c) {
   }
   k.self_slip_correction = t.boolean("self_slip_correction", k.filter_width > 0);
   k.cell_sampling = t.choice("sampling", "trilinear", {"trilinear", "cell"}) == "cell";
+  k.wall_hindrance =
+      t.choice("wall_hindrance", "none", {"none", "richardson-zaki"}) == "richardson-zaki";
+  if (k.wall_hindrance && hydraulic_diameter(c.domain) == 0)
+    t.fail("wall_hindrance", "= \"richardson-zaki\" needs walls: the column is periodic in x "
+                             "and y (set domain.periodic to false on an axis, or use \"none\")");
   if (k.self_slip_correction && k.filter_width == 0)
     t.fail("self_slip_correction", "= true needs a filter_width: the correction is the "
                                    "disturbance of a Gaussian-filtered source");
@@ -91,7 +102,7 @@ std::string describe_coupling(const Case& c) {
       "[coupling] drag = {} (voidage clamped to >= {}), model A: -V grad P + drag on particles\n"
       "           voidage {} method on cells of {} x {} x {} fluid cells, floor {}, abort below "
       "{}\n"
-      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps; mode = {}\n{}{}",
+      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps; mode = {}\n{}{}{}",
       name(k.drag.law), k.drag.min_voidage, name(k.voidage_method), k.voidage_ratio[0],
       k.voidage_ratio[1], k.voidage_ratio[2], k.voidage_floor, k.voidage_abort, k.dtratio,
       k.dtratio * c.run.dt, c.run.steps / k.dtratio,
@@ -107,6 +118,11 @@ std::string describe_coupling(const Case& c) {
                         k.filter_width,
                         k.self_slip_correction ? "corrected (drag on the undisturbed slip)"
                                                : "not corrected")
+          : std::string(),
+      k.wall_hindrance
+          ? fmt::format("           wall hindrance (Richardson-Zaki): column hydraulic diameter "
+                        "{:.4g} m, the drag of each type x its factor (--check prints them)\n",
+                        hydraulic_diameter(c.domain))
           : std::string());
 }
 

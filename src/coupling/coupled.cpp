@@ -109,6 +109,7 @@ void CoupledSolver::make_fluid() {
     self_s_ = std::sqrt(sigma * sigma + 5.0 / 12.0 * h2);
     if (c_.coupling.self_slip_correction) mobility_ = std::make_unique<SelfMobility>();
   }
+  if (c_.coupling.wall_hindrance) walls_ = std::make_unique<WallHindrance>(c_);
   for (int k = 0; k < 3; ++k)
     gv_[k] = global_of(voidage_->dm()), gv_loc_[k] = local_of(voidage_->dm());
 }
@@ -177,7 +178,8 @@ double CoupledSolver::own_solid_fraction(const Vec3& x, double d) const {
 }
 
 template <class Law>
-double CoupledSolver::corrected_beta(double eps_seen, double w, const Vec3& x, double d) const {
+double CoupledSolver::corrected_beta(double eps_seen, double w, const Vec3& x, double d,
+                                     double factor) const {
   // The largest share of the sampled slip the model may take as self-induced: M beta stays far
   // below it wherever the model holds (dilute: a few percent; dense: Brinkman-screened).
   constexpr double kMaxSelf = 0.5;
@@ -190,13 +192,13 @@ double CoupledSolver::corrected_beta(double eps_seen, double w, const Vec3& x, d
   const double c0 = 1.0 / (4 * std::numbers::pi * std::numbers::pi * mu * s);
   // fixed point: M and beta depend on the undisturbed slip; M beta changes little with it, so
   // two or three rounds reach 1e-3 of M beta (of the drag: 1e-3 M beta, ~5e-5)
-  double slip = w, beta = Law::beta({eps, slip, d, rho, mu}), mb = 0;
+  double slip = w, beta = factor * Law::beta({eps, slip, d, rho, mu}), mb = 0;
   for (int it = 0; it < 8; ++it) {
     const double bn = phi_bg * beta / vp * s * s / mu;
     const double next = std::min(kMaxSelf, (*mobility_)(rho * slip * s / mu, bn) * c0 * beta);
     const bool done = std::abs(next - mb) <= 1e-3 * next + 1e-12;
     mb = next, slip = w / (1 - mb);
-    beta = Law::beta({eps, slip, d, rho, mu});
+    beta = factor * Law::beta({eps, slip, d, rho, mu});
     if (done) break;
   }
   return beta / (1 - mb);
@@ -316,8 +318,11 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
       const double eps = std::clamp(e_seen, lo, 1.0);
       const Vec3 u = cell ? Vec3(S.velocity(x) / eps) : S.velocity(x);
       const double w = (u - v_slip[i]).norm();
-      const double beta =
-          mobility_ ? corrected_beta<Law>(e_seen, w, x, d) : Law::beta({eps, w, d, rho, mu});
+      // the wall hindrance multiplies the law, inside the self-slip correction: the particle's
+      // own disturbance is that of its whole drag
+      const double f = walls_ ? walls_->factor(p.type[i], d) : 1.0;
+      const double beta = mobility_ ? corrected_beta<Law>(e_seen, w, x, d, f)
+                                    : f * Law::beta({eps, w, d, rho, mu});
       k[i] = beta * p.inv_mass[i];
       ku[i] = k[i] * u;
       fp[i] = pressure_gradient_force(d, grad_p_[i] + G);

@@ -65,6 +65,7 @@ void PairContacts::run(ForceContext& ctx) {
   std::size_t worst_k = 0;
   std::int64_t cross = 0, cross_slide = 0, slide = 0;
   ContactOut out;
+  DashpotMemo memo;
   // Pairs are sorted by their first particle: accumulate its force and torque in registers
   // over the run of pairs that share it (same sums in the same order on every rank count).
   for (std::size_t k = 0; k < np;) {
@@ -80,7 +81,7 @@ void PairContacts::run(ForceContext& ctx) {
       if constexpr (kRoll) istar = 1.0 / (P.inv_inertia[i] + P.inv_inertia[j]);
       if (!pair_contact<kClip, kPredict, kLaw, kRoll>(
               L, xi, P.x[j], vi, P.v[j], dvi, DV[kPredict ? j : 0], wi, P.w[j], ri, rj,
-              pairs.sqrt_meff[k], dt, band, pairs.shear[k], out, istar))
+              pairs.sqrt_meff[k], dt, band, pairs.shear[k], out, istar, &memo))
         continue;
       fi += out.f;
       ti += ri * out.nxft;
@@ -150,6 +151,7 @@ void WallContacts::run(ForceContext& ctx) {
   const Vec3 zero = Vec3::Zero();
   const Vec3* DV = kPredict ? P.dv_pred.data() : &zero;
   ContactOut out;
+  DashpotMemo memo;
   for (std::size_t k = 0; k < walls.size(); ++k) {
     const std::uint32_t i = walls.i[k];
     const int w = walls.wall[k], ax = w / 2;
@@ -159,7 +161,7 @@ void WallContacts::run(ForceContext& ctx) {
     n[ax] = hi ? 1.0 : -1.0;
     if (!wall_contact<kClip, kPredict, kLaw, kRoll>(
             laws_.wall[P.type[i]], n, gap, P.v[i], DV[kPredict ? i : 0], P.w[i], P.radius[i],
-            walls.sqrt_m[k], dt, walls.shear[k], out, kRoll ? 1.0 / P.inv_inertia[i] : 0.0))
+            walls.sqrt_m[k], dt, walls.shear[k], out, kRoll ? 1.0 / P.inv_inertia[i] : 0.0, &memo))
       continue;
     P.f[i] += out.f;
     P.t[i] += P.radius[i] * out.nxft;

@@ -19,6 +19,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <numbers>
+#include <tuple>
 
 // The solver object writes no files; the cases name a folder anyway (output.directory).
 #define PX_TEST_OUTPUT "/tmp/px-coupled-tests"
@@ -192,6 +193,40 @@ TEST(Coupled, OneWaySettlingReachesTheLawsTerminalSpeed) {
            x, s1.v[2], -vt, std::abs(-s1.v[2] - vt) / vt, umax);
     EXPECT_NEAR(-s1.v[2], vt, 1e-4 * vt) << x;
     EXPECT_LT(umax, 1e-8);
+  }
+}
+
+// coupling.wall_hindrance = "richardson-zaki" (issue 16, item 3): in a walled column of
+// hydraulic diameter D a single sphere must settle at Richardson & Zaki's (1954)
+// u_i = u_t 10^(-d/D), u_t the law's terminal speed (this file's own bisection). One-way, so the
+// fluid stays at rest and the speed is the law's exactly (3.9e-7 above): tolerance 1e-4 as
+// there. The same sphere as above (Re_t ~ 300, Schiller-Naumann, between the Stokes and Newton
+// limits of the factor, 10^(d/D) and 10^(2d/D)), and Di Felice at Re_t ~ 1 in a 50x more viscous
+// fluid; d/D = 0.05 in the 0.05 m square column.
+TEST(Coupled, WallHindranceGivesRichardsonZakisWallTerm) {
+  const double d = 2.5e-3, rho_p = 1300.0, rho_f = 1000.0, g = 9.81, D = 0.05;
+  const double ui_over_ut = std::pow(10.0, -d / D);
+  for (const auto& [law, name, mu] :
+       {std::tuple{px::config::DragLaw::SchillerNaumann, "schiller-naumann", 1e-3},
+        std::tuple{px::config::DragLaw::DiFelice, "di-felice", 5e-2}}) {
+    const double ui = ui_over_ut * terminal(law, d, rho_p, rho_f, mu, 1.0, g);
+    const std::string fluid =
+        fmt::format("[fluid]\ndensity = 1000.0\nviscosity = {}\n[fluid.boundary]\nbottom = "
+                    "\"no-slip\"\noutlet_pressure = 1.0e5\n",
+                    mu);
+    std::string text =
+        single_sphere(rho_p, 0.0311, 0.0137, 0.09, fluid,
+                      fmt::format("[coupling]\nmode = \"one-way\"\ndrag = \"{}\"\n"
+                                  "dtratio = 10\nwall_hindrance = \"richardson-zaki\"\n",
+                                  name));
+    text.replace(text.find("steps = 1000"), 12, "steps = 5000");
+    const auto c = px::config::load_case_text(text, "wall-hindrance.toml");
+    Loop loop(c);
+    loop.run(5000);
+    const auto s1 = state_of(loop.cs().engine(), 0, MPI_COMM_WORLD);
+    PRINT0("  wall hindrance, %s: v_z = %.6f m/s, RZ u_i = %.6f m/s (error %.2e)\n", name, s1.v[2],
+           -ui, std::abs(-s1.v[2] - ui) / ui);
+    EXPECT_NEAR(-s1.v[2], ui, 1e-4 * ui) << name;
   }
 }
 

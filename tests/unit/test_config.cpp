@@ -398,3 +398,31 @@ TEST(Config, FilterWidthKeys) {
   EXPECT_NE(bad.find("coupling.sampling"), std::string::npos) << bad;
   EXPECT_NE(bad.find("trilinear"), std::string::npos) << bad;
 }
+
+// coupling.wall_hindrance (issue 16, item 3) and the hydraulic diameter it uses: 4 A / P over the
+// walled sides of the cross-section.
+TEST(Config, WallHindranceKeyAndHydraulicDiameter) {
+  const char* sphere = "cases/verification/settling-sphere.toml"; // walled 0.0625 m x 0.0625 m
+  EXPECT_FALSE(pxtest::load_file(sphere, {}).coupling.wall_hindrance);
+  const auto on = pxtest::load_file(sphere, {"coupling.wall_hindrance=\"richardson-zaki\""});
+  EXPECT_TRUE(on.coupling.wall_hindrance);
+  EXPECT_NE(px::config::describe(on).find("hydraulic diameter 0.0625 m"), std::string::npos);
+  px::config::Domain d;
+  d.size = {0.02, 0.06, 0.1};
+  EXPECT_NEAR(px::config::hydraulic_diameter(d), 2 * 0.02 * 0.06 / 0.08, 1e-15); // a rectangle
+  d.periodic = {false, true, false};
+  EXPECT_NEAR(px::config::hydraulic_diameter(d), 0.04, 1e-15); // walls on x only: a slit, 2 Lx
+  d.periodic = {true, false, false};
+  EXPECT_NEAR(px::config::hydraulic_diameter(d), 0.12, 1e-15);
+  d.periodic = {true, true, false};
+  EXPECT_EQ(px::config::hydraulic_diameter(d), 0.0);
+  try {
+    pxtest::load_file(
+        sphere, {"coupling.wall_hindrance=\"richardson-zaki\"", "domain.periodic=[true, true]"});
+    ADD_FAILURE() << "a periodic column with wall_hindrance was accepted";
+  } catch (const px::InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("coupling.wall_hindrance"), std::string::npos) << m;
+    EXPECT_NE(m.find("periodic"), std::string::npos) << m;
+  }
+}

@@ -51,6 +51,31 @@ TEST(Kernels, PredictedDashpotKeepsARestingContact) {
   EXPECT_NEAR(dem::predicted_normal<false>(L, delta, vn, 0.0, sm, 1e-10), half, 1e-6 * half);
 }
 
+// The ongoing contact's closed form kn delta + A vn + B dvn (DashpotMemo) must solve the
+// implicit dashpot equation fn = kn delta + cn sm (vn + dvn + h (fn0 - fn) / m*) that defines it,
+// with one memo shared by calls that alternate sizes and laws (a polydisperse bed of two types):
+// a stale memo would use another pair's A and B. Tolerance 1e-12 relative: the two forms differ
+// by a few roundings of terms of the size of fn.
+TEST(Kernels, PredictedDashpotClosedFormSolvesItsImplicitEquation) {
+  const dem::LawCoeffs La = law(1000.0, 0.5, 0.3), Lb = law(250.0, 0.9, 0.3);
+  dem::DashpotMemo memo;
+  const double dt = 2e-6, h = 0.5 * dt;
+  int n = 0;
+  for (int rep = 0; rep < 3; ++rep)
+    for (const dem::LawCoeffs* L : {&La, &Lb})
+      for (double sm : {std::sqrt(0.5e-6), std::sqrt(2.0e-6), std::sqrt(0.5e-6)})
+        for (double vn : {-0.02, 0.0, 0.01, 0.3})
+          for (double dvn : {-1e-3, 0.0, 2e-4}) {
+            const double delta = 2e-5; // delta - dt vn > 0: ongoing for every vn here
+            const double fn = dem::predicted_normal<false>(*L, delta, vn, dvn, sm, dt, memo);
+            const double fn0 = L->kn * (delta - dt * vn) + L->cn * sm * (vn - dvn);
+            const double rhs = L->kn * delta + L->cn * sm * (vn + dvn + h * (fn0 - fn) / (sm * sm));
+            EXPECT_NEAR(fn, rhs, 1e-12 * std::abs(rhs)) << sm << " " << vn << " " << dvn;
+            ++n;
+          }
+  EXPECT_EQ(n, 216);
+}
+
 TEST(Kernels, ApartClearsHistory) {
   const auto L = law(1000.0, 0.9, 0.3);
   Vec3 shear(1e-6, 0, 0);

@@ -12,6 +12,7 @@
 ///                                         the exchange fields (coupling/filter.hpp)
 ///   self_slip_correction = true with a filter: drag on the undisturbed slip (self_slip.hpp)
 ///   sampling         = "trilinear" | "cell" ("trilinear") what the drag law sees (below)
+///   wall_hindrance   = "none" | "richardson-zaki" ("none") drag factor of the column's walls
 #include "px/config/drag.hpp"
 
 #include <array>
@@ -59,7 +60,19 @@ struct Coupling {
   /// voidage jump), interpolated trilinearly, divided by that voidage: a particle in a bed
   /// cell sees that cell's eps and U / eps up to the bed's edge.
   bool cell_sampling = false;
+  /// `wall_hindrance = "richardson-zaki"`: the drag of each particle type is multiplied by the
+  /// factor that slows its single-particle settling from the law's u_t to Richardson & Zaki's
+  /// u_i = u_t 10^(-d / D) in a column of hydraulic diameter D (coupling::wall_hindrance_factor;
+  /// hydraulic_diameter() below). The unresolved drag laws know no walls; the column's no-slip
+  /// walls act only on the fluid cells. Needs walls on x or y.
+  bool wall_hindrance = false;
 };
+
+struct Domain;
+/// Hydraulic diameter 4 A / P of the column's cross-section [0, Lx] x [0, Ly] over its walled
+/// sides [m] (2 Lx Ly / (Lx + Ly) with walls on x and y; 2 Lx with walls on x alone, a slit);
+/// 0 when x and y are both periodic.
+double hydraulic_diameter(const Domain& d);
 
 /// Throws InputError naming the key, its value and the allowed range (coupling.voidage_*).
 void validate(const Coupling& c);

@@ -16,6 +16,12 @@
 #include <cmath>
 #include <numbers>
 #include <span>
+#include <string>
+#include <vector>
+
+namespace px::config {
+struct Case;
+}
 
 namespace px::coupling {
 
@@ -227,6 +233,47 @@ template <class F> decltype(auto) with_drag_law(config::DragLaw law, F&& f) {
 inline double beta(config::DragLaw law, const DragPoint& p) {
   return with_drag_law(law, [&](auto L) { return decltype(L)::beta(p); });
 }
+
+/// The terminal slip at the voidage of `p`: the slip s with beta(s) s = w [N] (the drag carries
+/// the weight w), by bisection (beta(s) s grows with s for every law); p.slip is ignored.
+/// Returns 0 for w <= 0 and -1 if w is not reached below 1e3 m/s.
+double terminal_slip(config::DragLaw law, DragPoint p, double w);
+
+/// Richardson & Zaki's (1954) wall term as a drag factor (coupling.wall_hindrance): in a
+/// column of hydraulic diameter `column` [m] a particle of diameter d settles at
+/// u_i = u_t 10^(-d / column) instead of its terminal speed u_t (the law's at eps = 1 under the
+/// weight w [N]). The factor f = F(u_t) / F(u_i) of the law's drag at eps = 1 makes f beta give
+/// exactly u_i; applied to every voidage it shifts the bed's whole expansion curve by the same
+/// u_i / u_t, as the correlation does (n unchanged). f lies between 10^(d/D) (Stokes drag,
+/// F ~ u; also the limit for w <= 0) and 10^(2 d/D) (Newton, F ~ u^2).
+double wall_hindrance_factor(config::DragLaw law, double d, double rho_f, double mu_f, double w,
+                             double column);
+
+/// The wall hindrance factors of a case (coupling.wall_hindrance = "richardson-zaki"), per
+/// particle type and diameter: wall_hindrance_factor() under the case's initial gravity, in the
+/// column's hydraulic diameter (config::hydraulic_diameter), tabulated at 65 diameters over a
+/// size distribution's range and interpolated linearly (a monodisperse type has one value).
+class WallHindrance {
+public:
+  explicit WallHindrance(const config::Case& c);
+  double factor(int type, double d) const {
+    const Table& t = types_[std::size_t(type)];
+    if (t.f.size() == 1) return t.f[0];
+    const double s = std::clamp((d - t.d0) / t.step, 0.0, double(t.f.size() - 1) - 1e-9);
+    const auto i = std::size_t(s);
+    return t.f[i] + (s - double(i)) * (t.f[i + 1] - t.f[i]);
+  }
+  /// One line per type: its factor (range) and u_i / u_t, for the set-up log and --check.
+  std::string describe(const config::Case& c) const;
+
+private:
+  struct Table {
+    double d0 = 0, step = 1;
+    std::vector<double> f;
+  };
+  std::vector<Table> types_;
+  double column_ = 0;
+};
 
 /// Drag force on the particle [N]: F_D = beta (u - v); beta [kg/s], u, v [m/s].
 inline Vec3 drag_force(double beta, const Vec3& u, const Vec3& v) {

@@ -99,22 +99,50 @@ inline double wall_gap(int w, const Vec3& x, const Vec3& L) {
 ///    first order;
 ///  - the matching separation correction is separation_force() below.
 /// A static contact keeps fn = kn delta exactly (vn = dvn = 0).
+///
+/// An ongoing contact (delta0 > 0, fn0 unclipped) has the closed form
+/// fn = kn delta + A vn + B dvn, with (h = dt/2, c = cn, m* = sm^2)
+///   A = c (m* + c h sm - kn h dt) / (sm + c h),  B = c sm (sm - c h) / (sm + c h),
+/// which depend on the law and sm only: `memo` keeps them for the last (law, sm), so a bed of
+/// one size pays no division per contact (dt is fixed over one force evaluation).
+struct DashpotMemo {
+  const LawCoeffs* law = nullptr;
+  double sm = -1, a = 0, b = 0;
+  [[gnu::always_inline]] inline void use(const LawCoeffs& L, double sm_, double dt) {
+    if (&L == law && sm_ == sm) return;
+    const double h = 0.5 * dt, c = L.cn, q = 1.0 / (sm_ + c * h);
+    law = &L, sm = sm_;
+    a = c * (sm_ * sm_ + c * h * sm_ - L.kn * h * dt) * q;
+    b = c * sm_ * (sm_ - c * h) * q;
+  }
+};
 template <bool kClip>
 [[gnu::always_inline]] inline double predicted_normal(const LawCoeffs& L, double delta, double vn,
-                                                      double dvn, double sm, double dt) {
+                                                      double dvn, double sm, double dt,
+                                                      DashpotMemo& memo) {
   const double h = 0.5 * dt;
   const double delta0 = delta - dt * vn; // overlap at the start of the step
   const double ms = sm * sm;             // m*
   double s = 1.0, fn0 = 0.0;
   if (delta0 > 0) {
     fn0 = L.kn * delta0 + L.cn * sm * (vn - dvn);
-    if constexpr (kClip) fn0 = fn0 > 0 ? fn0 : 0.0;
+    if (!kClip || fn0 > 0) {
+      memo.use(L, sm, dt);
+      return L.kn * delta + memo.a * vn + memo.b * dvn;
+    }
+    fn0 = 0.0; // clipped: the start's force is 0
   } else if (vn > 0) {
     const double phi = delta / (dt * vn);
     s = 0.5 + (phi < 1.0 ? phi : 1.0);
   }
   // fn = kn delta + s cn sm (vn + dvn + h (fn0 - fn) / m*), solved for fn (one division)
   return (L.kn * delta * sm + s * L.cn * (ms * (vn + dvn) + h * fn0)) / (sm + s * L.cn * h);
+}
+template <bool kClip>
+inline double predicted_normal(const LawCoeffs& L, double delta, double vn, double dvn, double sm,
+                               double dt) {
+  DashpotMemo memo;
+  return predicted_normal<kClip>(L, delta, vn, dvn, sm, dt, memo);
 }
 
 /// Hertz normal force parts at overlap delta > 0 between bodies of effective radius `rstar` and
@@ -207,7 +235,7 @@ template <bool kClip, bool kPredict, config::ContactKind kLaw, bool kRoll>
 [[gnu::always_inline]] inline void
 touching_contact(const LawCoeffs& L, const Vec3& n, double delta, double vn, double dvn,
                  const Vec3& vt, const Vec3& wrel, double rstar, double sm, double istar, double dt,
-                 Vec3& shear, ContactOut& out) {
+                 Vec3& shear, ContactOut& out, DashpotMemo& memo) {
   double fn; // magnitude along -n on the first body (physics.md §4.2)
   Vec3 ft;
   if constexpr (kLaw == config::ContactKind::HertzMindlin) {
@@ -225,7 +253,7 @@ touching_contact(const LawCoeffs& L, const Vec3& n, double delta, double vn, dou
                     std::abs(fn), dt, shear, out.sliding);
   } else {
     if constexpr (kPredict)
-      fn = predicted_normal<kClip>(L, delta, vn, dvn, sm, dt);
+      fn = predicted_normal<kClip>(L, delta, vn, dvn, sm, dt, memo);
     else
       fn = L.kn * delta + L.cn * sm * vn;
     if constexpr (kClip) fn = fn > 0 ? fn : 0.0;
@@ -256,13 +284,15 @@ template <bool kRoll>
 /// `band` (kPredict): 2 dt max|v|, the separation test's shell beyond contact.
 /// Returns false when no force acts; a separation correction returns true with overlap <= 0.
 /// `kLaw`: the normal and tangential law; `kRoll`: add the rolling resistance torque out.mr
-/// (`istar` the pair's effective moment of inertia).
+/// (`istar` the pair's effective moment of inertia). `memo`: the predicted dashpot's
+/// coefficients kept over the calls of one force evaluation (DashpotMemo; none: this call's own).
 template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::ContactKind::Linear,
           bool kRoll = false>
 [[gnu::always_inline]] inline bool
 pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi, const Vec3& vj,
              const Vec3& dvi, const Vec3& dvj, const Vec3& wi, const Vec3& wj, double ri, double rj,
-             double sm, double dt, double band, Vec3& shear, ContactOut& out, double istar = 0) {
+             double sm, double dt, double band, Vec3& shear, ContactOut& out, double istar = 0,
+             DashpotMemo* memo = nullptr) {
   constexpr bool kHertz = kLaw == config::ContactKind::HertzMindlin;
   const Vec3 d = xj - xi;
   const double r2 = d.squaredNorm();
@@ -296,22 +326,23 @@ pair_contact(const LawCoeffs& L, const Vec3& xi, const Vec3& xj, const Vec3& vi,
   const Vec3 vt = vr - vn * n + (ri * wi + rj * wj).cross(n);
   [[maybe_unused]] double rstar = 0;
   if constexpr (kHertz || kRoll) rstar = ri * rj / (ri + rj);
-  touching_contact<kClip, kPredict, kLaw, kRoll>(L, n, delta, vn,
-                                                 kPredict ? (dvi - dvj).dot(n) : 0.0, vt, wi - wj,
-                                                 rstar, sm, istar, dt, shear, out);
+  DashpotMemo own;
+  touching_contact<kClip, kPredict, kLaw, kRoll>(
+      L, n, delta, vn, kPredict ? (dvi - dvj).dot(n) : 0.0, vt, wi - wj, rstar, sm, istar, dt,
+      shear, out, memo ? *memo : own);
   return true;
 }
 
 /// Wall contact for a plane normal to `axis`; `n` is the unit normal from the centre towards the
 /// wall and `gap` the centre-wall distance. The wall has infinite mass (m* = m, `sm` = sqrt m).
 /// `kPredict`, `kLaw` and `kRoll` as for pair_contact, with the particle's half kick dv and its
-/// moment of inertia `inertia`; R* = r.
+/// moment of inertia `inertia`; R* = r; `memo` as for pair_contact.
 template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::ContactKind::Linear,
           bool kRoll = false>
-[[gnu::always_inline]] inline bool wall_contact(const LawCoeffs& L, const Vec3& n, double gap,
-                                                const Vec3& v, const Vec3& dv, const Vec3& w,
-                                                double r, double sm, double dt, Vec3& shear,
-                                                ContactOut& out, double inertia = 0) {
+[[gnu::always_inline]] inline bool
+wall_contact(const LawCoeffs& L, const Vec3& n, double gap, const Vec3& v, const Vec3& dv,
+             const Vec3& w, double r, double sm, double dt, Vec3& shear, ContactOut& out,
+             double inertia = 0, DashpotMemo* memo = nullptr) {
   const double delta = r - gap;
   if (delta <= 0) {
     shear.setZero();
@@ -327,8 +358,10 @@ template <bool kClip, bool kPredict = false, config::ContactKind kLaw = config::
   }
   const double vn = v.dot(n);
   const Vec3 vt = v - vn * n + r * w.cross(n);
+  DashpotMemo own;
   touching_contact<kClip, kPredict, kLaw, kRoll>(L, n, delta, vn, kPredict ? dv.dot(n) : 0.0, vt, w,
-                                                 r, sm, inertia, dt, shear, out);
+                                                 r, sm, inertia, dt, shear, out,
+                                                 memo ? *memo : own);
   return true;
 }
 
