@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <fmt/format.h>
 #include <numbers>
 #include <optional>
@@ -797,6 +798,21 @@ PressureBenchmark Solver::benchmark_pressure(double dt, int repeats) {
   return r;
 }
 
+double Solver::mass_round_off() const {
+  // A face's velocity moves by d (p_lo - p_hi) per pressure difference; one ulp of each side's
+  // pressure, 2 eps max|p|, is the least change p can take, so each face's mass flow is known
+  // to rho A d 2 eps max|p| and each cell's balance (two sides per face) to twice that.
+  PetscReal pmax = 0;
+  PX_CHECK_PETSC(VecNorm(p_, NORM_INFINITY, &pmax));
+  double sum = 0;
+  for (int c = 0; c < 3; ++c) {
+    PetscReal dn = 0;
+    PX_CHECK_PETSC(VecNorm(d_[c], NORM_1, &dn));
+    sum += grid_.area(c) * double(dn);
+  }
+  return 4 * std::numeric_limits<double>::epsilon() * double(pmax) * f_.density * sum;
+}
+
 StepReport Solver::step(double dt) {
   const auto& s = f_.simple;
   StepReport rep;
@@ -821,6 +837,7 @@ StepReport Solver::step(double dt) {
     PetscReal bn;
     PX_CHECK_PETSC(VecNorm(bp_, NORM_1, &bn));
     const double mass = bn / mref_;
+    const double floor = mass_round_off() / mref_;
     if (!std::isfinite(mom) || !std::isfinite(mass)) {
       hist.push_back({it, mom, mass, 0});
       fail("a residual is not finite (NaN/Inf)", hist, dt);
@@ -846,8 +863,8 @@ StepReport Solver::step(double dt) {
     hist.push_back({it, mom, mass, int(its)});
     if (s.log_iterations)
       Log(comm_).infof("  step {} SIMPLE iteration {}: momentum residual {:.3e}, mass residual "
-                       "{:.3e}, momentum KSP {} its, pressure KSP {} its",
-                       nsteps_ + 1, it, mom, mass, kits_m, its);
+                       "{:.3e} (round-off floor {:.1e}), momentum KSP {} its, pressure KSP {} its",
+                       nsteps_ + 1, it, mom, mass, floor, kits_m, its);
     if (why < 0)
       fail(fmt::format("the pressure-correction solve did not converge: KSP {} after {} "
                        "iterations (for the pressure correction every negative reason is an "
@@ -859,7 +876,11 @@ StepReport Solver::step(double dt) {
     rep.iterations = it;
     rep.momentum_residual = mom;
     rep.mass_residual = mass;
-    if (it >= s.min_iterations && mom < s.momentum_tolerance && mass < s.mass_tolerance) {
+    // converged: the momentum residual below its tolerance, and the mass residual below its
+    // own or below what the pressure's round-off can leave (a still column
+    // with a 1e5 Pa datum: the correction that would remove the rest is below one ulp of p)
+    if (it >= s.min_iterations && mom < s.momentum_tolerance &&
+        (mass < s.mass_tolerance || mass < kRoundOffMargin * floor)) {
       converged = true;
       break;
     }

@@ -5,6 +5,7 @@
 // suspension with dt_f beta / (eps rho_f) >> 1 stays stable and conserves momentum; a packed bed
 // clips cells at the voidage floor and a stricter abort threshold stops the run with a message;
 // an inlet step to zero lets a fluidized bed settle.
+#include "../support.hpp"
 #include "../test_util.hpp"
 
 #include "px/config/case.hpp"
@@ -228,6 +229,30 @@ TEST(Coupled, WallHindranceGivesRichardsonZakisWallTerm) {
            -ui, std::abs(-s1.v[2] - ui) / ui);
     EXPECT_NEAR(-s1.v[2], ui, 1e-4 * ui) << name;
   }
+}
+
+// A still column with the usual 1e5 Pa outlet datum and one filtered sphere (the case that
+// stopped at its first fluid step: the flow is so weak that the pressure correction that would
+// remove SIMPLE's last mass residual is below one ulp of the 1e5 Pa pressure, and the residual
+// stalled at 5.7e-6 against the 1e-6 tolerance). SIMPLE now also accepts a mass residual below
+// the pressure's round-off floor (fluid::Solver::mass_round_off), and the datum must not change
+// the physics: the sphere's velocity after 60 steps (6 fluid steps) with a datum of 1e5 Pa
+// and of 0 agree to 1e-6 relative (the two runs differ by the round-off of p only).
+TEST(Coupled, StillColumnConvergesAtThePressuresRoundOff) {
+  const char* sphere = "cases/verification/settling-sphere.toml";
+  std::array<double, 2> vz{};
+  for (int k = 0; k < 2; ++k) {
+    const auto c = pxtest::load_file(
+        sphere, {"coupling.filter_width=0.015", "run.steps=60",
+                 k == 0 ? "fluid.boundary.outlet_pressure=1e5" : "fluid.boundary.outlet_pressure=0"});
+    Loop loop(c);
+    loop.run(60); // threw "SIMPLE did not converge" at step 1 with the 1e5 Pa datum
+    vz[std::size_t(k)] = state_of(loop.cs().engine(), 0, MPI_COMM_WORLD).v[2];
+  }
+  PRINT0("  still column, 60 steps: v_z %.9e m/s (1e5 Pa datum), %.9e m/s (0), relative %.1e\n",
+         vz[0], vz[1], std::abs(vz[0] - vz[1]) / std::abs(vz[1]));
+  EXPECT_LT(vz[1], 0.0); // settling
+  EXPECT_NEAR(vz[0], vz[1], 1e-6 * std::abs(vz[1]));
 }
 
 namespace {

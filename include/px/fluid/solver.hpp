@@ -182,6 +182,12 @@ private:
   std::vector<double> inlet_u_; // superficial inlet velocity of owned bottom faces, factor 1
   double inlet_factor_ = 1.0;
   double mref_ = 0;
+  /// The mass residual [kg/s] that the pressure's round-off alone leaves (one ulp of max|p| on
+  /// each face's pressure difference, through the SIMPLE coefficients d); SIMPLE counts a mass
+  /// residual below kRoundOffMargin times it as converged (the estimate sums the worst case of
+  /// every face: 12x the stall measured in a still column with a 1e5 Pa datum).
+  double mass_round_off() const;
+  static constexpr double kRoundOffMargin = 1.0;
   double max_cross_section_ = 0; // largest cross-section of the column [m^2]
   double time_ = 0;
   std::int64_t nsteps_ = 0;
