@@ -12,11 +12,16 @@ core_voidage) it reports:
 
 usage: jobs/expanding_beds.py [--exe build/px-hpc] [--out DIR] [--np 1]
            [--laws di-felice beetstra] [--ar 1e2 1e4 1e6] [--sides periodic walled]
-           [--end-time T] [--wall-hindrance] [--set key=value ...]
+           [--end-time T] [--wall-hindrance] [--start-eps EPS] [--set key=value ...]
 
 --wall-hindrance runs the walled beds with coupling.wall_hindrance = "richardson-zaki"; their
 eps_law is then the law's equilibrium with its drag times the factor f = F(u_t) / F(u_i), u_i =
 u_t 10^(-d/D), computed here independently of px-hpc.
+
+--start-eps places the lattice at the spacing whose voidage is nearest to EPS (instead of the
+case's 1.15 d, eps ~ 0.72): a bed that must expand far from a denser start rises slowly in the
+walled 9 d column (still rising after 6 s at Ar = 1e4 with the wall term); one that starts
+looser settles from above, so the two starts bracket the steady voidage.
 
 The run lasts max(2.4 s, H0 / U) unless --end-time is given: the bed settles from its loose
 lattice (H0 = 0.065 m) by kinematic waves that travel at about U, so the viscous beds (Ar = 1e2,
@@ -51,6 +56,18 @@ def hindered_voidage(law, U, mu, f):
     return V.bisect(lambda e: e * w - f * V.LAWS[law](e, U / e, D, RHO_F, mu) * U / e, 0.3, 1.0)
 
 
+def lattice_spacing(eps, count=1100):
+    """The lattice spacing [d] in [1.0, 2.0] whose filled layers have the voidage nearest eps:
+    floor(LX / a)^2 sites a layer, ceil(count / sites) layers of height a."""
+    vs = count * math.pi / 6 * D ** 3
+
+    def voidage(s):
+        n = int(LX / (s * D))
+        return 1 - vs / (LX * LY * math.ceil(count / (n * n)) * s * D)
+
+    return min((1.0 + 0.001 * k for k in range(1001)), key=lambda s: abs(voidage(s) - eps))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--exe", default=os.path.join(HERE, "..", "build", "px-hpc"))
@@ -65,6 +82,8 @@ def main():
     ap.add_argument("--eps", type=float, default=0.70, help="the law's voidage at the inlet U")
     ap.add_argument("--wall-hindrance", action="store_true",
                     help='walled beds with coupling.wall_hindrance = "richardson-zaki"')
+    ap.add_argument("--start-eps", type=float, default=None,
+                    help="start the lattice at the spacing whose voidage is nearest this")
     ap.add_argument("--set", action="append", default=[])
     a = ap.parse_args()
     print("| law | Ar | sides | U [m/s] | eps | eps - eps_law | n | eps - eps_RZ | wall [s] |")
@@ -86,13 +105,17 @@ def main():
                 if walled and a.wall_hindrance:
                     sets.append('coupling.wall_hindrance="richardson-zaki"')
                     f = wall_factor(law, mu)
+                e_law = hindered_voidage(law, U, mu, f)
+                if a.start_eps:
+                    sp = lattice_spacing(a.start_eps)
+                    sets += [f"placement.0.spacing={sp!r}",
+                             f"placement.0.region_hi=[{LX!r}, {LY!r}, 0.14]"]
                 info = V.run_case(a.exe, CASE, a.np, out, sets + a.set, a.mpiexec)
                 dg = V.read_csv(os.path.join(out, "diagnostics.csv"))
                 dtail = [r for r in dg if r["time_s"] >= 0.5 * end]
                 height = sum(r["bed_height_m"] for r in dtail) / len(dtail)
                 vl = V.read_csv(os.path.join(out, "voidage_layers.csv"))
                 eps, _ = V.core_voidage(vl, height, 0.5 * end, end)
-                e_law = hindered_voidage(law, U, mu, f)
                 ut = V.standard_terminal_velocity(D, RHO_P, RHO_F, mu)
                 if walled:
                     e_rz, n, _, _ = V.richardson_zaki(U, ut, D, RHO_F, mu, LX, LY)

@@ -321,8 +321,8 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
       // the wall hindrance multiplies the law, inside the self-slip correction: the particle's
       // own disturbance is that of its whole drag
       const double f = walls_ ? walls_->factor(p.type[i], d) : 1.0;
-      const double beta = mobility_ ? corrected_beta<Law>(e_seen, w, x, d, f)
-                                    : f * Law::beta({eps, w, d, rho, mu});
+      const double beta =
+          mobility_ ? corrected_beta<Law>(e_seen, w, x, d, f) : f * Law::beta({eps, w, d, rho, mu});
       k[i] = beta * p.inv_mass[i];
       ku[i] = k[i] * u;
       fp[i] = pressure_gradient_force(d, grad_p_[i] + G);

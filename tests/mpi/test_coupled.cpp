@@ -242,9 +242,9 @@ TEST(Coupled, StillColumnConvergesAtThePressuresRoundOff) {
   const char* sphere = "cases/verification/settling-sphere.toml";
   std::array<double, 2> vz{};
   for (int k = 0; k < 2; ++k) {
-    const auto c = pxtest::load_file(
-        sphere, {"coupling.filter_width=0.015", "run.steps=60",
-                 k == 0 ? "fluid.boundary.outlet_pressure=1e5" : "fluid.boundary.outlet_pressure=0"});
+    const auto c = pxtest::load_file(sphere, {"coupling.filter_width=0.015", "run.steps=60",
+                                              k == 0 ? "fluid.boundary.outlet_pressure=1e5"
+                                                     : "fluid.boundary.outlet_pressure=0"});
     Loop loop(c);
     loop.run(60); // threw "SIMPLE did not converge" at step 1 with the 1e5 Pa datum
     vz[std::size_t(k)] = state_of(loop.cs().engine(), 0, MPI_COMM_WORLD).v[2];
