@@ -837,7 +837,6 @@ StepReport Solver::step(double dt) {
     PetscReal bn;
     PX_CHECK_PETSC(VecNorm(bp_, NORM_1, &bn));
     const double mass = bn / mref_;
-    const double floor = mass_round_off() / mref_;
     if (!std::isfinite(mom) || !std::isfinite(mass)) {
       hist.push_back({it, mom, mass, 0});
       fail("a residual is not finite (NaN/Inf)", hist, dt);
@@ -864,7 +863,7 @@ StepReport Solver::step(double dt) {
     if (s.log_iterations)
       Log(comm_).infof("  step {} SIMPLE iteration {}: momentum residual {:.3e}, mass residual "
                        "{:.3e} (round-off floor {:.1e}), momentum KSP {} its, pressure KSP {} its",
-                       nsteps_ + 1, it, mom, mass, floor, kits_m, its);
+                       nsteps_ + 1, it, mom, mass, mass_round_off() / mref_, kits_m, its);
     if (why < 0)
       fail(fmt::format("the pressure-correction solve did not converge: KSP {} after {} "
                        "iterations (for the pressure correction every negative reason is an "
@@ -879,8 +878,9 @@ StepReport Solver::step(double dt) {
     // converged: the momentum residual below its tolerance, and the mass residual below its
     // own or below what the pressure's round-off can leave (a still column
     // with a 1e5 Pa datum: the correction that would remove the rest is below one ulp of p)
+    // (the floor's norms only then: every rank has the same mass, mom and it)
     if (it >= s.min_iterations && mom < s.momentum_tolerance &&
-        (mass < s.mass_tolerance || mass < kRoundOffMargin * floor)) {
+        (mass < s.mass_tolerance || mass < kRoundOffMargin * mass_round_off() / mref_)) {
       converged = true;
       break;
     }
