@@ -25,7 +25,7 @@ looser settles from above, so the two starts bracket the steady voidage.
 
 The run lasts max(2.4 s, H0 / U) unless --end-time is given: the bed settles from its loose
 lattice (H0 = 0.065 m) by kinematic waves that travel at about U, so the viscous beds (Ar = 1e2,
-U = 5-8 mm/s) need ~8 s; their 2.4 s runs were still 0.015 denser than the settled bed.
+U = 5-8 mm/s) need 8-14 s; their 2.4 s runs differ from the settled ones by up to 0.015.
 """
 import argparse
 import math
