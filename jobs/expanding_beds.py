@@ -46,14 +46,8 @@ def wall_factor(law, mu):
     """Richardson & Zaki's wall term as a drag factor: F(u_t) / F(u_i) at eps = 1, u_i = u_t
     10^(-d/D), D the hydraulic diameter of the walled LX x LY column."""
     ut = V.terminal_velocity(law, D, RHO_P, RHO_F, mu)
-    ui = ut * 10 ** (-D / (2 * LX * LY / (LX + LY)))
+    ui = ut * 10 ** (-D / V.hydraulic_diameter(LX, LY))
     return V.LAWS[law](1.0, ut, D, RHO_F, mu) * ut / (V.LAWS[law](1.0, ui, D, RHO_F, mu) * ui)
-
-
-def hindered_voidage(law, U, mu, f):
-    """The homogeneous bed's eps at U with the law's drag times f (f = 1: the law's own)."""
-    w = (RHO_P - RHO_F) * math.pi / 6 * D ** 3 * V.G
-    return V.bisect(lambda e: e * w - f * V.LAWS[law](e, U / e, D, RHO_F, mu) * U / e, 0.3, 1.0)
 
 
 def lattice_spacing(eps, count=1100):
@@ -105,7 +99,7 @@ def main():
                 if walled and a.wall_hindrance:
                     sets.append('coupling.wall_hindrance="richardson-zaki"')
                     f = wall_factor(law, mu)
-                e_law = hindered_voidage(law, U, mu, f)
+                e_law = V.homogeneous_voidage(law, U, D, RHO_P, RHO_F, mu, f)
                 if a.start_eps:
                     sp = lattice_spacing(a.start_eps)
                     sets += [f"placement.0.spacing={sp!r}",

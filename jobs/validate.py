@@ -85,13 +85,14 @@ def terminal_velocity(law, d, rho_p, rho, mu, eps=1.0):
     return bisect(lambda v: LAWS[law](eps, v, d, rho, mu) * v - w, 0.0, 10.0)
 
 
-def homogeneous_voidage(law, U, d, rho_p, rho, mu):
-    """eps of a homogeneous bed at superficial velocity U: beta(eps, U/eps) U/eps = eps (rho_p -
-    rho) V g (model A), for eps in (0.3, 1)."""
+def homogeneous_voidage(law, U, d, rho_p, rho, mu, factor=1.0):
+    """eps of a homogeneous bed at superficial velocity U: factor beta(eps, U/eps) U/eps = eps
+    (rho_p - rho) V g (model A), for eps in (0.3, 1); factor multiplies the law (a wall
+    hindrance, jobs/expanding_beds.py)."""
     V = math.pi / 6 * d ** 3
     # the drag at fixed U falls as eps rises: f(eps) = weight - drag is increasing
-    return bisect(lambda e: e * (rho_p - rho) * V * G - LAWS[law](e, U / e, d, rho, mu) * U / e,
-                  0.3, 1.0)
+    return bisect(lambda e: e * (rho_p - rho) * V * G
+                  - factor * LAWS[law](e, U / e, d, rho, mu) * U / e, 0.3, 1.0)
 
 
 def minimum_fluidization(law, eps0, d, rho_p, rho, mu):
@@ -306,12 +307,17 @@ def standard_terminal_velocity(d, rho_p, rho, mu):
     return bisect(drag, 0.0, 10.0)
 
 
+def hydraulic_diameter(Lx, Ly):
+    """4 A / P of a column walled on all four sides [m]."""
+    return 4 * Lx * Ly / (2 * (Lx + Ly))
+
+
 def richardson_zaki(U, ut, d, rho, mu, Lx, Ly):
     """eps from U = u_i eps^n, n of Garside & Al-Dibouni at Re_t = rho u_t d / mu, and the wall
     effect log10 u_i = log10 u_t - d/D (Richardson & Zaki 1954), D the column's hydraulic
     diameter: (eps, n, u_i, D)."""
     n = garside_al_dibouni_n(rho * ut * d / mu)
-    D = 4 * Lx * Ly / (2 * (Lx + Ly))
+    D = hydraulic_diameter(Lx, Ly)
     ui = ut * 10 ** (-d / D)
     return (U / ui) ** (1 / n), n, ui, D
 
