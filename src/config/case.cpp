@@ -346,6 +346,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     Table t = top.sub("neighbor");
     c.skin = t.real("skin", nt > 0 ? 0.1 * c.largest_diameter() : 0.0,
                     nt > 0 ? Range::positive() : Range::nonnegative());
+    c.spatial_sort = t.choice("sort", "spatial", {"spatial", "id"}) == "spatial";
     t.finish();
   }
 
@@ -740,8 +741,8 @@ std::string describe(const Case& c) {
   if (c.ntypes() > 0)
     line(
         "[neighbor] skin = {} m; ghost cutoff d_max + skin + the longest force-model reach (set-up "
-        "log)",
-        c.skin);
+        "log){}",
+        c.skin, c.spatial_sort ? "" : "; sort = id (memory order by id)");
   for (const auto& t : c.types) {
     const double ms = t.density * sphere_volume(t.size.smallest());
     const double ml = t.density * sphere_volume(t.size.largest());

@@ -74,6 +74,8 @@ void read_coupling(Table& top, Case& c) {
   if (k.wall_hindrance && hydraulic_diameter(c.domain) == 0)
     t.fail("wall_hindrance", "= \"richardson-zaki\" needs walls: the column is periodic in x "
                              "and y (set domain.periodic to false on an axis, or use \"none\")");
+  k.forces_per_fluid_step =
+      t.choice("force_update", "substep", {"substep", "fluid-step"}) == "fluid-step";
   if (k.self_slip_correction && k.filter_width == 0)
     t.fail("self_slip_correction", "= true needs a filter_width: the correction is the "
                                    "disturbance of a Gaussian-filtered source");
@@ -102,7 +104,7 @@ std::string describe_coupling(const Case& c) {
       "[coupling] drag = {} (voidage clamped to >= {}), model A: -V grad P + drag on particles\n"
       "           voidage {} method on cells of {} x {} x {} fluid cells, floor {}, abort below "
       "{}\n"
-      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps; mode = {}\n{}{}{}",
+      "           dtratio = {}: fluid dt = {:.6g} s, {} fluid steps; mode = {}\n{}{}{}{}",
       name(k.drag.law), k.drag.min_voidage, name(k.voidage_method), k.voidage_ratio[0],
       k.voidage_ratio[1], k.voidage_ratio[2], k.voidage_floor, k.voidage_abort, k.dtratio,
       k.dtratio * c.run.dt, c.run.steps / k.dtratio,
@@ -123,7 +125,10 @@ std::string describe_coupling(const Case& c) {
           ? fmt::format("           wall hindrance (Richardson-Zaki): column hydraulic diameter "
                         "{:.4g} m, the drag of each type x its factor (--check prints them)\n",
                         hydraulic_diameter(c.domain))
-          : std::string());
+          : std::string(),
+      k.forces_per_fluid_step ? "           fluid forces on the particles sampled once per fluid "
+                                "step (force_update = \"fluid-step\")\n"
+                              : "");
 }
 
 } // namespace px::config

@@ -138,6 +138,8 @@ bool CoupledSolver::restore(const io::CheckpointReader& r) {
   PX_CHECK_PETSC(VecCopy(fluid_->voidage(), eps_f_));
   bind_fields();
   engine_.attach_fluid(this, false);
+  // force_update = "fluid-step" from a file of a "substep" run: sample the kept force once
+  if (c_.coupling.forces_per_fluid_step && !r.has("dem/fl_fp")) engine_.resample_kept_fluid_force();
   return exact;
 }
 

@@ -17,6 +17,7 @@ Watchdog::Watchdog(const config::Case& c, double particle_mass, double solid_vol
   fall_ = std::sqrt(2 * g * H), eps_min_ = std::max(0.26, c.coupling.voidage_floor);
   area_ = c.domain.size[0] * c.domain.size[1], rho_ = c.fluid.density;
   dp_ref_ = rho_ * g * H + mass_ * g / area_;
+  height_ = H;
   mu_ = c.fluid.viscosity, d_ = c.smallest_diameter();
   tau_p_ = std::numeric_limits<double>::infinity();
   for (const auto& t : c.types) // Stokes relaxation time of the smallest particle
@@ -39,7 +40,13 @@ void Watchdog::check(std::int64_t step, double t, double ke, double dp, double i
            bed;
   };
   const double ergun = ergun_at(u_in_ + v0_);
-  const double dp_limit = 20 * (dp_ref_ + ergun);
+  // the pressure that accelerates the column's fluid from the last fluid step's inflow to this
+  // one's within the step, rho H dU / (eps_min dt_f): an impulsive start from rest (or an inlet
+  // step) at a short fluid step is a real, one-step pressure of ~ rho H U / dt_f, not a blow-up
+  const double u_now = std::abs(inflow) / (rho_ * area_);
+  const double accel = rho_ * height_ * std::abs(u_now - u_last_) / (eps_min_ * dt_fluid_);
+  u_last_ = u_now;
+  const double dp_limit = 20 * (dp_ref_ + ergun + accel);
   std::string what;
   growing_ = (ke > 1.5 * ke_last_ && ke > 0.01 * e_ref_) ? growing_ + 1 : 0;
   ke_last_ = ke;
@@ -73,8 +80,8 @@ void Watchdog::check(std::int64_t step, double t, double ke, double dp, double i
                        swinging_, dp, change);
   else if (std::abs(dp) > dp_limit)
     what = fmt::format("the inlet pressure is {:.4g} Pa from the outlet's, more than 20 x the "
-                       "{:.4g} Pa of the fluid column, the bed weight and the packed bed's "
-                       "Ergun pressure drop",
+                       "{:.4g} Pa of the fluid column, the bed weight, the packed bed's "
+                       "Ergun pressure drop and the fluid's acceleration to the inflow",
                        dp, dp_limit / 20);
   if (what.empty()) return;
   throw RuntimeFailure(fmt::format(

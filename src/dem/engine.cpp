@@ -29,7 +29,8 @@ const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
 
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
-      models_(build_force_models(c)), predict_dashpot_(predicted_dashpot(c)) {
+      models_(build_force_models(c)), predict_dashpot_(predicted_dashpot(c)),
+      spatial_sort_(c.spatial_sort && c.ntypes() > 0) {
   MPI_Comm_rank(comm, &rank_);
   declare_integrator_fields(c, p_);
   for (const auto& m : models_) m->declare_fields(p_);
@@ -93,10 +94,10 @@ void Engine::setup() {
 }
 
 void Engine::collect_history() {
-  // Touching contacts of the current lists, keyed by global ids (pairs: smaller id first, and
-  // which member was local when it was computed). The wall list is in (owned slot = id order,
-  // wall) order, so the wall entries come out sorted; the pair entries are sorted in
-  // absorb_arrivals(). Migrating particles also get their contacts as rows that travel.
+  // Touching contacts of the current lists, keyed by global ids (pairs: smaller id first, the
+  // spring of that orientation, and which member was local when it was computed); both
+  // tables are sorted in absorb_arrivals(). Migrating particles also get their contacts as rows
+  // that travel (pair springs in the smaller-id-first orientation).
   const std::size_t no = p_.n_owned;
   const int me = dec_->rank();
   old_pairs_.clear(), old_walls_.clear();
@@ -116,13 +117,12 @@ void Engine::collect_history() {
         hist_.partner[perm_[a]] = partner, hist_.shear[perm_[a]] = sh, ++perm_[a];
     };
     for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
-      const Vec3& sh = lists_.contacts.shear[k];
-      if (sh.squaredNorm() == 0) continue;
+      if (lists_.contacts.shear[k].squaredNorm() == 0) continue;
       const auto i = lists_.contacts.i[k], j = lists_.contacts.j[k];
-      if (pass == 0)
-        old_pairs_.push_back({p_.id[i], p_.id[j], sh, std::uint8_t(j < no ? (i < no ? 0 : 2) : 1)});
-      if (migrant(i)) row(i, p_.id[j], sh);
-      if (migrant(j)) row(j, p_.id[i], sh);
+      const OldPair e = OldPair::of(p_.id[i], p_.id[j], lists_.contacts.shear[k], i < no, j < no);
+      if (pass == 0) old_pairs_.push_back(e);
+      if (migrant(i)) row(i, p_.id[j], e.s);
+      if (migrant(j)) row(j, p_.id[i], e.s);
     }
     for (std::size_t k = 0; k < lists_.walls.size(); ++k) {
       const Vec3& sh = lists_.walls.shear[k];
@@ -137,8 +137,7 @@ void Engine::collect_history() {
 void Engine::absorb_arrivals(std::size_t first) {
   // Rows that arrived with migrated particles join the compact lists (a pair this rank already
   // had, e.g. with the arriving particle as a ghost, appears twice with the same value); then
-  // the pair entries are sorted for restore_history()'s lookups.
-  bool added = false;
+  // both tables are sorted for restore_history()'s lookups.
   for (std::size_t a = first; a < p_.n_owned; ++a)
     for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q) {
       const std::int64_t other = hist_.partner[q];
@@ -148,13 +147,11 @@ void Engine::absorb_arrivals(std::size_t first) {
         old_pairs_.push_back({p_.id[a], other, hist_.shear[q], 1});
       else
         old_pairs_.push_back({other, p_.id[a], hist_.shear[q], 2});
-      added = true;
     }
   auto pl = [](const OldPair& x, const OldPair& y) {
     return x.a != y.a ? x.a < y.a : x.b != y.b ? x.b < y.b : x.side < y.side;
   };
   std::sort(old_pairs_.begin(), old_pairs_.end(), pl);
-  if (!added) return; // the wall list is in (id, wall) order already
   auto wl = [](const OldWall& x, const OldWall& y) {
     return x.id != y.id ? x.id < y.id : x.w < y.w;
   };
@@ -171,29 +168,31 @@ void Engine::restore_history() {
   const std::size_t no = p_.n_owned;
   if (!old_pairs_.empty())
     for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
-      const std::int64_t a = p_.id[lists_.contacts.i[k]], b = p_.id[lists_.contacts.j[k]];
+      const std::uint32_t i = lists_.contacts.i[k], j = lists_.contacts.j[k];
+      const bool flip = p_.id[i] > p_.id[j]; // listed larger id first: the spring is -s
+      const std::int64_t a = p_.id[flip ? j : i], b = p_.id[flip ? i : j];
       auto r =
           std::lower_bound(old_pairs_.begin(), old_pairs_.end(), std::make_pair(a, b),
                            [](const OldPair& x, const std::pair<std::int64_t, std::int64_t>& y) {
                              return x.a != y.first ? x.a < y.first : x.b < y.second;
                            });
-      const std::uint8_t side = lists_.contacts.i[k] < no ? 1 : 2;
+      const std::uint8_t side = (flip ? j : i) < no ? 1 : 2;
       for (; r != old_pairs_.end() && r->a == a && r->b == b; ++r)
         if (r->side == 0 || r->side == side) {
-          lists_.contacts.shear[k] = r->s;
+          lists_.contacts.shear[k] = flip ? Vec3(-r->s) : r->s;
           break;
         }
     }
-  std::size_t q = 0;
-  for (std::size_t k = 0; k < lists_.walls.size() && q < old_walls_.size(); ++k) {
-    const std::int64_t id = p_.id[lists_.walls.i[k]];
-    const int w = lists_.walls.wall[k];
-    while (q < old_walls_.size() &&
-           (old_walls_[q].id < id || (old_walls_[q].id == id && old_walls_[q].w < w)))
-      ++q;
-    if (q < old_walls_.size() && old_walls_[q].id == id && old_walls_[q].w == w)
-      lists_.walls.shear[k] = old_walls_[q].s;
-  }
+  if (!old_walls_.empty()) // sorted by (id, wall); the wall list is in slot order
+    for (std::size_t k = 0; k < lists_.walls.size(); ++k) {
+      const std::int64_t id = p_.id[lists_.walls.i[k]];
+      const int w = lists_.walls.wall[k];
+      auto q = std::lower_bound(old_walls_.begin(), old_walls_.end(), std::make_pair(id, w),
+                                [](const OldWall& x, const std::pair<std::int64_t, int>& y) {
+                                  return x.id != y.first ? x.id < y.first : x.w < y.second;
+                                });
+      if (q != old_walls_.end() && q->id == id && q->w == w) lists_.walls.shear[k] = q->s;
+    }
 }
 
 void Engine::build_walls() {
@@ -230,7 +229,11 @@ void Engine::rebuild() {
   }
   {
     ScopedPhase s(timers_, Phase::Neighbor);
-    grid_.id_order(p_, perm_);
+    if (spatial_sort_) { // bins of the contact range: the order is the same whatever the models
+      const double inv = 1.0 / (c_.largest_diameter() + c_.skin);
+      for (std::size_t a = 0; a < p_.n_owned; ++a) p_.sort_key[a] = spatial_key(p_.x[a], inv);
+    }
+    grid_.canonical_order(p_, perm_);
     p_.permute_owned(perm_);
   }
   {
@@ -411,6 +414,12 @@ void Engine::refresh_fluid() {
   if (!coupled()) return;
   ScopedPhase s(timers_, Phase::Coupling);
   fluid_->refresh(p_);
+}
+
+void Engine::resample_kept_fluid_force() {
+  if (!coupled()) return;
+  ScopedPhase s(timers_, Phase::Coupling);
+  fluid_->resample_kept_force(p_);
 }
 
 void Engine::check_watchdogs(double disp2, double flags[5]) {

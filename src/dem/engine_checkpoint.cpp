@@ -53,8 +53,8 @@ void Engine::save(io::CheckpointWriter& w) const {
   for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
     if (lists_.contacts.shear[k].squaredNorm() == 0) continue;
     const auto i = lists_.contacts.i[k], j = lists_.contacts.j[k];
-    ca.push_back(p_.id[i]), cb.push_back(p_.id[j]), cs.push_back(lists_.contacts.shear[k]);
-    cside.push_back(std::uint8_t(j < n ? (i < n ? 0 : 2) : 1));
+    const OldPair e = OldPair::of(p_.id[i], p_.id[j], lists_.contacts.shear[k], i < n, j < n);
+    ca.push_back(e.a), cb.push_back(e.b), cs.push_back(e.s), cside.push_back(e.side);
   }
   for (std::size_t k = 0; k < lists_.walls.size(); ++k) {
     if (lists_.walls.shear[k].squaredNorm() == 0) continue;

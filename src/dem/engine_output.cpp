@@ -15,6 +15,7 @@ namespace px::dem {
 void declare_integrator_fields(const config::Case& c, ParticleStore& p) {
   if (c.run.integrator == config::Integrator::AdamsBashforth2) declare_ab2_history(p);
   if (predicted_dashpot(c)) declare_dashpot_predictor(p);
+  if (c.spatial_sort && c.ntypes() > 0) declare_sort_key(p);
 }
 
 void declare_fields(const config::Case& c, ParticleStore& p) {
@@ -51,7 +52,12 @@ void Engine::write_state_csv(const std::string& path) const {
     }
     buf = fmt::format("{}\n", fmt::join(head, ","));
   }
-  for (std::size_t i = 0; i < p_.n_owned; ++i) {
+  // each rank's rows in id order (the store is in the canonical order, which may be spatial)
+  std::vector<std::size_t> rows(p_.n_owned);
+  for (std::size_t k = 0; k < rows.size(); ++k) rows[k] = k;
+  std::sort(rows.begin(), rows.end(),
+            [&](std::size_t a, std::size_t b) { return p_.id[a] < p_.id[b]; });
+  for (const std::size_t i : rows) {
     for (std::size_t q = 0; q < cols.size(); ++q) {
       if (q) buf += ',';
       with_array(*cols[q], [&](const auto& a) {

@@ -47,37 +47,48 @@ void write_fields(io::CheckpointWriter& w, const ParticleStore& p) {
   std::string list;
   for (const Field& f : p.fields()) {
     if (!f.spec.checkpoint) continue;
-    list += fmt::format("{}\t{}\n", f.spec.name, f.spec.model);
+    list +=
+        fmt::format("{}\t{}{}\n", f.spec.name, f.spec.model, f.spec.resample ? "\tresample" : "");
     with_array(f, [&](const auto& a) { w.block(dataset(f), scalars(a), n, f.components()); });
   }
   w.attr("dem.fields", list);
 }
 
 void check_fields(const io::CheckpointReader& r, const ParticleStore& p) {
-  std::vector<std::pair<std::string, std::string>> in_file; // name, model
-  if (r.has("dem.fields")) {
+  struct Entry {
+    std::string name, model;
+    bool resample;
+  };
+  std::vector<Entry> in_file;
+  if (r.has("dem.fields")) { // lines "name<TAB>model[<TAB>resample]"
     std::istringstream is(r.attr_string("dem.fields"));
     std::string line;
     while (std::getline(is, line))
-      if (const auto tab = line.find('\t'); tab != std::string::npos)
-        in_file.emplace_back(line.substr(0, tab), line.substr(tab + 1));
+      if (const auto tab = line.find('\t'); tab != std::string::npos) {
+        std::string model = line.substr(tab + 1);
+        const auto t2 = model.find('\t');
+        const bool resample = t2 != std::string::npos && model.substr(t2 + 1) == "resample";
+        if (t2 != std::string::npos) model.resize(t2);
+        in_file.push_back({line.substr(0, tab), model, resample});
+      }
   } else { // files written before the field table: look for each dataset
     for (const Field& f : p.fields())
-      if (f.spec.checkpoint && r.has(dataset(f))) in_file.emplace_back(f.spec.name, f.spec.model);
+      if (f.spec.checkpoint && r.has(dataset(f)))
+        in_file.push_back({f.spec.name, f.spec.model, false});
   }
   for (const Field& f : p.fields()) {
-    if (!f.spec.checkpoint) continue;
+    if (!f.spec.checkpoint || f.spec.resample) continue;
     const bool there = std::any_of(in_file.begin(), in_file.end(),
-                                   [&](const auto& e) { return e.first == f.spec.name; });
+                                   [&](const Entry& e) { return e.name == f.spec.name; });
     if (!there)
       throw InputError(fmt::format(
           "restart file {}: this case's {} needs particle field '{}' ({}), which the file does "
           "not hold: it was written by a run without the {}",
           r.path(), f.spec.model, f.spec.name, f.spec.doc, f.spec.model));
   }
-  for (const auto& [name, model] : in_file) {
+  for (const auto& [name, model, resample] : in_file) {
     const Field* f = p.find(name);
-    if (!f || !f->spec.checkpoint)
+    if ((!f || !f->spec.checkpoint) && !resample)
       throw InputError(fmt::format("restart file {}: it holds particle field '{}' of the {}, "
                                    "which this case does not have (it was written by a run with "
                                    "the {})",
@@ -94,6 +105,7 @@ std::string read_fields_exact(const io::CheckpointReader& r, int rank, ParticleS
   p.resize(n);
   for (const Field& f : p.fields()) {
     if (!f.spec.checkpoint || f.spec.name == "id") continue;
+    if (f.spec.resample && !r.has(dataset(f))) continue; // stays zero: its model derives it
     with_array(f, [&](auto& a) {
       using T = typename std::remove_reference_t<decltype(a)>::value_type;
       std::vector<Scalar<T>> in;
@@ -133,7 +145,7 @@ void read_fields_portable(const io::CheckpointReader& r, std::int64_t total,
     p.resize(first + keep.size());
     p.n_owned = first + keep.size();
     for (const Field& f : p.fields()) {
-      if (!f.spec.checkpoint) continue;
+      if (!f.spec.checkpoint || (f.spec.resample && !r.has(dataset(f)))) continue;
       with_array(f, [&](auto& arr) {
         using T = typename std::remove_reference_t<decltype(arr)>::value_type;
         if constexpr (std::is_same_v<T, Vec3>)

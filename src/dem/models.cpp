@@ -25,7 +25,7 @@ ForceModels build_force_models(const config::Case& c) {
   if (c.ntypes() > 0) m.add(std::make_unique<PairContacts>(c));
   // the walls: every box has a bottom but a fully periodic one (which pays nothing for walls)
   if (!c.domain.periodic[2]) m.add(std::make_unique<WallContacts>(c));
-  if (c.coupling.enabled) m.add(std::make_unique<FluidForces>());
+  if (c.coupling.enabled) m.add(std::make_unique<FluidForces>(c.coupling.forces_per_fluid_step));
   return m;
 }
 
@@ -196,7 +196,13 @@ void FluidForces::compute(ForceContext& ctx) {
   if (!forcing_) return; // set-up of a coupled run: the fluid does not exist yet
   auto& P = ctx.p;
   const std::size_t n = P.n_owned;
+  if (per_fluid_step_) { // the state refresh() sampled after the fluid step, kept over its steps
+    k1p_ = P.fl_k.data(), ku1p_ = P.fl_ku.data();
+    for (std::size_t i = 0; i < n; ++i) P.f[i] += P.fl_fp[i];
+    return;
+  }
   k1_.resize(n), ku1_.resize(n), vslip_.resize(n);
+  k1p_ = k1_.data(), ku1p_ = ku1_.data();
   // after pre_force: v holds (v^n + v_pred)/2 and fl_v0 holds v^n, so v_pred = 2 v - v^n
   for (std::size_t i = 0; i < n; ++i) vslip_[i] = 2.0 * P.v[i] - P.fl_v0[i];
   fp_.resize(n);
@@ -208,11 +214,20 @@ void FluidForces::refresh(ParticleStore& P) {
   if (!forcing_) return;
   // fixed positions: the slip velocity is v; f holds the old fluid force fp_
   const std::size_t n = P.n_owned;
+  vslip_.resize(n);
+  fp_.resize(per_fluid_step_ ? 0 : n, Vec3::Zero());
+  Vec3* fp = per_fluid_step_ ? P.fl_fp.data() : fp_.data();
+  for (std::size_t i = 0; i < n; ++i) vslip_[i] = P.v[i], P.f[i] -= fp[i];
+  forcing_->evaluate(P, vslip_.data(), P.fl_k.data(), P.fl_ku.data(), fp);
+  for (std::size_t i = 0; i < n; ++i) P.f[i] += fp[i];
+}
+
+void FluidForces::resample_kept_force(ParticleStore& P) {
+  if (!forcing_ || !per_fluid_step_) return;
+  const std::size_t n = P.n_owned;
   k1_.resize(n), ku1_.resize(n), vslip_.resize(n);
-  fp_.resize(n, Vec3::Zero());
-  for (std::size_t i = 0; i < n; ++i) vslip_[i] = P.v[i], P.f[i] -= fp_[i];
-  forcing_->evaluate(P, vslip_.data(), P.fl_k.data(), P.fl_ku.data(), fp_.data());
-  for (std::size_t i = 0; i < n; ++i) P.f[i] += fp_[i];
+  for (std::size_t i = 0; i < n; ++i) vslip_[i] = P.v[i];
+  forcing_->evaluate(P, vslip_.data(), k1_.data(), ku1_.data(), P.fl_fp.data());
 }
 
 } // namespace px::dem

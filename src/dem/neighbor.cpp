@@ -44,19 +44,19 @@ template <class V> void fit(V& v, std::size_t np) {
 void NeighborGrid::collect(const ParticleStore& p, double bin, double extra) {
   const std::size_t n = p.size(), no = p.n_owned;
   bin_particles(p, n, bin);
-  // Rank of every slot in global-id order. Owned particles are kept in id order by the engine;
-  // ghosts are sorted here and merged in. A pair is then one 64-bit key (rank of the smaller
-  // id, rank of the larger id): sorting the keys gives the canonical pair order.
+  // Rank of every slot in the canonical order. Owned particles are kept in it by the engine;
+  // ghosts are sorted here and merged in. A pair is then one 64-bit key (rank of the member
+  // first in that order, rank of the other): sorting the keys gives the canonical pair order.
+  const CanonicalLess less = canonical_less(p);
   order_.resize(n);
   rank_.resize(n);
   ghost_.resize(n - no);
   for (std::size_t g = 0; g < n - no; ++g) ghost_[g] = std::uint32_t(no + g);
-  std::sort(ghost_.begin(), ghost_.end(),
-            [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
+  std::sort(ghost_.begin(), ghost_.end(), less);
   {
     std::size_t a = 0, g = 0, k = 0;
     while (a < no || g < ghost_.size()) {
-      const bool take_owned = g == ghost_.size() || (a < no && p.id[a] < p.id[ghost_[g]]);
+      const bool take_owned = g == ghost_.size() || (a < no && less(std::uint32_t(a), ghost_[g]));
       order_[k] = take_owned ? std::uint32_t(a++) : ghost_[g++];
       rank_[order_[k]] = std::uint32_t(k);
       ++k;
@@ -92,9 +92,10 @@ void NeighborGrid::collect(const ParticleStore& p, double bin, double extra) {
           }
         }
       }
-  // Canonical order: by (smaller id, larger id). Each particle then accumulates its pair forces
-  // in the order of its partners' ids on every rank count, so 1- and N-rank runs add the same
-  // numbers in the same order (identical to the last bit, not just to round-off).
+  // Canonical order: by (first member, second member) in the canonical particle order. Each
+  // particle then accumulates its pair forces in the order of its partners on every rank count, so
+  // 1- and N-rank runs add the same numbers in the same order (identical to the last bit, not just
+  // to round-off).
   std::sort(keys_.begin(), keys_.end());
 }
 
@@ -151,11 +152,32 @@ void contact_subset(const ParticleStore& p, const PairIndex& near, double skin, 
   }
 }
 
-void NeighborGrid::id_order(const ParticleStore& p, std::vector<std::uint32_t>& perm) {
+void NeighborGrid::canonical_order(const ParticleStore& p, std::vector<std::uint32_t>& perm) {
   perm.resize(p.n_owned);
   for (std::size_t k = 0; k < p.n_owned; ++k) perm[k] = std::uint32_t(k);
-  std::sort(perm.begin(), perm.end(),
-            [&](std::uint32_t a, std::uint32_t b) { return p.id[a] < p.id[b]; });
+  std::sort(perm.begin(), perm.end(), canonical_less(p));
+}
+
+namespace {
+/// The 21 low bits of v spread to every third bit.
+std::uint64_t spread3(std::uint64_t v) {
+  v &= 0x1fffff;
+  v = (v | v << 32) & 0x1f00000000ffffULL;
+  v = (v | v << 16) & 0x1f0000ff0000ffULL;
+  v = (v | v << 8) & 0x100f00f00f00f00fULL;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+  v = (v | v << 2) & 0x1249249249249249ULL;
+  return v;
+}
+} // namespace
+
+std::int64_t spatial_key(const Vec3& x, double inv_edge) {
+  std::uint64_t c[3];
+  for (int k = 0; k < 3; ++k) {
+    const double b = std::floor(x[k] * inv_edge);
+    c[k] = b > 0 ? (b < 2097151.0 ? std::uint64_t(b) : 2097151u) : 0u;
+  }
+  return std::int64_t(spread3(c[0]) | spread3(c[1]) << 1 | spread3(c[2]) << 2);
 }
 
 } // namespace px::dem

@@ -147,6 +147,16 @@ void declare_dashpot_predictor(ParticleStore& p) {
                         .checkpoint = false});
 }
 
+void declare_sort_key(ParticleStore& p) {
+  p.declare(p.sort_key, {.name = "sort_key",
+                         .unit = "-",
+                         .doc = "Morton key of the search bin at the last rebuild (memory order)",
+                         .model = "spatial sort",
+                         .ghost = GhostPolicy::AtSetup,
+                         .migrate = false,
+                         .checkpoint = false});
+}
+
 void declare_drag_state(ParticleStore& p) {
   const std::string m = "fluid coupling";
   p.declare(p.fl_v0, {.name = "fl_v0",
@@ -171,6 +181,16 @@ void declare_drag_state(ParticleStore& p) {
                      .doc = "drag rate beta/m of the current step",
                      .model = m,
                      .output = "drag_rate"});
+}
+
+void declare_kept_fluid_force(ParticleStore& p) {
+  // migrated and checkpointed: the particle steps up to the next fluid step use it; a restart
+  // from a run that sampled at every step samples it once (FluidForces::resample_kept_force)
+  p.declare(p.fl_fp, {.name = "fl_fp",
+                      .unit = "N",
+                      .doc = "non-drag fluid force sampled after the last fluid step",
+                      .model = "fluid forces once per fluid step",
+                      .resample = true});
 }
 
 void ParticleStore::add_to_table(FieldSpec spec, FieldType ftype, void* data) {

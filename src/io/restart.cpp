@@ -23,6 +23,10 @@ std::string case_fingerprint(const config::Case& c) {
   k.run.steps = 0;
   k.output = config::Output{};
   k.ranks = {0, 0, 0};
+  // numerics a restart may switch: the memory order (round-off) and when the fluid forces are
+  // sampled (a "fluid-step" restart from a "substep" file samples its kept force once)
+  k.spatial_sort = true;
+  k.coupling.forces_per_fluid_step = false;
   std::string d = config::describe(k);
   // the first line names the file; the rest is physics and numerics
   const auto nl = d.find('\n');
@@ -100,8 +104,8 @@ std::unique_ptr<CheckpointReader> open_restart(MPI_Comm comm, const config::Case
       if (la != lb) diff += fmt::format("\n  checkpoint: {}\n  this case:  {}", la, lb), ++shown;
     }
     throw InputError(fmt::format("{} was written by case '{}' with other settings than {} (only "
-                                 "run.steps, [output] and the rank grid may change on a "
-                                 "restart):{}",
+                                 "run.steps, [output], the rank grid, neighbor.sort and "
+                                 "coupling.force_update may change on a restart):{}",
                                  where, r->attr_string("case_name"), c.file, diff));
   }
   const bool particles = r->attr_int("has_particles") != 0, fluid = r->attr_int("has_fluid") != 0;

@@ -173,28 +173,34 @@ TEST(Coupled, NeutrallyBuoyantSphereStaysPut) {
 TEST(Coupled, OneWaySettlingReachesTheLawsTerminalSpeed) {
   const double d = 2.5e-3, rho_p = 1300.0, rho_f = 1000.0, mu = 1e-3, g = 9.81;
   const double vt = terminal(px::config::DragLaw::SchillerNaumann, d, rho_p, rho_f, mu, 1.0, g);
-  for (double x : {0.025, 0.0311}) { // on a cell face (and the rank boundary), and inside a cell
-    std::string text = single_sphere(rho_p, x, 0.0137, 0.09, kWater,
-                                     "[coupling]\nmode = \"one-way\"\ndrag = "
-                                     "\"schiller-naumann\"\ndtratio = 10\n");
-    text.replace(text.find("steps = 1000"), 12, "steps = 5000");
-    const auto c = px::config::load_case_text(text, "oneway.toml");
-    Loop loop(c);
-    CoupledSolver& cs = loop.cs();
-    loop.run(5000);
-    const auto s1 = state_of(cs.engine(), 0, MPI_COMM_WORLD);
-    double umax = 0;
-    for (int k = 0; k < 3; ++k) {
-      PetscReal m = 0;
-      VecNorm(cs.fluid().velocity(k), NORM_INFINITY, &m);
-      umax = std::max(umax, double(m));
+  // both force_update modes: "fluid-step" keeps k and k u of the last fluid step over its 10
+  // particle steps, and at the terminal state they are the terminal ones, so it must reach the
+  // same speed
+  for (const char* update : {"substep", "fluid-step"})
+    for (double x : {0.025, 0.0311}) { // on a cell face (and the rank boundary), and inside a cell
+      std::string text = single_sphere(rho_p, x, 0.0137, 0.09, kWater,
+                                       fmt::format("[coupling]\nmode = \"one-way\"\ndrag = "
+                                                   "\"schiller-naumann\"\ndtratio = 10\n"
+                                                   "force_update = \"{}\"\n",
+                                                   update));
+      text.replace(text.find("steps = 1000"), 12, "steps = 5000");
+      const auto c = px::config::load_case_text(text, "oneway.toml");
+      Loop loop(c);
+      CoupledSolver& cs = loop.cs();
+      loop.run(5000);
+      const auto s1 = state_of(cs.engine(), 0, MPI_COMM_WORLD);
+      double umax = 0;
+      for (int k = 0; k < 3; ++k) {
+        PetscReal m = 0;
+        VecNorm(cs.fluid().velocity(k), NORM_INFINITY, &m);
+        umax = std::max(umax, double(m));
+      }
+      PRINT0("  one-way, %s, at x = %.4f: v_z = %.6f m/s, law's terminal %.6f m/s (error %.2e), "
+             "fluid |u|max %.2e m/s\n",
+             update, x, s1.v[2], -vt, std::abs(-s1.v[2] - vt) / vt, umax);
+      EXPECT_NEAR(-s1.v[2], vt, 1e-4 * vt) << x << " " << update;
+      EXPECT_LT(umax, 1e-8);
     }
-    PRINT0("  one-way at x = %.4f: v_z = %.6f m/s, law's terminal %.6f m/s (error %.2e), fluid "
-           "|u|max %.2e m/s\n",
-           x, s1.v[2], -vt, std::abs(-s1.v[2] - vt) / vt, umax);
-    EXPECT_NEAR(-s1.v[2], vt, 1e-4 * vt) << x;
-    EXPECT_LT(umax, 1e-8);
-  }
 }
 
 // coupling.wall_hindrance = "richardson-zaki" (issue 16, item 3): in a walled column of
@@ -935,4 +941,32 @@ parameters = [0.0]
   // Settled: the fluid carries no weight (5 %; measured 1e-5) and the bed is at rest.
   EXPECT_LT(std::abs(after), 0.05 * w);
   EXPECT_LT(s.ke_trans, 1e-9);
+}
+
+// A bed starting from rest at dtratio 1: the first fluid step accelerates the column's water to
+// the inflow within dt_f, a real one-step pressure of about rho H U / (eps dt_f) (here 2.4e4 Pa /
+// eps against 20 x the ~700 Pa of the column and the bed weight), which the coupling watchdog
+// stopped as a blow-up until its limit took the fluid's acceleration into account (validation 6b
+// at dtratio 1 stopped at step 1). The run must go on, and the transient must be gone within a
+// few fluid steps (the drop then below 3 x the column plus the bed's buoyant weight).
+TEST(Coupled, ImpulsiveStartAtAShortFluidStepIsNotABlowUp) {
+  std::string text = small_bed(200);
+  text.replace(text.find("dtratio = 10"), 12, "dtratio = 1");
+  Loop loop(px::config::load_case_text(text, "impulsive.toml"));
+  CoupledSolver& cs = loop.cs();
+  const double rho = 1000.0, g = 9.81, H = 0.06, A = 0.02 * 0.01;
+  const Totals t0 = particle_totals(cs.engine());
+  const double column = rho * g * H + 1300.0 * t0.volume * g / A; // fluid column + bed weight
+  double first = 0, last = 0;
+  loop.run(200, [&](std::int64_t step) {
+    const double dp = cs.inlet_pressure() - cs.fluid().layer_mean_pressure(11); // 12 layers
+    if (step == 1) first = dp;
+    last = dp;
+  });
+  PRINT0("impulsive start at dt_f = 5e-5 s: inlet - outlet %.4g Pa at the first fluid step, %.4g "
+         "Pa at step 200; 20 x (column + bed weight) = %.4g Pa\n",
+         first, last, 20 * column);
+  EXPECT_GT(first, 20 * column) << "the case must exercise the acceleration term";
+  EXPECT_LT(std::abs(last), 3 * column);
+  EXPECT_EQ(cs.engine().step_index(), 200);
 }

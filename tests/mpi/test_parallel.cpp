@@ -187,3 +187,79 @@ velocity = [0.3, 0, 0]
   const auto sa = pxtest::state_of(a, 0, MPI_COMM_WORLD);
   EXPECT_LT(sa.x[0], 0.01) << "the pair crossed the periodic boundary";
 }
+
+// neighbor.sort = "spatial" lists a pair by its members' search-bin keys, "id" by their ids;
+// two spheres that touch side by side along x while both drift at 1 m/s (a rebuild every step)
+// are listed in one order while they share a bin and in the other when the bin edge lies
+// between them. Each particle then has one pair force, which is exactly the negative one when
+// listed the other way round, so the two sorts must agree bit for bit, and they do only if the
+// tangential spring is carried with its sign over every change of order (a wrong sign or a
+// lost spring changes the sliding contact's force at once).
+TEST(Neighbor, SpatialOrderKeepsTheSpringOfAPairThatChangesOrder) {
+  auto make = [](const char* sort) {
+    return fmt::format(R"(
+[run]
+dt = 1e-4
+steps = 1
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [0.04, 0.01, 0.01]
+periodic = [true, true, true]
+[parallel]
+ranks = [0, 1, 1]
+[neighbor]
+sort = "{}"
+[[particles]]
+name = "a"
+density = 2500.0
+diameter = 1.0e-3
+[contact.particle]
+kn = 0.1        # t_c = 8 ms: the contact lasts about 80 steps and 8 mm of drift
+restitution = 0.7
+friction = 0.4
+[[placement]]   # id 0, the right one
+method = "lattice"
+count = 1
+spacing = 1.0
+region_lo = [0.0100, 0.0045, 0.0045]
+region_hi = [0.0110, 0.0055, 0.0055]
+velocity = [1.0, 0.0, 0.0]
+[[placement]]   # id 1, touching it from the left, closing at 1 cm/s and sliding along y
+method = "lattice"
+count = 1
+spacing = 1.0
+region_lo = [0.0090, 0.0045, 0.0045]
+region_hi = [0.0100, 0.0055, 0.0055]
+velocity = [1.01, 0.02, 0.0]
+)",
+                       sort);
+  };
+  const auto cs = load(make("spatial")), ci = load(make("id"));
+  px::dem::Engine s(MPI_COMM_WORLD, cs, true), r(MPI_COMM_WORLD, ci, true);
+  s.setup(), r.setup();
+  long flips = 0, sprung = 0;
+  int first = -1;
+  for (int n = 0; n < 120; ++n) {
+    s.step(), r.step();
+    // the first member of the listed pair while its spring is on (on any rank that lists it)
+    int now = -1;
+    const auto& pl = s.lists().contacts;
+    for (std::size_t k = 0; k < pl.size(); ++k)
+      if (pl.shear[k].squaredNorm() > 0) now = int(s.particles().id[pl.i[k]]);
+    int g = -1;
+    MPI_Allreduce(&now, &g, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+    if (g >= 0) ++sprung, flips += first >= 0 && g != first, first = g;
+  }
+  PRINT0("spatial sort: the sprung pair changed its order %ld times over %ld steps\n", flips,
+         sprung);
+  EXPECT_GE(flips, 4) << "the test must see the pair listed both ways while sprung";
+  EXPECT_GE(sprung, 40);
+  for (std::int64_t id : {0, 1}) {
+    const auto a = pxtest::state_of(s, id, MPI_COMM_WORLD),
+               b = pxtest::state_of(r, id, MPI_COMM_WORLD);
+    EXPECT_EQ(a.x, b.x) << "id " << id;
+    EXPECT_EQ(a.v, b.v) << "id " << id;
+    EXPECT_EQ(a.w, b.w) << "id " << id;
+    EXPECT_GT(b.w.norm(), 1.0) << "the tangential force spun the spheres";
+  }
+}

@@ -90,6 +90,7 @@ std::vector<std::string> dem_differences(const std::string& fa, const std::strin
     for (const char* n : {"fl_v0", "fl_a0", "fl_ku", "fl_j"}) d3.push_back({n, 3});
     d3.push_back({"fl_k", 1});
   }
+  if (a.has("dem/fl_fp")) d3.push_back({"fl_fp", 3}); // force_update = "fluid-step"
   std::vector<std::string> diff;
   auto check = [&](const std::string& name, bool ok) {
     int l = ok, g = 0;
@@ -297,8 +298,13 @@ TEST(Restart, FluidContinuesBitForBit) {
 // A coupled run (fluid + particles, dtratio 5) stopped at T, a fluid-step boundary and a
 // multiple of the pressure preconditioner refresh, continues bit for bit: every particle array
 // (drag state included) and every fluid field of the straight run at 2T.
-TEST(Restart, CoupledContinuesBitForBit) {
-  const std::string d = scratch("coupled");
+// Both coupling.force_update modes. "fluid-step" keeps the fluid force of the last fluid step
+// over its particle steps (fl_fp), so its restart is tested in the middle of a fluid step.
+class CoupledRestart : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(CoupledRestart, ContinuesBitForBit) {
+  const std::string mode = GetParam();
+  const std::string d = scratch("coupled-" + mode);
   auto make = [&](const std::string& dir) {
     return load(fmt::format(R"(
 [run]
@@ -331,13 +337,15 @@ viscosity = 1.0e-3
 velocity = 0.02
 [coupling]
 dtratio = 5
+force_update = "{}"
 [output]
 directory = "{}"
 )",
-                            dir));
+                            mode, dir));
   };
   const auto ca = make(d + "/straight"), cb = make(d + "/restarted");
-  const int T = 400; // 80 fluid steps: a multiple of interpolation_refresh = 10
+  // 80 fluid steps: a multiple of interpolation_refresh = 10; "fluid-step": 2 steps into one
+  const int T = 400, Tc = mode == "fluid-step" ? 402 : T;
   auto save = [](const px::config::Case& c, px::coupling::CoupledSolver& s) {
     return px::io::write_checkpoint(MPI_COMM_WORLD, c, s.engine().decomposition(),
                                     s.engine().step_index(), s.engine().time(), &s.engine(),
@@ -354,13 +362,13 @@ directory = "{}"
   {
     px::run::Driver db(MPI_COMM_WORLD, cb, true);
     db.start();
-    db.run({}, T);
+    db.run({}, Tc);
     ft = save(cb, *db.coupled());
   }
   px::run::Driver dr(MPI_COMM_WORLD, cb, true);
   dr.start(ft);
   EXPECT_TRUE(dr.restored_exactly());
-  EXPECT_EQ(dr.engine()->step_index(), T);
+  EXPECT_EQ(dr.engine()->step_index(), Tc);
   dr.run({}, 2 * T);
   px::coupling::CoupledSolver& r = *dr.coupled();
   const std::string fr = save(cb, r);
@@ -384,7 +392,65 @@ directory = "{}"
          static_cast<long long>(s.n), s.ke_trans, static_cast<long long>(k.rebuilds),
          static_cast<long long>(k.migrations));
   EXPECT_GT(k.rebuilds, 0); // the lists were rebuilt between T and 2T
+
+  // The other mode continues the same file: "fluid-step" samples the kept force once at the
+  // restart (a file of "substep" has none), "substep" ignores it. Not bit for bit (the sampling
+  // differs), but a continuation, as close as one mode is to the other.
+  const std::string other = mode == "substep" ? "fluid-step" : "substep";
+  const auto co = load(fmt::format(R"(
+[run]
+dt = 5.0e-5
+steps = 800
+[domain]
+size = [0.02, 0.01, 0.04]
+cells = [4, 2, 8]
+periodic = [true, true]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "p"
+density = 1300.0
+diameter = 2.5e-3
+[contact.particle]
+kn = 100.0
+restitution = 0.5
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 100
+spacing = 1.1
+jitter = 0.3
+region_hi = [0.02, 0.01, 0.02]
+[fluid]
+density = 1000.0
+viscosity = 1.0e-3
+[fluid.inlet]
+velocity = 0.02
+[coupling]
+dtratio = 5
+force_update = "{}"
+[output]
+directory = "{}"
+)",
+                                   other, d + "/other"));
+  px::run::Driver dx(MPI_COMM_WORLD, co, true);
+  dx.start(ft);
+  EXPECT_EQ(dx.engine()->step_index(), Tc);
+  if (other == "fluid-step") { // the kept force was sampled: the buoyancy-like -V grad P > 0
+    const auto& P = dx.engine()->particles();
+    double fz = 0;
+    for (std::size_t i = 0; i < P.n_owned; ++i) fz += P.fl_fp[i][2];
+    double g = 0;
+    MPI_Allreduce(&fz, &g, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+    EXPECT_GT(g, 0.0) << "fl_fp was not sampled at the restart";
+  }
+  dx.run({}, 2 * T);
+  const auto ks = dx.engine()->stats(), ka = a.engine().stats();
+  PRINT0("%s checkpoint continued with force_update = %s: KE %.4e J at 2T (straight run %.4e)\n",
+         mode.c_str(), other.c_str(), ks.ke_trans, ka.ke_trans);
+  EXPECT_NEAR(ks.ke_trans, ka.ke_trans, 0.1 * ka.ke_trans);
 }
+INSTANTIATE_TEST_SUITE_P(Restart, CoupledRestart, ::testing::Values("substep", "fluid-step"));
 
 // Damaged, foreign and mismatched restart files: one clear message each, before any stepping.
 TEST(Restart, BadRestartFilesAreRefusedWithTheirMessage) {

@@ -426,3 +426,31 @@ TEST(Config, WallHindranceKeyAndHydraulicDiameter) {
     EXPECT_NE(m.find("periodic"), std::string::npos) << m;
   }
 }
+
+// neighbor.sort and coupling.force_update (issue 17): defaults, the other value, and a wrong
+// value named with what is allowed.
+TEST(Config, SortAndForceUpdateKeys) {
+  const char* sphere = "cases/verification/settling-sphere.toml";
+  const auto c = pxtest::load_file(sphere, {});
+  EXPECT_TRUE(c.spatial_sort);
+  EXPECT_FALSE(c.coupling.forces_per_fluid_step);
+  EXPECT_EQ(px::config::describe(c).find("force_update"), std::string::npos);
+  const auto o =
+      pxtest::load_file(sphere, {"neighbor.sort=\"id\"", "coupling.force_update=\"fluid-step\""});
+  EXPECT_FALSE(o.spatial_sort);
+  EXPECT_TRUE(o.coupling.forces_per_fluid_step);
+  EXPECT_NE(px::config::describe(o).find("force_update = \"fluid-step\""), std::string::npos);
+  EXPECT_NE(px::config::describe(o).find("sort = id"), std::string::npos);
+  for (const char* bad : {"neighbor.sort=\"morton\"", "coupling.force_update=\"never\""}) {
+    try {
+      pxtest::load_file(sphere, {bad});
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const px::InputError& e) {
+      const std::string m = e.what();
+      const std::string key = std::string(bad).substr(0, std::string(bad).find('='));
+      EXPECT_NE(m.find(key.substr(key.find('.') + 1)), std::string::npos) << m;
+      EXPECT_NE(m.find(key.rfind("neighbor", 0) == 0 ? "spatial" : "substep"), std::string::npos)
+          << m;
+    }
+  }
+}

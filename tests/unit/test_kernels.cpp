@@ -1,6 +1,7 @@
 // Contact kernels and size sampling against formulas.
 #include "px/config/hertz.hpp"
 #include "px/dem/contact.hpp"
+#include "px/dem/neighbor.hpp"
 #include "px/dem/placement.hpp"
 
 #include <cmath>
@@ -179,4 +180,38 @@ TEST(Kernels, HertzScaledImpactClosedForms) {
                 fine);
     EXPECT_NEAR(fine, e, 1e-8) << "e = " << e;
   }
+}
+
+// The spatial sort key (neighbor.sort = "spatial") is the Morton code of the bin: bit b of bin
+// coordinate a goes to bit 3 b + a. Checked against that definition bit by bit, with the
+// clamping below 0 and at 2^21 - 1, and for the z-curve's monotonicity in each coordinate.
+TEST(Kernels, SpatialKeyIsTheMortonCodeOfTheBin) {
+  auto naive = [](std::uint64_t i, std::uint64_t j, std::uint64_t k) {
+    std::uint64_t m = 0;
+    for (int b = 0; b < 21; ++b)
+      m |= ((i >> b) & 1u) << (3 * b) | ((j >> b) & 1u) << (3 * b + 1) |
+           ((k >> b) & 1u) << (3 * b + 2);
+    return std::int64_t(m);
+  };
+  const double e = 1.1e-3; // bin edge [m]
+  std::uint64_t s = 12345;
+  for (int n = 0; n < 2000; ++n) {
+    std::uint64_t c[3];
+    for (auto& q : c) s = s * 6364136223846793005ULL + 1442695040888963407ULL, q = (s >> 43);
+    // the bin's centre, so floor() sees no rounding at an edge
+    const px::Vec3 x((c[0] + 0.5) * e, (c[1] + 0.5) * e, (c[2] + 0.5) * e);
+    ASSERT_EQ(px::dem::spatial_key(x, 1.0 / e), naive(c[0], c[1], c[2]))
+        << c[0] << " " << c[1] << " " << c[2];
+    for (int a = 0; a < 3; ++a) { // one bin further along one axis: a larger key
+      px::Vec3 y = x;
+      y[a] += e;
+      if (c[a] + 1 < (1u << 21)) {
+        EXPECT_GT(px::dem::spatial_key(y, 1.0 / e), naive(c[0], c[1], c[2]));
+      }
+    }
+  }
+  EXPECT_EQ(px::dem::spatial_key(px::Vec3(-1e-3, -5.0, 0.0), 1.0 / e), 0);
+  const std::int64_t top = naive((1u << 21) - 1, (1u << 21) - 1, (1u << 21) - 1);
+  EXPECT_EQ(px::dem::spatial_key(px::Vec3(1e9, 1e9, 1e9), 1.0 / e), top);
+  EXPECT_EQ(top, std::int64_t((1ULL << 63) - 1));
 }

@@ -162,6 +162,9 @@ struct Case {
   Domain domain;
   std::array<int, 3> ranks{0, 0, 1}; ///< rank grid, 0 = let PETSc decide
   double skin = 0;                   ///< neighbour-list skin [m]
+  /// neighbor.sort: owned particles in a Morton order of their search bins (the canonical pair
+  /// order follows it) instead of id order
+  bool spatial_sort = true;
   std::vector<ParticleType> types;
   ContactSection contact;
   std::vector<Placement> placement;

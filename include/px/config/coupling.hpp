@@ -13,6 +13,8 @@
 ///   self_slip_correction = true with a filter: drag on the undisturbed slip (self_slip.hpp)
 ///   sampling         = "trilinear" | "cell" ("trilinear") what the drag law sees (below)
 ///   wall_hindrance   = "none" | "richardson-zaki" ("none") drag factor of the column's walls
+///   force_update     = "substep" | "fluid-step" ("substep") when the particles' fluid forces
+///                                         are sampled (below)
 #include "px/config/drag.hpp"
 
 #include <array>
@@ -66,6 +68,13 @@ struct Coupling {
   /// hydraulic_diameter() below). The unresolved drag laws know no walls; the column's no-slip
   /// walls act only on the fluid cells. Needs walls on x or y.
   bool wall_hindrance = false;
+  /// `force_update = "fluid-step"`: the fluid forces on the particles (drag coefficient
+  /// k = beta/m, k u and -V grad P) are sampled once per fluid step, after it, and kept over its
+  /// dtratio particle steps (the exponential velocity Verlet then relaxes each particle towards
+  /// u + a/k with a constant k); `"substep"` samples them at every particle step, at the
+  /// step's predicted velocity. docs/performance.md, "Fluid forces once per fluid step", has
+  /// the cost and the error against "substep".
+  bool forces_per_fluid_step = false;
 };
 
 struct Domain;

@@ -50,6 +50,7 @@ private:
   double fall_ = 0, eps_min_ = 1, area_ = 1, rho_ = 1, u_in_ = 0, mu_ = 0, d_ = 1;
   double u_ref_ = 0, e_ref_ = 0, dp_ref_ = 0, tau_p_ = 0, dt_ = 0, dt_fluid_ = 0, ke_last_ = 0;
   double dp_last_ = 0, change_last_ = 0, v0_ = 0;
+  double height_ = 0, u_last_ = 0; ///< column height [m]; superficial inflow at the last check
   int growing_ = 0, swinging_ = 0;
   std::int64_t fluid_steps_ = 0;
 };

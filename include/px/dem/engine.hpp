@@ -97,6 +97,9 @@ public:
   /// replace the last non-drag fluid force in f by the new one, with the current v as the slip
   /// velocity. Local to each rank.
   void refresh_fluid();
+  /// coupling.force_update = "fluid-step", restarted from a file without the kept fluid force
+  /// (written with "substep"): sample it at the current state. Local to each rank.
+  void resample_kept_fluid_force();
 
   /// Write the particle state with everything that sets an order of summation (storage order,
   /// pair, wall and ghost lists, last forces, integrator history, counters) into `w`, and the
@@ -136,6 +139,7 @@ private:
   NeighborGrid grid_;
   ForceModels models_;
   bool predict_dashpot_; ///< velocity Verlet writes the half kicks dv_pred (predicted_dashpot)
+  bool spatial_sort_;    ///< neighbor.sort = "spatial": each rebuild sets sort_key
   FluidForces* fluid_ = nullptr; ///< in models_ (coupled cases)
   Interactions lists_;
   double reach_ = 0, ghost_cutoff_ = 0;
@@ -143,8 +147,15 @@ private:
   /// Touching contacts of the last lists, keyed by ids, carried over a rebuild.
   struct OldPair {
     std::int64_t a, b; ///< ids, a < b
-    Vec3 s;
+    Vec3 s;            ///< the spring of the pair listed a -> b (listed b -> a it is -s)
     std::uint8_t side; ///< local member(s) when it was computed: 0 both, 1 a, 2 b
+    /// The entry of list pair (i, j) with spring s (the lists put either member first).
+    static OldPair of(std::int64_t id_i, std::int64_t id_j, const Vec3& s, bool i_local,
+                      bool j_local) {
+      const std::uint8_t side = i_local && j_local ? 0 : i_local ? 1 : 2;
+      if (id_i < id_j) return {id_i, id_j, s, side};
+      return {id_j, id_i, -s, std::uint8_t(side == 0 ? 0 : 3 - side)};
+    }
   };
   struct OldWall {
     std::int64_t id;

@@ -115,7 +115,13 @@ class FluidForces final : public ForceModel {
 public:
   const char* name() const override { return "fluid"; }
   Phase phase() const override { return Phase::Coupling; }
-  void declare_fields(ParticleStore& p) const override { declare_drag_state(p); }
+  /// `per_fluid_step` (coupling.force_update = "fluid-step"): compute() keeps the state that
+  /// refresh() sampled after the last fluid step (k, k u in fl_k, fl_ku; -V grad P in fl_fp).
+  explicit FluidForces(bool per_fluid_step = false) : per_fluid_step_(per_fluid_step) {}
+  void declare_fields(ParticleStore& p) const override {
+    declare_drag_state(p);
+    if (per_fluid_step_) declare_kept_fluid_force(p);
+  }
   /// After the drift (pre_force): v holds (v^n + v_pred)/2 and fl_v0 holds v^n; the new drag
   /// state goes to k1()/ku1() (the kick needs both the old and the new one).
   void compute(ForceContext& ctx) override;
@@ -125,13 +131,20 @@ public:
   /// After the fluid changed at fixed positions: the drag state in place (fl_k, fl_ku) with v
   /// as the slip velocity, and the last non-drag force in f replaced by the new one.
   void refresh(ParticleStore& p);
-  const double* k1() const { return k1_.data(); }
-  const Vec3* ku1() const { return ku1_.data(); }
+  /// Per fluid step only, after a restart from a file without fl_fp: sample it at the current
+  /// state (f, fl_k and fl_ku as read back are kept).
+  void resample_kept_force(ParticleStore& p);
+  const double* k1() const { return k1p_; }
+  const Vec3* ku1() const { return ku1p_; }
 
 private:
   FluidForcing* forcing_ = nullptr;
+  bool per_fluid_step_;
+  const double* k1p_ = nullptr; ///< the new drag state of the last compute()
+  const Vec3* ku1p_ = nullptr;
   /// per owned particle, in storage order, valid from one evaluation to the next (never
-  /// migrated): the new drag state, the slip velocity, the last non-drag fluid force
+  /// migrated): the new drag state, the slip velocity, the last non-drag fluid force (with
+  /// per_fluid_step_ the particles' fl_k, fl_ku and fl_fp serve instead)
   std::vector<double> k1_;
   std::vector<Vec3> ku1_, vslip_, fp_;
 };

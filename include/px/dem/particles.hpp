@@ -49,7 +49,10 @@ struct FieldSpec {
   GhostPolicy ghost = GhostPolicy::None;
   bool migrate = true;    ///< moves with a particle to its new owner
   bool checkpoint = true; ///< written to checkpoints and read back by exact and portable restarts
-  bool position = false;  ///< a ghost across a periodic boundary gets the image shift
+  /// (checkpointed fields) a restart from a file without it is allowed: the field stays zero
+  /// and its model derives it again; a case without it ignores it in a file
+  bool resample = false;
+  bool position = false; ///< a ghost across a periodic boundary gets the image shift
   /// Frame dataset name ("" = not an output field); with output_always it is in every frame,
   /// otherwise it is written when output.particle_fields names it.
   std::string output = {};
@@ -127,9 +130,16 @@ public:
   std::vector<double> fl_k; ///< drag rate k = beta/m of the current time level [1/s]
   std::vector<Vec3> fl_ku;  ///< k u (u: fluid velocity at the particle) [m/s^2]
   std::vector<Vec3> fl_j;   ///< drag impulse received since the last fluid step [kg m/s]
+  /// coupling.force_update = "fluid-step": the non-drag fluid force (-V grad P) sampled after
+  /// the last fluid step, kept over its particle steps [N]
+  std::vector<Vec3> fl_fp;
   /// Velocity Verlet with the predicted dashpot: the last half kick h a^n [m/s], owned and
   /// ghosts (refreshed every step): the contacts take v^{n+1} ~ v + dv_pred and v^n = v - dv_pred.
   std::vector<Vec3> dv_pred;
+  /// neighbor.sort = "spatial": the Morton key of the particle's search bin at the last rebuild
+  /// (dem/neighbor.hpp spatial_key), owned and ghosts (a periodic image carries its owner's key).
+  /// Recomputed by every rebuild before it is read, so neither migrated nor checkpointed.
+  std::vector<std::int64_t> sort_key;
   bool ab2() const { return has("a_prev"); }
   bool fluid() const { return has("fl_k"); }
 
@@ -203,7 +213,11 @@ template <> inline std::deque<std::vector<Vec3>>& ParticleStore::extra() {
 /// and the drag state of a coupled run's exponential velocity Verlet (fl_*).
 void declare_ab2_history(ParticleStore& p);
 void declare_drag_state(ParticleStore& p);
+/// The fluid force kept over a fluid step (fl_fp) of coupling.force_update = "fluid-step".
+void declare_kept_fluid_force(ParticleStore& p);
 /// The half kick of velocity Verlet for the predicted dashpots (dv_pred).
 void declare_dashpot_predictor(ParticleStore& p);
+/// The spatial sort key (sort_key) of neighbor.sort = "spatial".
+void declare_sort_key(ParticleStore& p);
 
 } // namespace px::dem
