@@ -291,9 +291,12 @@ void Engine::pre_force(double& disp2, double flags[5]) {
   };
   const bool predict = predict_dashpot_; // the predicted dashpot's half kicks (dem/contact.hpp)
   if (coupled()) { // exponential velocity Verlet (dem/relaxation.hpp), drag exact over dt
+    evv_h_.resize(n), evv_phi_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) evv_h_[i] = P.fl_k[i] * dt;
+    phi_functions(evv_h_.data(), n, evv_phi_.data());
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 a0 = P.inv_mass[i] * P.f[i];
-      const Drift d = evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt);
+      const Drift d = evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt, evv_phi_[i]);
       P.fl_v0[i] = P.v[i], P.fl_a0[i] = a0;
       P.x[i] += d.dx;
       // contacts see the mean of v^n and the predicted v^{n+1}: velocity Verlet's half-step
@@ -377,9 +380,13 @@ void Engine::post_force() {
     auto& P = p_;
     const double* k1 = fluid_->k1();
     const Vec3* ku1 = fluid_->ku1();
-    for (std::size_t i = 0; i < P.n_owned; ++i) {
+    const std::size_t n = P.n_owned;
+    evv_h_.resize(n), evv_phi_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) evv_h_[i] = evv_kick_rate(P.fl_k[i], k1[i]) * dt;
+    phi_functions(evv_h_.data(), n, evv_phi_.data());
+    for (std::size_t i = 0; i < n; ++i) {
       const Kick kk = evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
-                               {P.fl_k[i], P.fl_ku[i]}, {k1[i], ku1[i]}, dt);
+                               {P.fl_k[i], P.fl_ku[i]}, {k1[i], ku1[i]}, dt, evv_phi_[i]);
       P.v[i] = kk.v;
       P.fl_j[i] += P.mass[i] * kk.dv_drag;
       P.fl_k[i] = k1[i], P.fl_ku[i] = ku1[i];

@@ -11,6 +11,7 @@
 #include "px/dem/models.hpp"
 #include "px/dem/neighbor.hpp"
 #include "px/dem/particles.hpp"
+#include "px/dem/relaxation.hpp"
 #include "px/grid/decomposition.hpp"
 #include "px/parallel/exchange.hpp"
 #include "px/timeline/timeline.hpp"
@@ -140,6 +141,10 @@ private:
   ForceModels models_;
   bool predict_dashpot_; ///< velocity Verlet writes the half kicks dv_pred (predicted_dashpot)
   bool spatial_sort_;    ///< neighbor.sort = "spatial": each rebuild sets sort_key
+  /// coupled runs: the exponential velocity Verlet's h = k dt and phi-functions of the owned
+  /// particles, within pre_force() and within post_force() (scratch, sized once)
+  std::vector<double> evv_h_;
+  std::vector<Phi> evv_phi_;
   FluidForces* fluid_ = nullptr; ///< in models_ (coupled cases)
   Interactions lists_;
   double reach_ = 0, ghost_cutoff_ = 0;

@@ -70,6 +70,22 @@ inline Phi phi_functions(double h) {
   return {p1, p2, (0.5 - p2) / h};
 }
 
+/// phi_functions(h[i]) for i < n into out[i], the same values to the bit: the Taylor branch for
+/// every h in one loop the compiler vectorizes (an 18-term Horner chain per particle is the
+/// integrators' largest cost when it runs one particle at a time), then the other branch
+/// where h >= 1 (rare: a particle relaxing within one step).
+inline void phi_functions(const double* h, std::size_t n, Phi* out) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const double x = h[i];
+    double s = 0.0;
+    for (int q = 17; q >= 0; --q) s = detail::kPhi3Coeff[q] - x * s;
+    const double p2 = 0.5 - x * s;
+    out[i] = {1.0 - x * p2, p2, s};
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    if (!(h[i] < 1.0)) out[i] = phi_functions(h[i]);
+}
+
 /// One step of exact relaxation for constant k, u, a over dt.
 struct Relaxed {
   Vec3 v;       ///< v(dt) = u + a tau + (v0 - u - a tau) e^(-dt/tau) [m/s]
@@ -110,10 +126,14 @@ struct Drift {
 };
 
 /// EVV drift from v^n [m/s], a^n [m/s^2] (other forces at x^n) and the drag state at t^n.
-inline Drift evv_drift(const Vec3& v0, const Vec3& a0, const DragState& s0, double dt) {
-  const Phi P = phi_functions(s0.k * dt);
+/// `P`: phi_functions(s0.k dt), computed by the caller (the other overload does it here).
+inline Drift evv_drift(const Vec3& v0, const Vec3& a0, const DragState& s0, double dt,
+                       const Phi& P) {
   const Vec3 r = s0.ku - s0.k * v0 + a0;
   return {dt * v0 + (dt * dt * P.phi2) * r, v0 + (dt * P.phi1) * r};
+}
+inline Drift evv_drift(const Vec3& v0, const Vec3& a0, const DragState& s0, double dt) {
+  return evv_drift(v0, a0, s0, dt, phi_functions(s0.k * dt));
 }
 
 /// Second half of EVV (engine post_force).
@@ -127,17 +147,27 @@ struct Kick {
 /// t^{n+1} (the latter from the slip u^{n+1} - v_pred). m dv_drag is the momentum the particle
 /// received from the fluid over the step; the fluid receives -m dv_drag (per sub-step; the
 /// fluid source is the sum over particles and sub-steps divided by the fluid dt).
+/// The mean drag rate of the kick, kb = (k^n + k^{n+1}) / 2 [1/s]; its phi-functions are those
+/// of h = kb dt.
+inline double evv_kick_rate(double k0, double k1) {
+  return 0.5 * (k0 + k1);
+}
+/// `P`: phi_functions(evv_kick_rate(s0.k, s1.k) dt), computed by the caller (the other
+/// overload does it here).
 inline Kick evv_kick(const Vec3& v0, const Vec3& a0, const Vec3& a1, const DragState& s0,
-                     const DragState& s1, double dt) {
-  const double kb = 0.5 * (s0.k + s1.k);
+                     const DragState& s1, double dt, const Phi& P) {
+  const double kb = evv_kick_rate(s0.k, s1.k);
   const Vec3 drag0 = 0.5 * (s0.ku + s1.ku) - kb * v0; // kb (ub - v^n)
   const double h = kb * dt;
-  const Phi P = phi_functions(h);
   const Vec3 v = v0 + (dt * P.phi1) * (drag0 + a0) + (dt * P.phi2) * (a1 - a0);
   // v - v0 - dt (a0 + a1)/2 = dt [phi1 drag0 + (phi1 - phi2 - 1/2) a0 + (phi2 - 1/2) a1],
   // phi1 - phi2 - 1/2 = -h (phi2 - phi3), phi2 - 1/2 = -h phi3: no cancellation as h -> 0.
   const Vec3 dv = dt * (P.phi1 * drag0 - h * ((P.phi2 - P.phi3) * a0 + P.phi3 * a1));
   return {v, dv};
+}
+inline Kick evv_kick(const Vec3& v0, const Vec3& a0, const Vec3& a1, const DragState& s0,
+                     const DragState& s1, double dt) {
+  return evv_kick(v0, a0, a1, s0, s1, dt, phi_functions(evv_kick_rate(s0.k, s1.k) * dt));
 }
 
 } // namespace px::dem
