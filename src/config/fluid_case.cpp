@@ -29,6 +29,16 @@ SolverOptions read_solver(Table& t, SolverOptions s, bool pressure) {
   if (pressure)
     s.interpolation_refresh =
         int(t.integer("interpolation_refresh", s.interpolation_refresh, config::Range{1, 1e9}));
+  if (pressure) {
+    s.preconditioner_steps =
+        int(t.integer("preconditioner_steps", s.preconditioner_steps, config::Range{1, 1e9}));
+    if (s.preconditioner_steps > 1 && !s.reuse_preconditioner)
+      t.fail("preconditioner_steps",
+             fmt::format("= {} keeps the preconditioner over fluid steps, but "
+                         "reuse_preconditioner = false rebuilds it at every solve (set "
+                         "reuse_preconditioner = true, or preconditioner_steps = 1)",
+                         s.preconditioner_steps));
+  }
   t.finish();
   return s;
 }

@@ -850,8 +850,11 @@ StepReport Solver::step(double dt) {
       setup_ksp(kspp_, f_.pressure, nullptr, true);
     }
     PX_CHECK_PETSC(KSPSetOperators(kspp_, Ap_, Ap_));
-    if (f_.pressure.reuse_preconditioner)
-      PX_CHECK_PETSC(KSPSetReusePreconditioner(kspp_, it > 1 ? PETSC_TRUE : PETSC_FALSE));
+    if (f_.pressure.reuse_preconditioner) // a new one at the first iteration of every
+      // preconditioner_steps-th step (counted from the run's start, so restarts agree)
+      PX_CHECK_PETSC(KSPSetReusePreconditioner(
+          kspp_,
+          it > 1 || nsteps_ % f_.pressure.preconditioner_steps != 0 ? PETSC_TRUE : PETSC_FALSE));
     PX_CHECK_PETSC(VecSet(pc_, 0.0));
     PX_CHECK_PETSC(KSPSolve(kspp_, bp_, pc_));
     KSPConvergedReason why;

@@ -4,6 +4,7 @@
 #include "../fluid_util.hpp"
 #include "../support.hpp"
 #include "px/core/error.hpp"
+#include "px/core/petsc_handle.hpp"
 #include "px/fluid/inlet.hpp"
 
 #include <cmath>
@@ -265,6 +266,47 @@ TEST(Fluid, MassConservedWithMovingVoidage) {
       "(SIMPLE {} its in the last step)",
       worst, r.reports.size(), r.reports.back().iterations);
   EXPECT_LT(worst, 1e-6);
+}
+
+// fluid.pressure_solver.preconditioner_steps (issue 17): the pressure preconditioner kept over
+// 5 fluid steps of the moving-voidage column (the matrix changes every step) must give the same
+// flow as one rebuilt every step, to what the solves' tolerances leave: continuity as above, and
+// the velocity within 1e-6 of its scale, where the two runs' SIMPLE loops stop at their own
+// residual tolerances. It must also have kept it: the pressure KSP needs more iterations.
+TEST(Fluid, PressurePreconditionerKeptOverStepsGivesTheSameFlow) {
+  const char* file = "cases/verification/moving-voidage.toml";
+  FluidRun a(MPI_COMM_WORLD, pxtest::load_file(file));
+  FluidRun b(MPI_COMM_WORLD,
+             pxtest::load_file(file, {"fluid.pressure_solver.preconditioner_steps=5"}));
+  a.run(), b.run();
+  double worst = 0;
+  long its_a = 0, its_b = 0;
+  for (const auto& rep : b.reports) worst = std::max(worst, rep.continuity);
+  for (const auto& rep : a.reports) its_a += rep.pressure_ksp_its;
+  for (const auto& rep : b.reports) its_b += rep.pressure_ksp_its;
+  double du = 0, scale = 0;
+  for (int c = 0; c < 3; ++c) {
+    PetscReal m = 0, s = 0;
+    px::OwnedVec d;
+    PX_CHECK_PETSC(VecDuplicate(a.s->velocity(c), d.out()));
+    PX_CHECK_PETSC(VecWAXPY(d, -1.0, a.s->velocity(c), b.s->velocity(c)));
+    PX_CHECK_PETSC(VecNorm(d, NORM_INFINITY, &m));
+    PX_CHECK_PETSC(VecNorm(a.s->velocity(c), NORM_INFINITY, &s));
+    du = std::max(du, double(m)), scale = std::max(scale, double(s));
+  }
+  say("pressure preconditioner over 5 steps: max |du| {:.3e} of {:.3e} m/s, continuity {:.3e}; "
+      "pressure KSP its {} (every step) vs {}; {:.3f} s vs {:.3f} s",
+      du, scale, worst, its_a, its_b, a.seconds, b.seconds);
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_LT(du, 1e-6 * scale);
+  EXPECT_GT(its_b, its_a) << "the preconditioner was not kept";
+  try {
+    pxtest::load_file(file, {"fluid.pressure_solver.preconditioner_steps=5",
+                             "fluid.pressure_solver.reuse_preconditioner=false"});
+    ADD_FAILURE() << "preconditioner_steps without reuse_preconditioner was accepted";
+  } catch (const px::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("reuse_preconditioner"), std::string::npos) << e.what();
+  }
 }
 
 // ---- lid-driven cavity at Re = 100 -----------------------------------------------------------

@@ -29,6 +29,9 @@ struct SolverOptions {
   double sor_omega = 1.8;            ///< used when pc_type = "sor"
   std::string norm = "default";      ///< "default", "unpreconditioned", "preconditioned"
   bool reuse_preconditioner = false; ///< keep the PC of the first solve of each step
+  /// with reuse_preconditioner: keep it over this many fluid steps (built at the first SIMPLE
+  /// iteration of steps counted from the start of the run that are multiples of it; pressure only)
+  int preconditioner_steps = 1;
   /// GAMG: rebuild the interpolation (prolongators) every this many steps, reuse it between
   /// (pressure only). Steps are counted from the start of the run, so a restart at a multiple
   /// of it continues bit for bit.
