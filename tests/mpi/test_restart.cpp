@@ -305,7 +305,7 @@ class CoupledRestart : public ::testing::TestWithParam<const char*> {};
 TEST_P(CoupledRestart, ContinuesBitForBit) {
   const std::string mode = GetParam();
   const std::string d = scratch("coupled-" + mode);
-  auto make = [&](const std::string& dir) {
+  auto make_mode = [&](const std::string& dir, const std::string& m) {
     return load(fmt::format(R"(
 [run]
 dt = 5.0e-5
@@ -341,8 +341,9 @@ force_update = "{}"
 [output]
 directory = "{}"
 )",
-                            mode, dir));
+                            m, dir));
   };
+  auto make = [&](const std::string& dir) { return make_mode(dir, mode); };
   const auto ca = make(d + "/straight"), cb = make(d + "/restarted");
   // 80 fluid steps: a multiple of interpolation_refresh = 10; "fluid-step": 2 steps into one
   const int T = 400, Tc = mode == "fluid-step" ? 402 : T;
@@ -397,42 +398,7 @@ directory = "{}"
   // restart (a file of "substep" has none), "substep" ignores it. Not bit for bit (the sampling
   // differs), but a continuation, as close as one mode is to the other.
   const std::string other = mode == "substep" ? "fluid-step" : "substep";
-  const auto co = load(fmt::format(R"(
-[run]
-dt = 5.0e-5
-steps = 800
-[domain]
-size = [0.02, 0.01, 0.04]
-cells = [4, 2, 8]
-periodic = [true, true]
-[parallel]
-ranks = [0, 1, 1]
-[[particles]]
-name = "p"
-density = 1300.0
-diameter = 2.5e-3
-[contact.particle]
-kn = 100.0
-restitution = 0.5
-friction = 0.3
-[[placement]]
-method = "lattice"
-count = 100
-spacing = 1.1
-jitter = 0.3
-region_hi = [0.02, 0.01, 0.02]
-[fluid]
-density = 1000.0
-viscosity = 1.0e-3
-[fluid.inlet]
-velocity = 0.02
-[coupling]
-dtratio = 5
-force_update = "{}"
-[output]
-directory = "{}"
-)",
-                                   other, d + "/other"));
+  const auto co = make_mode(d + "/other", other);
   px::run::Driver dx(MPI_COMM_WORLD, co, true);
   dx.start(ft);
   EXPECT_EQ(dx.engine()->step_index(), Tc);
