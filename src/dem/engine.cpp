@@ -30,7 +30,7 @@ const char* const kWallNames[6] = {"the wall x = 0",        "the wall x = Lx",
 Engine::Engine(MPI_Comm comm, const config::Case& c, bool quiet)
     : comm_(comm), c_(c), derived_(config::derive(c)), log_(comm, quiet),
       models_(build_force_models(c)), predict_dashpot_(predicted_dashpot(c)),
-      spatial_sort_(c.spatial_sort && c.ntypes() > 0) {
+      spatial_sort_(spatial_sort(c)) {
   MPI_Comm_rank(comm, &rank_);
   declare_integrator_fields(c, p_);
   for (const auto& m : models_) m->declare_fields(p_);
@@ -213,6 +213,7 @@ void Engine::build_walls() {
 }
 
 void Engine::rebuild() {
+  evv_phi_drift_ = false; // the particles are reordered: the drift's phi-functions are stale
   {
     ScopedPhase s(timers_, Phase::Comm);
     ex_->assign_owners(p_, dest_);
@@ -294,6 +295,7 @@ void Engine::pre_force(double& disp2, double flags[5]) {
     evv_h_.resize(n), evv_phi_.resize(n);
     for (std::size_t i = 0; i < n; ++i) evv_h_[i] = P.fl_k[i] * dt;
     phi_functions(evv_h_.data(), n, evv_phi_.data());
+    evv_phi_drift_ = true;
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 a0 = P.inv_mass[i] * P.f[i];
       const Drift d = evv_drift(P.v[i], a0, {P.fl_k[i], P.fl_ku[i]}, dt, evv_phi_[i]);
@@ -381,9 +383,15 @@ void Engine::post_force() {
     const double* k1 = fluid_->k1();
     const Vec3* ku1 = fluid_->ku1();
     const std::size_t n = P.n_owned;
-    evv_h_.resize(n), evv_phi_.resize(n);
-    for (std::size_t i = 0; i < n; ++i) evv_h_[i] = evv_kick_rate(P.fl_k[i], k1[i]) * dt;
-    phi_functions(evv_h_.data(), n, evv_phi_.data());
+    // force_update = "fluid-step" keeps k over the step (k1 is fl_k itself): the kick's
+    // kb = (k + k) / 2 = k exactly, so its phi-functions are the drift's, unless a rebuild
+    // reordered the particles in between
+    if (!(k1 == P.fl_k.data() && evv_phi_drift_)) {
+      evv_h_.resize(n), evv_phi_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) evv_h_[i] = evv_kick_rate(P.fl_k[i], k1[i]) * dt;
+      phi_functions(evv_h_.data(), n, evv_phi_.data());
+    }
+    evv_phi_drift_ = false;
     for (std::size_t i = 0; i < n; ++i) {
       const Kick kk = evv_kick(P.fl_v0[i], P.fl_a0[i], P.inv_mass[i] * P.f[i],
                                {P.fl_k[i], P.fl_ku[i]}, {k1[i], ku1[i]}, dt, evv_phi_[i]);

@@ -15,7 +15,7 @@ namespace px::dem {
 void declare_integrator_fields(const config::Case& c, ParticleStore& p) {
   if (c.run.integrator == config::Integrator::AdamsBashforth2) declare_ab2_history(p);
   if (predicted_dashpot(c)) declare_dashpot_predictor(p);
-  if (c.spatial_sort && c.ntypes() > 0) declare_sort_key(p);
+  if (spatial_sort(c)) declare_sort_key(p);
 }
 
 void declare_fields(const config::Case& c, ParticleStore& p) {

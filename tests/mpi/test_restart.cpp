@@ -414,7 +414,10 @@ directory = "{}"
   const auto ks = dx.engine()->stats(), ka = a.engine().stats();
   PRINT0("%s checkpoint continued with force_update = %s: KE %.4e J at 2T (straight run %.4e)\n",
          mode.c_str(), other.c_str(), ks.ke_trans, ka.ke_trans);
-  EXPECT_NEAR(ks.ke_trans, ka.ke_trans, 0.1 * ka.ke_trans);
+  // reference: the straight run of the checkpoint's mode. The two modes' straight runs differ
+  // by 0.13 % in KE at 2T (2.4051e-7 and 2.4082e-7 J); a continuation that switched modes at
+  // T came within 0.11 % of either: 1 % is 8 times the modes' own difference
+  EXPECT_NEAR(ks.ke_trans, ka.ke_trans, 0.01 * ka.ke_trans);
 }
 INSTANTIATE_TEST_SUITE_P(Restart, CoupledRestart, ::testing::Values("substep", "fluid-step"));
 

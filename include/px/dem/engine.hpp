@@ -140,11 +140,12 @@ private:
   NeighborGrid grid_;
   ForceModels models_;
   bool predict_dashpot_; ///< velocity Verlet writes the half kicks dv_pred (predicted_dashpot)
-  bool spatial_sort_;    ///< neighbor.sort = "spatial": each rebuild sets sort_key
+  bool spatial_sort_;    ///< dem::spatial_sort(case): each rebuild sets sort_key
   /// coupled runs: the exponential velocity Verlet's h = k dt and phi-functions of the owned
   /// particles, within pre_force() and within post_force() (scratch, sized once)
   std::vector<double> evv_h_;
   std::vector<Phi> evv_phi_;
+  bool evv_phi_drift_ = false;   ///< evv_phi_ holds this step's drift values, in the current order
   FluidForces* fluid_ = nullptr; ///< in models_ (coupled cases)
   Interactions lists_;
   double reach_ = 0, ghost_cutoff_ = 0;

@@ -6,6 +6,7 @@
 /// comes first in the canonical particle order (by sort key, then global id: CanonicalLess), so
 /// a pair that two ranks both compute (one particle a ghost) is evaluated with identical
 /// arithmetic on both.
+#include "px/config/case.hpp"
 #include "px/dem/particles.hpp"
 
 #include <cstdint>
@@ -47,6 +48,12 @@ struct WallList {
 /// x, bins counted from the domain's origin (clamped to [0, 2^21)): particles sorted by it are
 /// near in memory when they are near in space.
 std::int64_t spatial_key(const Vec3& x, double inv_edge);
+
+/// neighbor.sort = "spatial" in a case with particles: the store declares sort_key and every
+/// rebuild sets it (the field's declaration and the engine ask this one function).
+inline bool spatial_sort(const config::Case& c) {
+  return c.spatial_sort && c.ntypes() > 0;
+}
 
 /// The canonical particle order: by sort_key (when the store has it: neighbor.sort =
 /// "spatial"), then by global id. It depends only on the particles (ghosts carry their owner's
