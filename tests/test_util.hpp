@@ -7,10 +7,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 #include <map>
 #include <mpi.h>
 #include <string>
 #include <unistd.h>
+#include <vector>
 
 namespace pxtest {
 
@@ -101,9 +103,32 @@ velocity_jitter = 1.5
                      steps, integrator, region_hi, vx, tail);
 }
 
-/// id -> position of the particles this rank owns.
+/// The scratch folders made during the running test; removed when it passes (kept for a look
+/// when it fails).
+inline std::vector<std::filesystem::path>& scratch_dirs_of_this_test() {
+  static std::vector<std::filesystem::path> dirs;
+  return dirs;
+}
+
+/// Removes a passed test's scratch folders once every rank has finished the test.
+class ScratchCleaner : public ::testing::EmptyTestEventListener {
+  void OnTestEnd(const ::testing::TestInfo& info) override {
+    auto& dirs = scratch_dirs_of_this_test();
+    if (dirs.empty()) return; // the same on every rank: each rank makes the same folders
+    MPI_Barrier(MPI_COMM_WORLD);
+    if (world_rank() == 0 && info.result()->Passed())
+      for (const auto& d : dirs) std::filesystem::remove_all(d);
+    dirs.clear();
+  }
+};
+inline const bool scratch_cleaner_registered = [] {
+  ::testing::UnitTest::GetInstance()->listeners().Append(new ScratchCleaner);
+  return true;
+}();
+
 /// A fresh folder shared by all ranks of WORLD, named after rank 0's pid, `tag` and the rank
-/// count (the 1- and 2-rank runs of a test may run at the same time).
+/// count (the 1- and 2-rank runs of a test may run at the same time). Removed when the test
+/// passes.
 inline std::string scratch_dir(const std::string& tag) {
   long pid = long(::getpid());
   MPI_Bcast(&pid, 1, MPI_LONG, 0, MPI_COMM_WORLD);
@@ -111,8 +136,11 @@ inline std::string scratch_dir(const std::string& tag) {
       std::filesystem::temp_directory_path() / fmt::format("px-{}-{}-np{}", tag, pid, world_size());
   if (world_rank() == 0) std::filesystem::remove_all(d), std::filesystem::create_directories(d);
   MPI_Barrier(MPI_COMM_WORLD);
+  scratch_dirs_of_this_test().push_back(d);
   return d.string();
 }
+
+/// id -> position of the particles this rank owns.
 
 inline std::map<std::int64_t, px::Vec3> owned_positions(const px::dem::Engine& e) {
   std::map<std::int64_t, px::Vec3> m;

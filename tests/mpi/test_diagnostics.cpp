@@ -31,12 +31,9 @@ using pxtest::world_size;
 
 namespace {
 
-/// A folder shared by all ranks (made by rank 0).
+/// A fresh folder shared by all ranks, apart from a concurrent run at another rank count.
 std::string shared_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() / ("px-diag-" + name);
-  if (world_rank() == 0) std::filesystem::create_directories(d);
-  MPI_Barrier(MPI_COMM_WORLD);
-  return d.string();
+  return pxtest::scratch_dir("diag-" + name);
 }
 
 struct P {
