@@ -92,7 +92,7 @@ px_layer(px_dem
           src/dem/field_io.cpp
   USES px_parallel px_storage px_config)
 px_layer(px_fluid
-  SOURCES src/fluid/access.cpp src/fluid/inlet.cpp src/fluid/solver.cpp src/fluid/checkpoint.cpp
+  SOURCES src/fluid/access.cpp src/fluid/coo.cpp src/fluid/inlet.cpp src/fluid/solver.cpp src/fluid/checkpoint.cpp
   USES px_grid px_storage)
 px_layer(px_coupling
   SOURCES src/coupling/drag.cpp src/coupling/voidage.cpp src/coupling/sampler.cpp

@@ -2,6 +2,8 @@
 
 #include "px/core/error.hpp"
 
+#include <stdexcept>
+
 namespace px::fluid {
 
 GridView::GridView(DM dm, Vec v, bool read_only) : dm_(dm), v_(v), ro_(read_only) {
@@ -9,6 +11,22 @@ GridView::GridView(DM dm, Vec v, bool read_only) : dm_(dm), v_(v), ro_(read_only
     PX_CHECK_PETSC(DMDAVecGetArrayRead(dm_, v_, &a_));
   else
     PX_CHECK_PETSC(DMDAVecGetArray(dm_, v_, &a_));
+  // The array spans the ghost corners on a local (ghosted) vector, the owned ones on a global
+  // one: DMDAVecGetArray tells them apart by the vector's local size, and so does this.
+  PetscInt s[3], m[3], gs[3], gm[3], nloc;
+  PX_CHECK_PETSC(DMDAGetCorners(dm_, &s[0], &s[1], &s[2], &m[0], &m[1], &m[2]));
+  PX_CHECK_PETSC(DMDAGetGhostCorners(dm_, &gs[0], &gs[1], &gs[2], &gm[0], &gm[1], &gm[2]));
+  PX_CHECK_PETSC(VecGetLocalSize(v_, &nloc));
+  PetscInt dof;
+  PX_CHECK_PETSC(DMDAGetInfo(dm_, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr,
+                             &dof, nullptr, nullptr, nullptr, nullptr, nullptr));
+  if (dof != 1) throw std::logic_error("GridView: a DMDA with more than one dof per point");
+  const bool ghosted = nloc == gm[0] * gm[1] * gm[2];
+  const PetscInt* c = ghosted ? gs : s;
+  const PetscInt* w = ghosted ? gm : m;
+  lay_ = Layout{int(c[0]), int(c[1]), int(c[2]), std::ptrdiff_t(w[0]),
+                std::ptrdiff_t(w[0]) * std::ptrdiff_t(w[1])};
+  if (w[0] > 0 && w[1] > 0 && w[2] > 0) flat_ = &a_[c[2]][c[1]][c[0]];
 }
 
 GridView::~GridView() {

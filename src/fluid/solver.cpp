@@ -59,11 +59,14 @@ Solver::Solver(MPI_Comm comm, const config::Case& c, const grid::Decomposition& 
   eps_old_ = create_global(cdm), eps_old_loc_ = create_local(cdm);
   bp_ = create_global(cdm);
   PX_CHECK_PETSC(DMCreateMatrix(grid_.cell_matrix_dm(), Ap_.out()));
+  // at most 7 entries a row (the star stencil), every row owned
+  coo_p_.emplace(grid_.cell_matrix_dm(), 7 * std::size_t(grid_.cells().size()));
   for (int k = 0; k < 3; ++k) {
     DM fdm = grid_.face_dm(k);
     u_[k] = create_global(fdm), u_loc_[k] = create_local(fdm), u_old_[k] = create_global(fdm);
     d_[k] = create_global(fdm), d_loc_[k] = create_local(fdm), b_[k] = create_global(fdm);
     PX_CHECK_PETSC(DMCreateMatrix(grid_.face_matrix_dm(k), A_[k].out()));
+    coo_u_[k].emplace(grid_.face_matrix_dm(k), 7 * std::size_t(grid_.faces(k).size()));
     work_[k] = create_global(fdm);
     PX_CHECK_PETSC(KSPCreate(comm_, kspm_[k].out()));
     setup_ksp(kspm_[k], f_.momentum, "mom_", false);
@@ -395,20 +398,35 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
   const double Ac = g.area(c), hc = g.h(c), gc = gravity_[c] - grad_p_mean_[c] / rho;
   const bool vanleer = f_.convection == config::Convection::VanLeer;
   const int nc = g.n(c);
-  CellView e(g.cell_dm(), eps_loc_, true), e0(g.cell_dm(), eps_old_loc_, true);
-  CellView p(g.cell_dm(), p_loc_, true);
-  std::array<FaceView, 3> u{FaceView(g.face_dm(0), u_loc_[0], true),
-                            FaceView(g.face_dm(1), u_loc_[1], true),
-                            FaceView(g.face_dm(2), u_loc_[2], true)};
-  FaceView uold(g.face_dm(c), u_old_[c], true);
-  FaceView dvw(g.face_dm(c), d_[c]);
-  FaceView bv(g.face_dm(c), b_[c]);
+  const CellView ev(g.cell_dm(), eps_loc_, true), e0v(g.cell_dm(), eps_old_loc_, true);
+  const CellView pv(g.cell_dm(), p_loc_, true);
+  const std::array<FaceView, 3> uv{FaceView(g.face_dm(0), u_loc_[0], true),
+                                   FaceView(g.face_dm(1), u_loc_[1], true),
+                                   FaceView(g.face_dm(2), u_loc_[2], true)};
+  const FaceView uoldv(g.face_dm(c), u_old_[c], true);
+  const FaceView dvw(g.face_dm(c), d_[c]);
+  const FaceView bvw(g.face_dm(c), b_[c]);
   std::optional<CellView> fsrc, beta;
   if (force_loc_[c]) fsrc.emplace(g.cell_dm(), force_loc_[c], true);
   if (beta_loc_) beta.emplace(g.cell_dm(), beta_loc_, true);
 
-  auto epsf = [&](int d, const Idx& q) { return face_voidage(e, d, q); };
-  auto mflux = [&](int d, const Idx& q) { return rho * epsf(d, q) * u[d](q) * g.area(d); };
+  // Flat access in the row loop: the cell fields are ghosted vectors of the cell DM (one
+  // layout), u_d a ghosted vector of face DM d, u_old, d and b global vectors of face DM c.
+  // A stencil point f + s e_a is the row's offset plus s stride(a) in each layout.
+  const Layout& cl = ev.layout();
+  const Layout& gl = bvw.layout();
+  const std::array<Layout, 3> ul{uv[0].layout(), uv[1].layout(), uv[2].layout()};
+  const double *E = ev.flat(), *E0 = e0v.flat(), *P = pv.flat();
+  const double* FS = fsrc ? fsrc->flat() : nullptr;
+  const double* BT = beta ? beta->flat() : nullptr;
+  const std::array<const double*, 3> U{uv[0].flat(), uv[1].flat(), uv[2].flat()};
+  const double* UO = uoldv.flat();
+  double *B = bvw.flat(), *DW = dvw.flat();
+  const std::ptrdiff_t cs[3] = {cl.stride(0), cl.stride(1), cl.stride(2)};
+  std::ptrdiff_t us[3][3];
+  for (int d = 0; d < 3; ++d)
+    for (int a = 0; a < 3; ++a) us[d][a] = ul[d].stride(a);
+
   // Along direction d, is face/cell index q valid as a stencil point of component c?
   auto valid = [&](int d, const Idx& q) {
     if (g.periodic(d)) return true;
@@ -416,63 +434,71 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
     return q[d] >= 0 && q[d] <= top;
   };
 
-  // Rows are added (ADD_VALUES after zeroing): with 2 cells in a periodic direction both
-  // neighbours are the same point, and their coefficients must sum.
-  PX_CHECK_PETSC(MatZeroEntries(A_[c]));
+  // Entries are summed (COO): with 2 cells in a periodic direction both neighbours are the
+  // same point, and their coefficients must sum.
+  CooAssembly& A = *coo_u_[c];
+  A.begin();
   double sum_ap = 0; // unrelaxed diagonal, for the residual normalisation
   const auto& fb = g.faces(c);
   for (int k = fb.lo[2]; k < fb.hi[2]; ++k)
     for (int j = fb.lo[1]; j < fb.hi[1]; ++j)
       for (int i = fb.lo[0]; i < fb.hi[0]; ++i) {
         const Idx f{i, j, k};
-        MatStencil row{};
-        row.i = i, row.j = j, row.k = k;
+        // the row's offsets: f as a cell (the cell above the face along c), as a face of each
+        // face DM, and in the global face-c vectors
+        const std::ptrdiff_t C = cl.at(i, j, k), G = gl.at(i, j, k);
+        const std::ptrdiff_t Fd[3] = {ul[0].at(i, j, k), ul[1].at(i, j, k), ul[2].at(i, j, k)};
+        auto e = [&](std::ptrdiff_t o) { return E[C + o]; };
+        auto u = [&](int d, std::ptrdiff_t o) { return U[d][Fd[d] + o]; };
+        // mass flow through the d-face at cell offset oc (face-d offset of): rho eps_f u A
+        auto mflux = [&](int d, std::ptrdiff_t oc, std::ptrdiff_t of) {
+          return rho * (0.5 * (e(oc - cs[d]) + e(oc))) * u(d, of) * g.area(d);
+        };
+        const PetscInt row = A.local(i, j, k);
         const bool boundary = !g.periodic(c) && (f[c] == 0 || f[c] == nc);
         const bool outlet = c == 2 && f[c] == nc && f_.bc[5] == FaceBC::Outlet;
         if (boundary && !outlet) { // known normal velocity (wall, inlet): identity row
-          const double one = 1.0;
-          PX_CHECK_PETSC(MatSetValuesStencil(A_[c], 1, &row, 1, &row, &one, ADD_VALUES));
-          bv(f) = u[c](f);
-          dvw(f) = 0.0;
+          A.add(row, row, 1.0);
+          B[G] = u(c, 0);
+          DW[G] = 0.0;
           continue;
         }
-        MatStencil cols[7];
+        PetscInt cols[7];
         double vals[7];
         int nn = 0;
         double ap = 0, b = 0;
-        const Idx fm = shift(f, c, -1); // the cell below the face along c (f itself is above)
-        const double ef = outlet ? e(fm) : epsf(c, f);
-        const double ef0 = outlet ? e0(fm) : 0.5 * (e0(fm) + e0(f));
+        const std::ptrdiff_t m = -cs[c]; // the cell fm below the face along c
+        const double ef = outlet ? e(m) : 0.5 * (e(m) + e(0));
+        const double ef0 = outlet ? E0[C + m] : 0.5 * (E0[C + m] + E0[C]);
         const double vol = outlet ? 0.5 * dV : dV; // the outlet face has a half control volume
         double sum_nb = 0; // neighbour coefficients that are matrix entries (SIMPLEC)
         auto add_nb = [&](const Idx& q, double a) {
-          cols[nn].i = q[0], cols[nn].j = q[1], cols[nn].k = q[2], cols[nn].c = 0;
+          cols[nn] = A.local(q[0], q[1], q[2]);
           vals[nn++] = -a;
           ap += a;
           sum_nb += a;
         };
+        const std::ptrdiff_t sc = us[c][c]; // the next c-face along c
         // -- along c: faces f -+ e_c; CV faces at the cell centres fm and f
         {
-          const double Flo = 0.5 * (mflux(c, shift(f, c, -1)) + mflux(c, f));
-          const double Dlo = e(fm) * kFourThirds * mu * Ac / hc;
+          const double Flo = 0.5 * (mflux(c, m, -sc) + mflux(c, 0, 0));
+          const double Dlo = e(m) * kFourThirds * mu * Ac / hc;
           add_nb(shift(f, c, -1), Dlo + std::max(Flo, 0.0));
           if (vanleer) {
-            const Idx m2 = shift(f, c, -2), m1 = shift(f, c, -1), p1 = shift(f, c, 1);
-            if (Flo > 0 && valid(c, m2))
-              b += Flo * tvd_correction(u[c](m2), u[c](m1), u[c](f));
-            else if (Flo < 0 && valid(c, p1))
-              b += Flo * tvd_correction(u[c](p1), u[c](f), u[c](m1));
+            if (Flo > 0 && valid(c, shift(f, c, -2)))
+              b += Flo * tvd_correction(u(c, -2 * sc), u(c, -sc), u(c, 0));
+            else if (Flo < 0 && valid(c, shift(f, c, 1)))
+              b += Flo * tvd_correction(u(c, sc), u(c, 0), u(c, -sc));
           }
           if (!outlet) {
-            const double Fhi = 0.5 * (mflux(c, f) + mflux(c, shift(f, c, 1)));
-            const double Dhi = e(f) * kFourThirds * mu * Ac / hc;
+            const double Fhi = 0.5 * (mflux(c, 0, 0) + mflux(c, cs[c], sc));
+            const double Dhi = e(0) * kFourThirds * mu * Ac / hc;
             add_nb(shift(f, c, 1), Dhi + std::max(-Fhi, 0.0));
             if (vanleer) {
-              const Idx m1 = shift(f, c, -1), p1 = shift(f, c, 1), p2 = shift(f, c, 2);
-              if (Fhi > 0 && valid(c, m1))
-                b -= Fhi * tvd_correction(u[c](m1), u[c](f), u[c](p1));
-              else if (Fhi < 0 && valid(c, p2))
-                b -= Fhi * tvd_correction(u[c](p2), u[c](p1), u[c](f));
+              if (Fhi > 0 && valid(c, shift(f, c, -1)))
+                b -= Fhi * tvd_correction(u(c, -sc), u(c, 0), u(c, sc));
+              else if (Fhi < 0 && valid(c, shift(f, c, 2)))
+                b -= Fhi * tvd_correction(u(c, 2 * sc), u(c, sc), u(c, 0));
             }
           }
         }
@@ -480,30 +506,30 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
         for (int d = 0; d < 3 && !outlet; ++d) {
           if (d == c) continue;
           const double Ad = g.area(d), hd = g.h(d);
+          const std::ptrdiff_t sd = us[c][d]; // the next c-face along d
           for (int side = 0; side < 2; ++side) {
             const int s = side == 0 ? -1 : 1;
-            // the CV face on this side: d-faces of cells f and fm at index f[d] (+1 if high)
-            const Idx qa = side == 0 ? f : shift(f, d, 1);
-            const Idx qb = shift(qa, c, -1);
-            const double F = 0.5 * (mflux(d, qa) + mflux(d, qb));
-            const Idx out = shift(f, d, s), outm = shift(fm, d, s);
-            const double eedge = 0.25 * (e(f) + e(fm) + e(out) + e(outm));
+            // the CV face on this side: d-faces qa of cell f and qb of cell fm, at index f[d]
+            // (+1 if high)
+            const std::ptrdiff_t qac = side == 0 ? 0 : cs[d], qaf = side == 0 ? 0 : us[d][d];
+            const std::ptrdiff_t qbc = qac - cs[c], qbf = qaf - us[d][c];
+            const double F = 0.5 * (mflux(d, qac, qaf) + mflux(d, qbc, qbf));
+            const double eedge = 0.25 * (e(0) + e(m) + e(s * cs[d]) + e(m + s * cs[d]));
             const double D = eedge * mu * Ad / hd;
             const double inflow = side == 0 ? std::max(F, 0.0) : std::max(-F, 0.0);
             const Idx nb = shift(f, d, s);
             if (valid(d, nb)) {
               add_nb(nb, D + inflow);
               if (vanleer) {
-                const Idx far = shift(f, d, 2 * s), back = shift(f, d, -s);
                 // upwind side of this CV face
                 const bool from_inside = side == 0 ? F < 0 : F > 0;
-                if (from_inside && valid(d, back))
-                  b -= s * F * tvd_correction(u[c](back), u[c](f), u[c](nb));
-                else if (!from_inside && valid(d, far))
-                  b -= s * F * tvd_correction(u[c](far), u[c](nb), u[c](f));
+                if (from_inside && valid(d, shift(f, d, -s)))
+                  b -= s * F * tvd_correction(u(c, -s * sd), u(c, 0), u(c, s * sd));
+                else if (!from_inside && valid(d, shift(f, d, 2 * s)))
+                  b -= s * F * tvd_correction(u(c, 2 * s * sd), u(c, s * sd), u(c, 0));
               }
               // cross viscous term d/dd (eps mu du_d/dc), deferred (current iterate)
-              const double dudc = (u[d](qa) - u[d](qb)) / hc;
+              const double dudc = (u(d, qaf) - u(d, qbf)) / hc;
               b += s * eedge * mu * dudc * Ad;
             } else {
               const FaceBC bc = f_.bc[2 * d + side];
@@ -515,7 +541,7 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
               }
               // the normal velocity is zero along a wall, so its tangential derivative is 0
               // (inlet: the jets' x/y variation of w is kept)
-              const double dudc = (u[d](qa) - u[d](qb)) / hc;
+              const double dudc = (u(d, qaf) - u(d, qbf)) / hc;
               if (bc == FaceBC::Inlet) b += s * eedge * mu * dudc * Ad;
             }
           }
@@ -525,43 +551,41 @@ double Solver::assemble_momentum(int c, double dt, double relax) {
           double div_hi = 0, div_lo = 0;
           for (int d = 0; d < 3; ++d) {
             if (d == c) continue;
-            div_hi += (u[d](shift(f, d, 1)) - u[d](f)) / g.h(d);
-            div_lo += (u[d](shift(fm, d, 1)) - u[d](fm)) / g.h(d);
+            div_hi += (u(d, us[d][d]) - u(d, 0)) / g.h(d);
+            div_lo += (u(d, us[d][d] - us[d][c]) - u(d, -us[d][c])) / g.h(d);
           }
-          b += -2.0 / 3.0 * mu * (e(f) * div_hi - e(fm) * div_lo) / hc * dV;
+          b += -2.0 / 3.0 * mu * (e(0) * div_hi - e(m) * div_lo) / hc * dV;
         }
         // -- time, pressure, gravity, sources
         const double a0 = rho * ef0 * vol / dt;
         ap += a0;
-        b += a0 * uold(f);
-        const double pplus = outlet ? outlet_pressure_ : p(f);
-        b += ef * (p(fm) - pplus) * Ac;
+        b += a0 * UO[G];
+        const double pplus = outlet ? outlet_pressure_ : P[C];
+        b += ef * (P[C + m] - pplus) * Ac;
         b += ef * rho * gc * vol;
-        if (fsrc) {
-          const double fm_ = (*fsrc)(fm) / e(fm);
-          const double fp_ = outlet ? fm_ : (*fsrc)(f) / e(f);
+        if (FS) {
+          const double fm_ = FS[C + m] / e(m);
+          const double fp_ = outlet ? fm_ : FS[C] / e(0);
           b += ef * 0.5 * (fm_ + fp_) * vol;
         }
-        if (beta) {
-          const double bm = (*beta)(fm) / (e(fm) * e(fm));
-          const double bp = outlet ? bm : (*beta)(f) / (e(f) * e(f));
+        if (BT) {
+          const double bm = BT[C + m] / (e(m) * e(m));
+          const double bp = outlet ? bm : BT[C] / (e(0) * e(0));
           const double drag = ef * ef * 0.5 * (bm + bp) * vol;
           ap += drag;
-          if (coupled_) b += drag * uold(f); // -beta (u - u^n): see force_density()
+          if (coupled_) b += drag * UO[G]; // -beta (u - u^n): see force_density()
         }
         sum_ap += ap;
         // -- implicit under-relaxation (Patankar): ap/alpha, b += (1-alpha)/alpha ap u*
         const double apr = ap / relax;
-        b += (1.0 - relax) / relax * ap * u[c](f);
-        cols[nn].i = i, cols[nn].j = j, cols[nn].k = k, cols[nn].c = 0;
-        vals[nn++] = apr;
-        PX_CHECK_PETSC(MatSetValuesStencil(A_[c], 1, &row, nn, cols, vals, ADD_VALUES));
-        bv(f) = b;
+        b += (1.0 - relax) / relax * ap * u(c, 0);
+        for (int q = 0; q < nn; ++q) A.add(row, cols[q], vals[q]);
+        A.add(row, row, apr);
+        B[G] = b;
         // SIMPLE drops the neighbour corrections; SIMPLEC subtracts their coefficients
-        dvw(f) = ef * Ac / (f_.simple.simplec ? apr - sum_nb : apr);
+        DW[G] = ef * Ac / (f_.simple.simplec ? apr - sum_nb : apr);
       }
-  PX_CHECK_PETSC(MatAssemblyBegin(A_[c], MAT_FINAL_ASSEMBLY));
-  PX_CHECK_PETSC(MatAssemblyEnd(A_[c], MAT_FINAL_ASSEMBLY));
+  A.finish(A_[c]);
   double gsum = 0;
   MPI_Allreduce(&sum_ap, &gsum, 1, MPI_DOUBLE, MPI_SUM, comm_);
   return gsum;
@@ -581,15 +605,18 @@ void Solver::assemble_pressure_correction(bool build_matrix, double dt) {
                              FaceView(g.face_dm(2), d_loc_[2], true)};
   CellView bv(g.cell_dm(), bp_);
   auto epsf = [&](int c, const Idx& q) { return face_voidage(e, c, q); };
-  if (build_matrix) PX_CHECK_PETSC(MatZeroEntries(Ap_));
+  // The pattern is the grid's (every neighbour cell that exists), whatever the values: a face
+  // with d = 0 gives a stored zero, so every assembly adds the same entries (COO).
+  CooAssembly& M = *coo_p_;
+  if (build_matrix) M.begin();
   const auto& cb = g.cells();
   for (int k = cb.lo[2]; k < cb.hi[2]; ++k)
     for (int j = cb.lo[1]; j < cb.hi[1]; ++j)
       for (int i = cb.lo[0]; i < cb.hi[0]; ++i) {
         const Idx P{i, j, k};
         double b = rho * (e0(P) - e(P)) * dV / dt;
-        MatStencil cols[7];
-        double vals[7];
+        PetscInt cols[6];
+        double vals[6];
         int nn = 0;
         double diag = 0;
         for (int c = 0; c < 3; ++c) {
@@ -599,34 +626,26 @@ void Solver::assemble_pressure_correction(bool build_matrix, double dt) {
           if (!build_matrix) continue;
           const double alo = rho * epsf(c, lo) * A * dd[c](lo);
           const double ahi = rho * epsf(c, hi) * A * dd[c](hi);
-          if (alo != 0) {
+          diag += alo;
+          if (g.periodic(c) || P[c] > 0) {
             const Idx q = shift(P, c, -1);
-            cols[nn].i = q[0], cols[nn].j = q[1], cols[nn].k = q[2], cols[nn].c = 0;
+            cols[nn] = M.local(q[0], q[1], q[2]);
             vals[nn++] = -alo;
-            diag += alo;
           }
-          if (ahi != 0) {
-            diag += ahi;
-            // P' = 0 beyond the outlet (a periodic z wraps instead)
-            const bool outlet_face = c == 2 && !g.periodic(2) && hi[2] == g.n(2);
-            if (!outlet_face) {
-              cols[nn].i = hi[0], cols[nn].j = hi[1], cols[nn].k = hi[2], cols[nn].c = 0;
-              vals[nn++] = -ahi;
-            }
+          diag += ahi;
+          // P' = 0 beyond the outlet (a periodic z wraps instead)
+          if (g.periodic(c) || hi[c] < g.n(c)) {
+            cols[nn] = M.local(hi[0], hi[1], hi[2]);
+            vals[nn++] = -ahi;
           }
         }
         bv(P) = b;
         if (!build_matrix) continue;
-        MatStencil row{};
-        row.i = i, row.j = j, row.k = k;
-        cols[nn] = row;
-        vals[nn++] = diag > 0 ? diag : 1.0; // an isolated cell (all faces closed) keeps P' = 0
-        PX_CHECK_PETSC(MatSetValuesStencil(Ap_, 1, &row, nn, cols, vals, ADD_VALUES));
+        const PetscInt row = M.local(i, j, k);
+        for (int q = 0; q < nn; ++q) M.add(row, cols[q], vals[q]);
+        M.add(row, row, diag > 0 ? diag : 1.0); // an isolated cell (all faces closed): P' = 0
       }
-  if (build_matrix) {
-    PX_CHECK_PETSC(MatAssemblyBegin(Ap_, MAT_FINAL_ASSEMBLY));
-    PX_CHECK_PETSC(MatAssemblyEnd(Ap_, MAT_FINAL_ASSEMBLY));
-  }
+  if (build_matrix) M.finish(Ap_);
 }
 
 double Solver::continuity_residual(double dt) {

@@ -5,6 +5,7 @@
 #include "../support.hpp"
 #include "px/core/error.hpp"
 #include "px/core/petsc_handle.hpp"
+#include "px/fluid/coo.hpp"
 #include "px/fluid/inlet.hpp"
 
 #include <cmath>
@@ -14,6 +15,7 @@
 #include <gtest/gtest.h>
 #include <numbers>
 #include <sstream>
+#include <stdexcept>
 
 using px::Vec3;
 using pxtest::FluidRun;
@@ -599,3 +601,59 @@ TEST(Fluid, PressureKspFailureIsAnError) {
 }
 
 } // namespace
+
+// ---- matrix assembly --------------------------------------------------------------------------
+
+// The COO assembly (px/fluid/coo.hpp) against PETSc's stencil insertion, on a grid with a
+// periodic axis of two points (both neighbours are the same point: their entries must sum) and
+// a ghosted one: the two matrices are equal entry for entry (MatEqual, exact), over two
+// assemblies with other values. An assembly with another entry count is refused.
+TEST(FluidAssembly, CooMatchesStencilInsertion) {
+  px::OwnedDM dm;
+  PX_CHECK_PETSC(DMDACreate3d(MPI_COMM_WORLD, DM_BOUNDARY_GHOSTED, DM_BOUNDARY_PERIODIC,
+                              DM_BOUNDARY_GHOSTED, DMDA_STENCIL_STAR, 5, 2, 6, PETSC_DECIDE, 1,
+                              PETSC_DECIDE, 1, 1, nullptr, nullptr, nullptr, dm.out()));
+  PX_CHECK_PETSC(DMSetUp(dm));
+  PetscInt s[3], m[3];
+  PX_CHECK_PETSC(DMDAGetCorners(dm, &s[0], &s[1], &s[2], &m[0], &m[1], &m[2]));
+  const int n[3] = {5, 2, 6};
+  px::OwnedMat coo, ref;
+  PX_CHECK_PETSC(DMCreateMatrix(dm, coo.out()));
+  PX_CHECK_PETSC(DMCreateMatrix(dm, ref.out()));
+  px::fluid::CooAssembly a(dm, 7 * std::size_t(m[0] * m[1] * m[2]));
+  for (int pass = 0; pass < 2; ++pass) {
+    a.begin();
+    PX_CHECK_PETSC(MatZeroEntries(ref));
+    for (int k = int(s[2]); k < s[2] + m[2]; ++k)
+      for (int j = int(s[1]); j < s[1] + m[1]; ++j)
+        for (int i = int(s[0]); i < s[0] + m[0]; ++i) {
+          const int q[3] = {i, j, k};
+          MatStencil row{};
+          row.i = i, row.j = j, row.k = k;
+          double diag = 1.0 + pass + 0.1 * i;
+          for (int ax = 0; ax < 3; ++ax)
+            for (int sd : {-1, 1}) {
+              int nb[3] = {i, j, k};
+              nb[ax] += sd;
+              if (ax != 1 && (nb[ax] < 0 || nb[ax] >= n[ax])) continue; // ghosted: no neighbour
+              const double v = -(0.3 + 0.01 * (ax + 3 * (sd + 1)) + 0.001 * q[2] + pass);
+              diag -= v;
+              MatStencil col{};
+              col.i = nb[0], col.j = nb[1], col.k = nb[2];
+              PX_CHECK_PETSC(MatSetValuesStencil(ref, 1, &row, 1, &col, &v, ADD_VALUES));
+              a.add(a.local(i, j, k), a.local(nb[0], nb[1], nb[2]), v);
+            }
+          PX_CHECK_PETSC(MatSetValuesStencil(ref, 1, &row, 1, &row, &diag, ADD_VALUES));
+          a.add(a.local(i, j, k), a.local(i, j, k), diag);
+        }
+    PX_CHECK_PETSC(MatAssemblyBegin(ref, MAT_FINAL_ASSEMBLY));
+    PX_CHECK_PETSC(MatAssemblyEnd(ref, MAT_FINAL_ASSEMBLY));
+    a.finish(coo);
+    PetscBool equal = PETSC_FALSE;
+    PX_CHECK_PETSC(MatEqual(coo, ref, &equal));
+    EXPECT_TRUE(equal) << "pass " << pass;
+  }
+  a.begin();
+  a.add(a.local(int(s[0]), int(s[1]), int(s[2])), a.local(int(s[0]), int(s[1]), int(s[2])), 1.0);
+  EXPECT_THROW(a.finish(coo), std::logic_error);
+}

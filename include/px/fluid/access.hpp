@@ -5,6 +5,7 @@
 #include "px/grid/staggered.hpp"
 
 #include <array>
+#include <cstddef>
 #include <petscdmda.h>
 
 namespace px::fluid {
@@ -17,6 +18,17 @@ inline Idx shift(Idx q, int a, int s) {
   return q;
 }
 
+/// Where point (i, j, k) of a DMDA array lies in its flat storage: the array's first point
+/// (x0, y0, z0) and its strides along y and z (x is contiguous).
+struct Layout {
+  int x0 = 0, y0 = 0, z0 = 0;
+  std::ptrdiff_t sy = 0, sz = 0;
+  std::ptrdiff_t at(int i, int j, int k) const {
+    return std::ptrdiff_t(i - x0) + sy * (j - y0) + sz * (k - z0);
+  }
+  std::ptrdiff_t stride(int a) const { return a == 0 ? 1 : a == 1 ? sy : sz; }
+};
+
 class GridView {
 public:
   GridView(DM dm, Vec v, bool read_only = false);
@@ -25,12 +37,17 @@ public:
   GridView& operator=(const GridView&) = delete;
   double& operator()(int i, int j, int k) const { return a_[k][j][i]; }
   double& operator()(const Idx& q) const { return a_[q[2]][q[1]][q[0]]; }
+  /// Flat access for hot loops: flat()[layout().at(i, j, k)] is (*this)(i, j, k).
+  const Layout& layout() const { return lay_; }
+  double* flat() const { return flat_; }
 
 private:
   DM dm_;
   Vec v_;
   bool ro_;
   PetscScalar*** a_ = nullptr;
+  Layout lay_;
+  double* flat_ = nullptr;
 };
 using CellView = GridView;
 using FaceView = GridView;

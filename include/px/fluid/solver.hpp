@@ -14,10 +14,12 @@
 ///   so a 1-D packed bed's pressure drop is the sum of its cells' force balances exactly.
 #include "px/config/case.hpp"
 #include "px/core/petsc_handle.hpp"
+#include "px/fluid/coo.hpp"
 #include "px/grid/staggered.hpp"
 #include "px/timeline/timeline.hpp"
 
 #include <array>
+#include <optional>
 #include <petscksp.h>
 #include <string>
 #include <utility>
@@ -174,6 +176,8 @@ private:
   std::array<OwnedVec, 3> u_, u_loc_, u_old_, d_, d_loc_, b_, work_;
   std::vector<IterationRecord> hist_; // residual history of the current step
   std::array<OwnedMat, 3> A_;
+  std::array<std::optional<CooAssembly>, 3> coo_u_; // the momentum matrices' entries
+  std::optional<CooAssembly> coo_p_;                // the pressure correction's
   std::array<OwnedKSP, 3> kspm_;
   OwnedMat Ap_;
   OwnedVec bp_;
