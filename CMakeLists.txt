@@ -76,6 +76,7 @@ px_layer(px_core
 px_layer(px_config # the case file and the timeline of events
   SOURCES src/config/reader.cpp src/config/case.cpp src/config/hertz.cpp src/config/fluid_case.cpp
           src/config/timeline_case.cpp src/config/coupling.cpp src/config/coupling_case.cpp
+          src/config/magnetic_case.cpp
           src/timeline/timeline.cpp
   USES px_core
   PRIVATE PkgConfig::TOMLPP)
@@ -87,7 +88,7 @@ px_layer(px_storage # checkpoint files and CSV series: formats, no physics
 px_layer(px_particles SOURCES src/dem/particles.cpp USES px_core) # the store and its field table
 px_layer(px_parallel SOURCES src/parallel/exchange.cpp USES px_particles px_grid)
 px_layer(px_dem
-  SOURCES src/dem/contact.cpp src/dem/models.cpp src/dem/neighbor.cpp src/dem/placement.cpp src/dem/engine.cpp
+  SOURCES src/dem/contact.cpp src/dem/magnetic.cpp src/dem/models.cpp src/dem/neighbor.cpp src/dem/placement.cpp src/dem/engine.cpp
           src/dem/engine_checkpoint.cpp src/dem/engine_output.cpp
           src/dem/field_io.cpp
   USES px_parallel px_storage px_config)

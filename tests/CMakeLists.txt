@@ -54,6 +54,8 @@ px_mpi_test(px_field_tests SOURCES mpi/test_fields.cpp RANKS 1 2 3 TIMEOUT 120 L
 # the force-model list: a model with a reach beyond contact (lists, ghosts, rank invariance)
 px_mpi_test(px_force_model_tests SOURCES mpi/test_force_models.cpp RANKS 1 2 3 TIMEOUT 120
             LABEL mpi)
+# magnetic force models against closed forms (issue 18)
+px_mpi_test(px_magnetic_tests SOURCES mpi/test_magnetic.cpp RANKS 1 2 TIMEOUT 120 LABEL mpi)
 px_mpi_test(px_diagnostics_tests SOURCES mpi/test_diagnostics.cpp RANKS 1 2 3 TIMEOUT 300
             LABEL mpi)
 px_mpi_test(px_verification_tests SOURCES verification/test_dem_physics.cpp RANKS 1 2

@@ -259,6 +259,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     if (t.has("youngs_modulus")) p.youngs_modulus = t.real("youngs_modulus", 0.0, Range{1e3, 1e13});
     if (t.has("poisson_ratio"))
       p.poisson_ratio = t.real("poisson_ratio", 0.0, Range{0.0, 0.5, false, true});
+    // diamagnetic down to -1 (a perfect diamagnet); ferrites reach 1e3-1e4
+    p.susceptibility = t.real("susceptibility", 0.0, Range{-1.0, 1e5, true, false});
     t.finish();
     c.types.push_back(p);
   }
@@ -500,7 +502,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
   // ---- fluid ---------------------------------------------------------------------------------
   read_fluid(top, c, dir);
   read_coupling(top, c); // [coupling]: needs fluid, particles and run
-  read_timeline(top, c); // [[timeline]]: needs run and fluid
+  read_magnetic(top, c); // [magnetic]: needs particles and domain
+  read_timeline(top, c); // [[timeline]]: needs run, fluid and magnetic
 
   // ---- output & watchdog -----------------------------------------------------------------
   {
@@ -746,8 +749,11 @@ std::string describe(const Case& c) {
   for (const auto& t : c.types) {
     const double ms = t.density * sphere_volume(t.size.smallest());
     const double ml = t.density * sphere_volume(t.size.largest());
-    line("particles  '{}': density {} kg/m^3, {} diameter {}..{} m, mass {:.6g}..{:.6g} kg", t.name,
-         t.density, name(t.size.kind), t.size.smallest(), t.size.largest(), ms, ml);
+    line("particles  '{}': density {} kg/m^3, {} diameter {}..{} m, mass {:.6g}..{:.6g} kg{}",
+         t.name, t.density, name(t.size.kind), t.size.smallest(), t.size.largest(), ms, ml,
+         t.susceptibility != 0 ? fmt::format(", susceptibility {} (effective {:.6g})",
+                                             t.susceptibility, t.effective_susceptibility())
+                               : std::string());
   }
   const int nt = c.ntypes();
   // Per law: its contact time and the normal impact speed whose overlap reaches
@@ -813,6 +819,7 @@ std::string describe(const Case& c) {
   }
   o += describe_fluid(c);
   o += describe_coupling(c);
+  o += describe_magnetic(c);
   o += describe_timeline(c);
   if (nt > 0) {
     line("derived    contact time t_c = {} = {:.6g} s, set by {}",

@@ -22,4 +22,9 @@ void read_coupling(Table& top, Case& c);
 /// Lines for --check.
 std::string describe_coupling(const Case& c);
 
+/// Read `[magnetic]` into c.magnetic (c.types and c.domain must be read already).
+void read_magnetic(Table& top, Case& c);
+/// Lines for --check ("" without the section).
+std::string describe_magnetic(const Case& c);
+
 } // namespace px::config

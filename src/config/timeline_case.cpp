@@ -10,8 +10,8 @@ namespace px::config {
 namespace {
 
 // Case-file names, in enum order (the one place a string becomes an enum).
-const std::vector<std::string> kParamNames{"inlet_factor", "gravity_x", "gravity_y", "gravity_z",
-                                           "outlet_pressure"};
+const std::vector<std::string> kParamNames{"inlet_factor", "gravity_x",       "gravity_y",
+                                           "gravity_z",    "outlet_pressure", "field_factor"};
 const std::vector<std::string> kTypeNames{
     "constant", "linear", "linear-two-point", "quadratic", "cubic", "exponential", "power", "sine"};
 constexpr std::size_t kCounts[kTimelineTypes] = {1, 2, 2, 3, 4, 3, 3, 4};
@@ -79,6 +79,9 @@ void read_timeline(Table& top, Case& c) {
       if (e.param == TimelineParam::OutletPressure && c.fluid.bc[5] != FaceBC::Outlet)
         t.fail("parameter", "= \"outlet_pressure\" needs fluid.boundary.top = \"outlet\"");
     }
+    if (e.param == TimelineParam::FieldFactor && !c.magnetic.enabled)
+      t.fail("parameter", "= \"field_factor\" scales the [magnetic] sources, but the case has "
+                          "no [magnetic] section");
     const double span = e.end - e.start;
     if (e.type == TimelineType::Power && e.parameters[2] < 0)
       t.fail("parameters", fmt::format("= {}: the exponent p3 = {} of type \"power\" must be >= 0 "

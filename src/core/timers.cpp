@@ -24,6 +24,8 @@ const char* PhaseTimers::name(Phase p) {
     return "voidage+exchange";
   case Phase::Fluid:
     return "fluid step";
+  case Phase::Magnetic:
+    return "magnetic forces";
   default:
     return "?";
   }

@@ -72,6 +72,7 @@ void Engine::setup() {
   rebuild();
   counters_.rebuilds = 0; // count the rebuilds of the time loop only
   gravity_ = timeline_.gravity(time());
+  field_factor_ = timeline_.value(timeline::Param::FieldFactor, time());
   compute_forces(true);
   if (p_.ab2()) // first Adams-Bashforth step reduces to forward Euler: history = current values
     for (std::size_t i = 0; i < p_.n_owned; ++i) {
@@ -411,7 +412,8 @@ void Engine::post_force() {
 void Engine::compute_forces(bool initial) {
   // one call per model (its own loop over the arrays); gravity first, assigning f and t
   overlap_.max = 0;
-  ForceContext ctx{p_, lists_, c_.run.dt, gravity_, counters_, overlap_, initial, sep_band_};
+  ForceContext ctx{p_,       lists_,  c_.run.dt, gravity_,     counters_,
+                   overlap_, initial, sep_band_, field_factor_};
   for (auto& m : models_) {
     ScopedPhase s(timers_, m->phase());
     m->compute(ctx);
@@ -457,6 +459,7 @@ void Engine::check_watchdogs(double disp2, double flags[5]) {
 void Engine::step() {
   // the forces of this step act at the new time (step_ + 1) dt; one timeline call per step
   gravity_ = timeline_.gravity(double(step_ + 1) * c_.run.dt);
+  field_factor_ = timeline_.value(timeline::Param::FieldFactor, double(step_ + 1) * c_.run.dt);
   double disp2 = 0, flags[5] = {0, 0, 0, 0, 0};
   pre_force(disp2, flags);
   check_watchdogs(disp2, flags);

@@ -1,5 +1,7 @@
 #include "px/dem/models.hpp"
 
+#include "px/dem/magnetic.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
@@ -26,6 +28,9 @@ ForceModels build_force_models(const config::Case& c) {
   // the walls: every box has a bottom but a fully periodic one (which pays nothing for walls)
   if (!c.domain.periodic[2]) m.add(std::make_unique<WallContacts>(c));
   if (c.coupling.enabled) m.add(std::make_unique<FluidForces>(c.coupling.forces_per_fluid_step));
+  // magnetics last: a case without [magnetic] keeps its summation order
+  if (c.magnetic.enabled && c.magnetic.has_force()) m.add(std::make_unique<Magnetophoresis>(c));
+  if (c.magnetic.enabled && c.magnetic.dipoles) m.add(std::make_unique<DipoleForces>(c));
   return m;
 }
 

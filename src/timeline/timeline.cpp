@@ -43,6 +43,7 @@ double event_value(const Event& e, double t) {
 
 Timeline::Timeline() {
   base_[std::size_t(Param::InletFactor)] = 1.0;
+  base_[std::size_t(Param::FieldFactor)] = 1.0;
 }
 
 Timeline::Timeline(const config::Case& c) : Timeline() {
@@ -221,6 +222,13 @@ std::string check(const config::Case& c, std::vector<std::string>& warnings) {
                                      "absolute pressure cannot be negative",
                                      who, x.lo, x.t_lo));
       o += "\n";
+      break;
+    case Param::FieldFactor:
+      // the force goes with the factor squared; a negative factor reverses the field (same
+      // magnetophoretic force, same dipole forces)
+      o += fmt::format("; force x {:.6g} .. {:.6g} of the sources' own\n",
+                       std::min(x.lo * x.lo, x.hi * x.hi) * (x.lo * x.hi < 0 ? 0.0 : 1.0),
+                       std::max(x.lo * x.lo, x.hi * x.hi));
       break;
     }
   }

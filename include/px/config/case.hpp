@@ -4,6 +4,7 @@
 /// stepping; a bad value throws px::InputError naming file, line, key, value and what is allowed.
 #include "px/config/coupling.hpp"
 #include "px/config/fluid.hpp"
+#include "px/config/magnetic.hpp"
 #include "px/config/timeline.hpp"
 #include "px/core/vec.hpp"
 
@@ -37,6 +38,10 @@ struct ParticleType {
   std::string name;
   double density = 0; ///< [kg/m^3]
   SizeDistribution size;
+  /// Volume susceptibility chi_p of the particle material [-] (physics.md §5.2); 0: not
+  /// magnetic. The force models use the sphere's effective chi_p / (1 + chi_p / 3).
+  double susceptibility = 0;
+  double effective_susceptibility() const { return susceptibility / (1 + susceptibility / 3); }
   /// Material of the type (contact.model = "hertz-mindlin" only; 0 otherwise)
   double youngs_modulus = 0; ///< [Pa]
   double poisson_ratio = 0;  ///< [-]
@@ -173,6 +178,8 @@ struct Case {
   Fluid fluid; ///< [fluid]; fluid.enabled is false when the section is absent
   /// [coupling]; coupling.enabled when the case has both [fluid] and [[particles]]
   Coupling coupling;
+  /// [magnetic]; magnetic.enabled when the section is present
+  Magnetic magnetic;
   /// [[timeline]] events in file order (inactive ones included)
   std::vector<Event> timeline;
 

@@ -11,13 +11,14 @@ namespace px::config {
 
 /// A scalar a timeline event may drive (the whitelist). The case-file names are name(p).
 enum class TimelineParam {
-  InletFactor,   ///< "inlet_factor": multiplies the fluid inlet velocity [-]; base 1
-  GravityX,      ///< "gravity_x": run.gravity[0] [m/s^2]
-  GravityY,      ///< "gravity_y": run.gravity[1] [m/s^2]
-  GravityZ,      ///< "gravity_z": run.gravity[2] [m/s^2]
-  OutletPressure ///< "outlet_pressure": fluid.boundary.outlet_pressure [Pa]
+  InletFactor,    ///< "inlet_factor": multiplies the fluid inlet velocity [-]; base 1
+  GravityX,       ///< "gravity_x": run.gravity[0] [m/s^2]
+  GravityY,       ///< "gravity_y": run.gravity[1] [m/s^2]
+  GravityZ,       ///< "gravity_z": run.gravity[2] [m/s^2]
+  OutletPressure, ///< "outlet_pressure": fluid.boundary.outlet_pressure [Pa]
+  FieldFactor     ///< "field_factor": multiplies every [magnetic] source's field [-]; base 1
 };
-inline constexpr std::size_t kTimelineParams = 5;
+inline constexpr std::size_t kTimelineParams = 6;
 const char* name(TimelineParam p);
 /// True for the parameters that act on the fluid (a case without [fluid] refuses them).
 bool is_fluid(TimelineParam p);

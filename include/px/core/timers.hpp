@@ -19,6 +19,7 @@ enum class Phase : int {
   Coupling,
   Voidage,
   Fluid,
+  Magnetic,
   Count
 };
 

@@ -188,7 +188,8 @@ private:
   /// the timeline at the top of setup() (t = time()) and of step() (t = (step_ + 1) dt, the
   /// time of the new positions): a pure function of the step index, so a restart reproduces it.
   timeline::Timeline timeline_;
-  Vec3 gravity_{0, 0, 0}; ///< [m/s^2]
+  Vec3 gravity_{0, 0, 0};   ///< [m/s^2]
+  double field_factor_ = 1; ///< the [magnetic] sources' timeline factor, set with gravity_
 };
 
 } // namespace px::dem

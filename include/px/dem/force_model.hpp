@@ -78,6 +78,8 @@ struct ForceContext {
   /// 2 dt max |v| over all particles: a pair apart now that touched at the step's start is
   /// closer than r_i + r_j + sep_band (the predicted dashpot's separation test) [m].
   double sep_band = 0;
+  /// The timeline's factor on every [magnetic] source's field at this evaluation's time [-].
+  double field_factor = 1;
 };
 
 class ForceModel {

@@ -1,0 +1,83 @@
+#pragma once
+/// \file Magnetic force models (physics.md §5): the external field of the [magnetic] sources,
+/// the magnetophoretic force F = V chi_eff (B.grad)B / mu0 on every susceptible particle, and
+/// the force between induced point dipoles m = V chi_eff B / mu0 within a cutoff. Built only
+/// when the case has a [magnetic] section; they declare no per-particle field (a particle's
+/// moment follows from its radius, its type and the field at its centre).
+#include "px/config/case.hpp"
+#include "px/dem/force_model.hpp"
+
+#include <vector>
+
+namespace px::dem {
+
+inline constexpr double kMu0 = 1.25663706212e-6; ///< vacuum permeability [T m/A] (CODATA 2018)
+
+/// The sum of the case's field sources, scaled by the timeline's field factor f: B(x) = f B_s(x)
+/// and (B.grad)B = f^2 [(B_s.grad)B_s + K] with K the "force" sources' (B.grad)B. Every source
+/// kind has a diagonal gradient (each component varies along its own axis only), so
+/// (B.grad)B_a = B_a dB_a/dx_a.
+class MagneticField {
+public:
+  explicit MagneticField(const config::Magnetic& m);
+  /// B [T] at x.
+  Vec3 field(const Vec3& x, double f) const;
+  /// (B.grad)B [T^2/m] at x.
+  Vec3 b_grad_b(const Vec3& x, double f) const;
+
+private:
+  /// An axial profile as a cubic Hermite spline through the points (tangents: finite
+  /// differences), so B_z and dB_z/dz are continuous; constant beyond the end points.
+  struct Profile {
+    std::vector<double> z, bz, slope;
+    void eval(double zz, double& b, double& dbdz) const;
+  };
+  void field_and_gradient(const Vec3& x, Vec3& b, Vec3& g) const;
+  Vec3 b0_{0, 0, 0}, g_{0, 0, 0}, k_{0, 0, 0};
+  std::vector<Profile> profiles_;
+};
+
+/// V chi_eff / mu0 of particle i [m^3 A/(T m)]: its moment per field, m = coef B.
+inline double magnetic_coefficient(double radius, double chi_eff) {
+  return (4.0 / 3.0) * 3.14159265358979323846 * radius * radius * radius * chi_eff / kMu0;
+}
+
+/// The force of the external field on each owned susceptible particle.
+class Magnetophoresis final : public ForceModel {
+public:
+  explicit Magnetophoresis(const config::Case& c);
+  const char* name() const override { return "magnetophoresis"; }
+  Phase phase() const override { return Phase::Magnetic; }
+  void compute(ForceContext& ctx) override;
+
+private:
+  MagneticField field_;
+  std::vector<double> chi_; ///< effective susceptibility per type
+};
+
+/// The force between the induced point dipoles of two susceptible particles closer than
+/// cutoff (r_i + r_j), over the longer-range pair list (physics.md §5.4, with r clamped to
+/// r_i + r_j at overlap). Each particle's moment is V chi_eff B(x)/mu0 from the external field
+/// at its centre (a ghost's from its own position); no torque on isotropic spheres.
+class DipoleForces final : public ForceModel {
+public:
+  explicit DipoleForces(const config::Case& c);
+  const char* name() const override { return "dipoles"; }
+  Phase phase() const override { return Phase::Magnetic; }
+  /// Pairs up to cutoff (r_i + r_j): (cutoff - 1) d_max beyond contact.
+  double reach() const override { return reach_; }
+  void compute(ForceContext& ctx) override;
+
+  /// Force on i from j [N] for moments mi, mj [A m^2] at r = x_i - x_j (|r| > 0).
+  static Vec3 pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r);
+  /// Interaction energy of the two dipoles [J]: -mu0/(4 pi r^3) [3 (mi.r^)(mj.r^) - mi.mj].
+  static double pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r);
+
+private:
+  MagneticField field_;
+  std::vector<double> chi_;
+  double cutoff_, reach_;
+  std::vector<Vec3> m_; ///< moments of all slots (owned and ghost), scratch
+};
+
+} // namespace px::dem

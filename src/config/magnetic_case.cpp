@@ -1,0 +1,136 @@
+/// The [magnetic] section: read, validate, describe (physics.md §5).
+#include "sections.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+
+namespace px::config {
+
+namespace {
+const std::vector<std::string> kSourceNames{"uniform", "gradient", "force", "profile"};
+
+std::string vec(const Vec3& v) {
+  return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]);
+}
+} // namespace
+
+const char* name(FieldSourceKind k) {
+  return kSourceNames[std::size_t(k)].c_str();
+}
+
+bool Magnetic::has_field() const {
+  for (const auto& s : sources)
+    if (s.kind != FieldSourceKind::Force) return true;
+  return false;
+}
+
+bool Magnetic::has_force() const {
+  for (const auto& s : sources)
+    if (s.kind != FieldSourceKind::Uniform) return true;
+  return false;
+}
+
+void read_magnetic(Table& top, Case& c) {
+  Magnetic& m = c.magnetic;
+  m.enabled = top.has("magnetic");
+  if (!m.enabled) return;
+  Table t = top.sub("magnetic");
+  if (c.ntypes() == 0)
+    top.fail("magnetic", "is given but the case has no [[particles]]: the field acts on them");
+  bool susceptible = false;
+  for (const auto& p : c.types) susceptible = susceptible || p.susceptibility != 0;
+  if (!susceptible)
+    top.fail("magnetic", "is given but every particle type has susceptibility = 0: set "
+                         "[[particles]] susceptibility (the material's chi, e.g. 0.25) for the "
+                         "magnetic ones");
+  for (auto& s : t.array_of_tables("source")) {
+    FieldSource f;
+    const std::string kind = s.choice("kind", std::nullopt, kSourceNames);
+    f.kind = FieldSourceKind(std::find(kSourceNames.begin(), kSourceNames.end(), kind) -
+                             kSourceNames.begin());
+    switch (f.kind) {
+    case FieldSourceKind::Uniform:
+      f.b0 = s.vec3("B", std::nullopt);
+      break;
+    case FieldSourceKind::Gradient:
+      f.b0 = s.vec3("B", Vec3(0, 0, 0));
+      f.gradient = s.vec3("gradient", std::nullopt);
+      for (int a = 0; a < 3; ++a)
+        if (f.gradient[a] != 0 && c.domain.periodic[a])
+          s.fail("gradient", fmt::format("= {} T/m varies the field along {}, which is periodic: "
+                                         "the field would jump at the boundary (use a gradient "
+                                         "along a walled axis)",
+                                         vec(f.gradient), "xyz"[a]));
+      break;
+    case FieldSourceKind::Force:
+      f.force = s.vec3("BgradB", std::nullopt);
+      break;
+    case FieldSourceKind::Profile: {
+      f.z = s.reals("z", std::nullopt);
+      f.bz = s.reals("Bz", std::nullopt);
+      if (f.z.size() < 2) s.fail("z", "needs at least two heights");
+      if (f.bz.size() != f.z.size())
+        s.fail("Bz", fmt::format("has {} values for {} heights z: one field value per height",
+                                 f.bz.size(), f.z.size()));
+      for (std::size_t k = 1; k < f.z.size(); ++k)
+        if (!(f.z[k] > f.z[k - 1]))
+          s.fail("z", fmt::format("must increase strictly: z[{}] = {} m follows z[{}] = {} m", k,
+                                  f.z[k], k - 1, f.z[k - 1]));
+      if (c.domain.periodic[2])
+        s.fail("kind", "= \"profile\" varies the field along z, which is periodic");
+      break;
+    }
+    }
+    s.finish();
+    m.sources.push_back(f);
+  }
+  if (m.sources.empty())
+    t.fail("source", "is required: add at least one [[magnetic.source]] (kind = \"uniform\", "
+                     "\"gradient\", \"force\" or \"profile\")");
+  m.dipoles = t.boolean("dipoles", false);
+  m.cutoff = t.real("cutoff", 3.0, Range{1.0, 20.0});
+  if (m.dipoles && !m.has_field())
+    t.fail("dipoles", "= true needs a field to magnetize the particles: a source of kind "
+                      "\"uniform\", \"gradient\" or \"profile\" (\"force\" gives only (B.grad)B)");
+  t.finish();
+}
+
+std::string describe_magnetic(const Case& c) {
+  const Magnetic& m = c.magnetic;
+  if (!m.enabled) return "";
+  std::string o;
+  for (std::size_t k = 0; k < m.sources.size(); ++k) {
+    const FieldSource& s = m.sources[k];
+    std::string what;
+    switch (s.kind) {
+    case FieldSourceKind::Uniform:
+      what = fmt::format("B = {} T", vec(s.b0));
+      break;
+    case FieldSourceKind::Gradient: {
+      const double div = s.gradient[0] + s.gradient[1] + s.gradient[2];
+      what = fmt::format(
+          "B_a = B0_a + G_a x_a, B0 = {} T, G = {} T/m{}", vec(s.b0), vec(s.gradient),
+          div != 0 ? fmt::format(" (div B = {} T/m: not a free-space field)", div) : std::string());
+      break;
+    }
+    case FieldSourceKind::Force:
+      what = fmt::format("(B.grad)B = {} T^2/m, no field", vec(s.force));
+      break;
+    case FieldSourceKind::Profile:
+      what = fmt::format("axial profile B_z(z), {} points over z = {}..{} m, B_z = {}..{} T",
+                         s.z.size(), s.z.front(), s.z.back(),
+                         *std::min_element(s.bz.begin(), s.bz.end()),
+                         *std::max_element(s.bz.begin(), s.bz.end()));
+      break;
+    }
+    o +=
+        fmt::format("{} source {}: {}\n", k == 0 ? "[magnetic]" : "          ", name(s.kind), what);
+  }
+  o += fmt::format("           magnetophoretic force {}; induced point dipoles {}\n",
+                   m.has_force() ? "on" : "none (no gradient)",
+                   m.dipoles ? fmt::format("on, cut off at {} (r_i + r_j)", m.cutoff) : "off");
+  return o;
+}
+
+} // namespace px::config

@@ -1,0 +1,159 @@
+#include "px/dem/magnetic.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace px::dem {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+std::vector<double> effective_susceptibilities(const config::Case& c) {
+  std::vector<double> chi;
+  for (const auto& t : c.types) chi.push_back(t.effective_susceptibility());
+  return chi;
+}
+} // namespace
+
+MagneticField::MagneticField(const config::Magnetic& m) {
+  using K = config::FieldSourceKind;
+  for (const auto& s : m.sources) {
+    switch (s.kind) {
+    case K::Uniform:
+      b0_ += s.b0;
+      break;
+    case K::Gradient:
+      b0_ += s.b0, g_ += s.gradient;
+      break;
+    case K::Force:
+      k_ += s.force;
+      break;
+    case K::Profile: {
+      Profile p{s.z, s.bz, std::vector<double>(s.z.size())};
+      const std::size_t n = s.z.size();
+      for (std::size_t q = 0; q < n; ++q) { // one-sided at the ends, central inside
+        const std::size_t a = q == 0 ? 0 : q - 1, b = q + 1 == n ? q : q + 1;
+        p.slope[q] = (s.bz[b] - s.bz[a]) / (s.z[b] - s.z[a]);
+      }
+      profiles_.push_back(std::move(p));
+      break;
+    }
+    }
+  }
+}
+
+void MagneticField::Profile::eval(double zz, double& b, double& dbdz) const {
+  if (zz <= z.front()) {
+    b = bz.front(), dbdz = 0;
+    return;
+  }
+  if (zz >= z.back()) {
+    b = bz.back(), dbdz = 0;
+    return;
+  }
+  const std::size_t q = std::size_t(std::upper_bound(z.begin(), z.end(), zz) - z.begin()) - 1;
+  const double h = z[q + 1] - z[q], s = (zz - z[q]) / h;
+  const double s2 = s * s, s3 = s2 * s;
+  // cubic Hermite basis and its derivative in s
+  const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2,
+               h11 = s3 - s2;
+  const double d00 = 6 * s2 - 6 * s, d10 = 3 * s2 - 4 * s + 1, d01 = -6 * s2 + 6 * s,
+               d11 = 3 * s2 - 2 * s;
+  b = h00 * bz[q] + h10 * h * slope[q] + h01 * bz[q + 1] + h11 * h * slope[q + 1];
+  dbdz = (d00 * bz[q] + d01 * bz[q + 1]) / h + d10 * slope[q] + d11 * slope[q + 1];
+}
+
+void MagneticField::field_and_gradient(const Vec3& x, Vec3& b, Vec3& g) const {
+  b = b0_ + g_.cwiseProduct(x);
+  g = g_;
+  for (const auto& p : profiles_) {
+    double bz, dbdz;
+    p.eval(x[2], bz, dbdz);
+    b[2] += bz, g[2] += dbdz;
+  }
+}
+
+Vec3 MagneticField::field(const Vec3& x, double f) const {
+  Vec3 b, g;
+  field_and_gradient(x, b, g);
+  return f * b;
+}
+
+Vec3 MagneticField::b_grad_b(const Vec3& x, double f) const {
+  Vec3 b, g;
+  field_and_gradient(x, b, g);
+  return (f * f) * (b.cwiseProduct(g) + k_);
+}
+
+Magnetophoresis::Magnetophoresis(const config::Case& c)
+    : field_(c.magnetic), chi_(effective_susceptibilities(c)) {}
+
+void Magnetophoresis::compute(ForceContext& ctx) {
+  auto& P = ctx.p;
+  const double f = ctx.field_factor;
+  if (f == 0) return;
+  for (std::size_t i = 0; i < P.n_owned; ++i) {
+    const double chi = chi_[std::size_t(P.type[i])];
+    if (chi == 0) continue;
+    P.f[i] += magnetic_coefficient(P.radius[i], chi) * field_.b_grad_b(P.x[i], f);
+  }
+}
+
+DipoleForces::DipoleForces(const config::Case& c)
+    : field_(c.magnetic), chi_(effective_susceptibilities(c)), cutoff_(c.magnetic.cutoff),
+      reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()) {}
+
+Vec3 DipoleForces::pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
+  const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
+  const Vec3 e = r / rn;
+  const double a = mi.dot(e), b = mj.dot(e);
+  const double c = 3.0 * kMu0 / (4.0 * kPi * r2 * r2);
+  return c * (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b) * e);
+}
+
+double DipoleForces::pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r) {
+  const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
+  const Vec3 e = r / rn;
+  return -kMu0 / (4.0 * kPi * r2 * rn) * (3.0 * mi.dot(e) * mj.dot(e) - mi.dot(mj));
+}
+
+void DipoleForces::compute(ForceContext& ctx) {
+  auto& P = ctx.p;
+  const double f = ctx.field_factor;
+  if (f == 0) return;
+  const std::size_t n = P.size();
+  m_.resize(n); // grows with the ghosts of a rebuild only
+  for (std::size_t i = 0; i < n; ++i) {
+    const double chi = chi_[std::size_t(P.type[i])];
+    m_[i] = chi == 0 ? Vec3::Zero()
+                     : Vec3(magnetic_coefficient(P.radius[i], chi) * field_.field(P.x[i], f));
+  }
+  const auto& pairs = ctx.lists.near;
+  const std::uint32_t* I = pairs.i.data();
+  const std::uint32_t* J = pairs.j.data();
+  const std::size_t np = pairs.size();
+  // Pairs are sorted by their first particle: its force sums in a register over its run
+  // (the same sums in the same order on every rank count, as the contacts).
+  for (std::size_t k = 0; k < np;) {
+    const std::uint32_t i = I[k];
+    const Vec3 xi = P.x[i], mi = m_[i];
+    const double ri = P.radius[i];
+    Vec3 fi = Vec3::Zero();
+    for (; k < np && I[k] == i; ++k) {
+      const std::uint32_t j = J[k];
+      const double rc = ri + P.radius[j];
+      Vec3 r = xi - P.x[j];
+      const double d2 = r.squaredNorm();
+      if (d2 >= cutoff_ * cutoff_ * rc * rc || d2 == 0 || mi.squaredNorm() == 0 ||
+          m_[j].squaredNorm() == 0)
+        continue;
+      if (d2 < rc * rc) r *= rc / std::sqrt(d2); // overlapping: the force of touching spheres
+      const Vec3 fij = pair_force(mi, m_[j], r);
+      fi += fij;
+      P.f[j] -= fij;
+    }
+    P.f[i] += fi;
+  }
+}
+
+} // namespace px::dem

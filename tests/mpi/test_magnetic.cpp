@@ -1,0 +1,320 @@
+// Magnetic force models (issue 18, physics.md §5) against closed forms: the dipole pair force
+// over the angle, two induced dipoles pulled together from rest against their ODE (across
+// ranks), a particle's magnetophoresis in a gradient field against its analytic trajectory
+// (with a timeline switch-on), and the cost of a case without a field: no model, no field.
+#include "../support.hpp"
+#include "../test_util.hpp"
+#include "px/core/error.hpp"
+#include "px/dem/engine.hpp"
+#include "px/dem/magnetic.hpp"
+#include "px/dem/models.hpp"
+
+#include <cmath>
+#include <fmt/format.h>
+#include <fstream>
+#include <gtest/gtest.h>
+#include <numbers>
+
+using px::Vec3;
+using px::dem::DipoleForces;
+using px::dem::kMu0;
+using pxtest::load;
+using pxtest::world_rank;
+using pxtest::world_size;
+
+namespace {
+constexpr double kPi = std::numbers::pi;
+constexpr double kD = 1e-3; // particle diameter [m]
+
+/// Two or one glass spheres in a box without gravity, with a [magnetic] section `mag` and
+/// susceptibility `chi`, placed from `dir`/p.csv.
+std::string magnetic_case(double dt, const std::string& mag, double chi, const std::string& dir,
+                          const std::string& more = "") {
+  return fmt::format(R"(
+[run]
+dt = {:.17g}
+steps = 1
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [9e-3, 4e-3, 8e-3]
+cells = [6, 2, 2]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "ferrite"
+density = 2500.0
+diameter = {}
+susceptibility = {}
+[contact.particle]
+kn = 100.0
+restitution = 0.9
+friction = 0.3
+[[placement]]
+method = "file"
+format = "csv"
+path = "{}/p.csv"
+{}
+{}
+)",
+                     dt, kD, chi, dir, mag, more);
+}
+
+void write_particles(const std::string& dir, const std::vector<Vec3>& x) {
+  if (world_rank() == 0) {
+    std::ofstream f(dir + "/p.csv");
+    for (const auto& p : x) f << fmt::format("{:.17g},{:.17g},{:.17g},{}\n", p[0], p[1], p[2], kD);
+  }
+  MPI_Barrier(MPI_COMM_WORLD);
+}
+} // namespace
+
+// The general pair force (physics.md §5.4) for moments along the field against the thesis'
+// decomposition into F_r = 3 mu0 m^2 (1 - 3 cos^2 theta) / (4 pi r^4) and F_theta =
+// -3 mu0 m^2 sin theta cos theta / (2 pi r^4); zero radial force at the magic angle; and, for
+// moments in any directions, F = -grad U of the pair energy (central differences, step 1e-6 r:
+// truncation 1e-12, round-off 1e-10 of the force, tolerance 1e-7). Exact formulas: 1e-12.
+TEST(MagneticKernel, DipolePairForceOverTheAngle) {
+  const double m = 2.3e-5, r = 2.7e-3;
+  const double scale = 3 * kMu0 * m * m / (4 * kPi * std::pow(r, 4));
+  const Vec3 mz(0, 0, m);
+  for (int k = 0; k <= 18; ++k) {
+    const double th = k * kPi / 36, ph = 0.7;
+    const Vec3 e(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+    const Vec3 eth(std::cos(th) * std::cos(ph), std::cos(th) * std::sin(ph), -std::sin(th));
+    const Vec3 eph(-std::sin(ph), std::cos(ph), 0);
+    const Vec3 f = DipoleForces::pair_force(mz, mz, r * e);
+    EXPECT_NEAR(f.dot(e), scale * (1 - 3 * std::cos(th) * std::cos(th)), 1e-12 * scale) << k;
+    EXPECT_NEAR(f.dot(eth), -2 * scale * std::sin(th) * std::cos(th), 1e-12 * scale) << k;
+    EXPECT_NEAR(f.dot(eph), 0.0, 1e-12 * scale) << k;
+  }
+  const double magic = std::acos(1 / std::sqrt(3.0));
+  const Vec3 em(std::sin(magic), 0, std::cos(magic));
+  EXPECT_NEAR(DipoleForces::pair_force(mz, mz, r * em).dot(em), 0.0, 1e-12 * scale);
+  // chain along the field: attraction -6 mu0 m^2 / (4 pi r^4)
+  EXPECT_NEAR(DipoleForces::pair_force(mz, mz, Vec3(0, 0, r))[2], -2 * scale, 1e-12 * scale);
+  // any moments: F = -grad U, and F_ji = -F_ij
+  const Vec3 mi(1.1e-5, -0.4e-5, 2.0e-5), mj(-0.3e-5, 1.7e-5, 0.9e-5), x(1.2e-3, -2.1e-3, 0.8e-3);
+  const Vec3 f = DipoleForces::pair_force(mi, mj, x);
+  const double h = 1e-6 * x.norm();
+  for (int a = 0; a < 3; ++a) {
+    Vec3 xp = x, xm = x;
+    xp[a] += h, xm[a] -= h;
+    const double g =
+        (DipoleForces::pair_energy(mi, mj, xp) - DipoleForces::pair_energy(mi, mj, xm)) / (2 * h);
+    EXPECT_NEAR(f[a], -g, 1e-7 * f.norm()) << a;
+  }
+  EXPECT_LT((DipoleForces::pair_force(mj, mi, -x) + f).norm(), 1e-14 * f.norm());
+}
+
+// A tabulated profile through linear data is the gradient source itself (the Hermite spline
+// reproduces a line), and the field factor scales B by f and (B.grad)B by f^2. Exact: 1e-12.
+TEST(MagneticKernel, ProfileOfALineIsTheGradientField) {
+  px::config::Magnetic lin, prof;
+  px::config::FieldSource g;
+  g.kind = px::config::FieldSourceKind::Gradient;
+  g.b0 = Vec3(0, 0, 0.08), g.gradient = Vec3(0, 0, -2.5);
+  lin.sources.push_back(g);
+  px::config::FieldSource p;
+  p.kind = px::config::FieldSourceKind::Profile;
+  for (double z : {0.0, 0.004, 0.01, 0.02}) p.z.push_back(z), p.bz.push_back(0.08 - 2.5 * z);
+  prof.sources.push_back(p);
+  const px::dem::MagneticField a(lin), b(prof);
+  for (double z : {0.001, 0.0045, 0.013, 0.0199}) {
+    const Vec3 x(0.002, 0.001, z);
+    EXPECT_NEAR(a.field(x, 1)[2], b.field(x, 1)[2], 1e-12);
+    EXPECT_NEAR(a.b_grad_b(x, 1)[2], b.b_grad_b(x, 1)[2], 1e-12);
+    EXPECT_NEAR(a.b_grad_b(x, 3)[2], 9 * a.b_grad_b(x, 1)[2], 1e-12);
+    EXPECT_NEAR(a.b_grad_b(x, 1)[2], (0.08 - 2.5 * z) * -2.5, 1e-12);
+  }
+  // beyond the table the field is held and the gradient is zero
+  EXPECT_EQ(b.b_grad_b(Vec3(0, 0, 0.03), 1)[2], 0.0);
+}
+
+// Two induced dipoles in a uniform field along the line of centres, from rest at s0 = 2.5 d,
+// one each side of the rank split: the reduced mass m/2 sees -6 mu0 M^2 / (4 pi s^4), so
+// s'' = -A / s^4 with A = 12 mu0 M^2 / (4 pi m). The reference integrates that ODE with RK4 at
+// 200000 steps (error ~1e-15 of s0). The engine's velocity Verlet at dt = T/2000 (T: time to
+// close to 1.1 d) is second order: error ~ (dt/T)^2 ~ 1e-6 of the distance closed; tolerance
+// 1e-4 of it. Only the near list and ghosts that reach 3 d carry this force (no contact until
+// 1.1 d).
+TEST(Magnetic, TwoDipolesPulledTogetherFollowTheirODE) {
+  const std::string dir = pxtest::scratch_dir("magnetic-pair");
+  const double B = 0.05, chi = 1.0, chi_eff = chi / (1 + chi / 3);
+  const double V = kPi / 6 * kD * kD * kD, mass = 2500.0 * V;
+  const double M = V * chi_eff * B / kMu0;
+  const double A = 12 * kMu0 * M * M / (4 * kPi * mass);
+  const double s0 = 2.5 * kD, s_end = 1.1 * kD;
+  // reference: RK4 of (s, v), recording s(t) on a fine grid until s_end
+  std::vector<double> ts, ss;
+  {
+    const double h = 1e-8;
+    double s = s0, v = 0, t = 0;
+    auto acc = [&](double q) { return -A / std::pow(q, 4); };
+    while (s > s_end) {
+      ts.push_back(t), ss.push_back(s);
+      const double k1s = v, k1v = acc(s);
+      const double k2s = v + 0.5 * h * k1v, k2v = acc(s + 0.5 * h * k1s);
+      const double k3s = v + 0.5 * h * k2v, k3v = acc(s + 0.5 * h * k2s);
+      const double k4s = v + h * k3v, k4v = acc(s + h * k3s);
+      s += h / 6 * (k1s + 2 * k2s + 2 * k3s + k4s);
+      v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+      t += h;
+    }
+  }
+  const double T = ts.back(), dt = T / 2000;
+  ASSERT_GT(ts.size(), 100000u) << "the reference needs a finer step than its duration";
+  auto reference = [&](double t) { // linear between the RK4 samples (1e-8 s apart)
+    const std::size_t q = std::min(ts.size() - 2, std::size_t(t / 1e-8));
+    const double w = (t - ts[q]) / (ts[q + 1] - ts[q]);
+    return (1 - w) * ss[q] + w * ss[q + 1];
+  };
+  const double xc = 4.5e-3;
+  write_particles(dir, {Vec3(xc - s0 / 2, 2e-3, 4e-3), Vec3(xc + s0 / 2, 2e-3, 4e-3)});
+  const auto c = load(magnetic_case(dt,
+                                    fmt::format(R"(
+[magnetic]
+dipoles = true
+[[magnetic.source]]
+kind = "uniform"
+B = [{}, 0.0, 0.0]
+)",
+                                                B),
+                                    chi, dir));
+  px::dem::Engine e(MPI_COMM_WORLD, c, true);
+  e.setup();
+  double worst = 0;
+  int n = 0;
+  for (; n < 1990; ++n) {
+    e.step();
+    const double s =
+        pxtest::state_of(e, 1, MPI_COMM_WORLD).x[0] - pxtest::state_of(e, 0, MPI_COMM_WORLD).x[0];
+    worst = std::max(worst, std::abs(s - reference((n + 1) * dt)) / (s0 - s_end));
+  }
+  PRINT0("two induced dipoles across %d rank(s): max |s - ODE| / (s0 - s_end) = %.3g over %d "
+         "steps\n",
+         world_size(), worst, n);
+  EXPECT_LT(worst, 1e-4);
+  EXPECT_EQ(e.stats().contacts, 0.0);
+  if (world_size() == 2) {
+    EXPECT_EQ(e.particles().n_owned, 1u) << "rank " << world_rank();
+  }
+}
+
+// One sphere in B_z = B0 + G z (gradient source), from rest at z0 with no gravity: z'' = k
+// (z + B0/G) with k = V chi_eff G^2 / (mu0 m), so z + B0/G = (z0 + B0/G) cosh(sqrt(k) t). The
+// field is switched on by the timeline at t_on (a field_factor event of 0 until t_on, then one
+// of 1; an event's value holds after its end, so the second one is needed): the sphere
+// stays put until then. Velocity Verlet on a linear force: relative error ~ (sqrt(k) dt)^2 / 12
+// per unit sqrt(k) t, ~1e-7 at 1500 steps; tolerance 1e-5 of the distance travelled.
+TEST(Magnetic, MagnetophoresisInAGradientFollowsTheAnalyticTrajectory) {
+  const std::string dir = pxtest::scratch_dir("magnetic-one");
+  const double B0 = 0.04, G = 8.0, chi = 0.4, chi_eff = chi / (1 + chi / 3);
+  const double V = kPi / 6 * kD * kD * kD, mass = 2500.0 * V;
+  const double k = V * chi_eff * G * G / (kMu0 * mass);
+  const double z0 = 2e-3, T = std::acosh(1 + 3e-3 / (z0 + B0 / G)) / std::sqrt(k);
+  const double dt = 1.2 * T / 1500, t_on = 300 * dt; // on at a step's time, as the engine's
+  write_particles(dir, {Vec3(4.5e-3, 2e-3, z0)});
+  const auto c = load(magnetic_case(dt,
+                                    fmt::format(R"(
+[magnetic]
+[[magnetic.source]]
+kind = "gradient"
+B = [0.0, 0.0, {}]
+gradient = [0.0, 0.0, {}]
+[[timeline]]
+parameter = "field_factor"
+type = "constant"
+start = 0.0
+end = {:.17g}
+parameters = [0.0]
+[[timeline]]
+parameter = "field_factor"
+type = "constant"
+start = {:.17g}
+end = 1.0
+parameters = [1.0]
+)",
+                                                B0, G, t_on, t_on),
+                                    chi, dir));
+  px::dem::Engine e(MPI_COMM_WORLD, c, true);
+  e.setup();
+  double worst = 0, still = 0;
+  for (int n = 1; n <= 1500; ++n) {
+    e.step();
+    const double t = n * dt, z = pxtest::state_of(e, 0, MPI_COMM_WORLD).x[2];
+    // The force at the step's time t_on (factor 1 there: at a tie the later event wins) gives
+    // half a kick to each side of it, so velocity Verlet switches on at t_on - dt/2.
+    const double t_eff = t_on - dt / 2;
+    const double exact =
+        t <= t_on ? z0 : (z0 + B0 / G) * std::cosh(std::sqrt(k) * (t - t_eff)) - B0 / G;
+    if (t <= t_on) still = std::max(still, std::abs(z - z0));
+    worst = std::max(worst, std::abs(z - exact) / 3e-3);
+  }
+  PRINT0("magnetophoresis in B0 + G z on %d rank(s): max |z - analytic| / travel = %.3g\n",
+         world_size(), worst);
+  EXPECT_EQ(still, 0.0);
+  EXPECT_LT(worst, 1e-5);
+}
+
+// A case without [magnetic] builds no magnetic model, has no longer-range list and the same
+// bytes per particle; with a uniform field only (no gradient, no dipoles) there is nothing to
+// build either, and dipoles add only the pair reach (no per-particle field).
+TEST(Magnetic, NoFieldNoModelNoMemory) {
+  const std::string dir = pxtest::scratch_dir("magnetic-cost");
+  write_particles(dir, {Vec3(3e-3, 2e-3, 4e-3), Vec3(6e-3, 2e-3, 4e-3)});
+  const auto plain = load(magnetic_case(1e-6, "", 0.0, dir));
+  const auto uniform = load(magnetic_case(1e-6, R"(
+[magnetic]
+[[magnetic.source]]
+kind = "uniform"
+B = [0.0, 0.0, 0.1]
+)",
+                                          0.5, dir));
+  const auto dip = load(magnetic_case(1e-6, R"(
+[magnetic]
+dipoles = true
+cutoff = 2.5
+[[magnetic.source]]
+kind = "uniform"
+B = [0.0, 0.0, 0.1]
+)",
+                                      0.5, dir));
+  EXPECT_EQ(px::dem::build_force_models(plain).names(), "gravity, contacts, walls");
+  EXPECT_EQ(px::dem::build_force_models(uniform).names(), "gravity, contacts, walls");
+  const auto m = px::dem::build_force_models(dip);
+  EXPECT_EQ(m.names(), "gravity, contacts, walls, dipoles");
+  EXPECT_DOUBLE_EQ(m.reach(), 1.5 * kD);
+  EXPECT_FALSE(px::dem::build_force_models(plain).needs_near());
+  px::dem::Engine a(MPI_COMM_WORLD, plain, true), b(MPI_COMM_WORLD, dip, true);
+  a.setup(), b.setup();
+  EXPECT_EQ(a.particles().bytes_per_particle(), b.particles().bytes_per_particle());
+}
+
+// Bad [magnetic] input is refused before any step, naming the key.
+TEST(Magnetic, BadInputNamesTheKey) {
+  const std::string dir = pxtest::scratch_dir("magnetic-bad");
+  write_particles(dir, {Vec3(3e-3, 2e-3, 4e-3)});
+  auto refused = [&](const std::string& mag, double chi, const std::string& more,
+                     const std::string& key) {
+    try {
+      load(magnetic_case(1e-6, mag, chi, dir, more));
+      ADD_FAILURE() << "accepted: " << mag << more;
+    } catch (const px::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+    }
+  };
+  const std::string uniform = "[magnetic]\n[[magnetic.source]]\nkind = \"uniform\"\nB = [0.0, 0.0, "
+                              "0.1]\n";
+  refused(uniform, 0.0, "", "susceptibility");
+  refused("[magnetic]\ndipoles = true\n[[magnetic.source]]\nkind = \"force\"\nBgradB = [0.0, 0.0, "
+          "1.0]\n",
+          0.5, "", "dipoles");
+  refused("[magnetic]\n", 0.5, "", "source");
+  refused("[magnetic]\n[[magnetic.source]]\nkind = \"profile\"\nz = [0.0, 0.0]\nBz = [0.1, 0.2]\n",
+          0.5, "", "increase");
+  refused("", 0.5,
+          "[[timeline]]\nparameter = \"field_factor\"\ntype = \"constant\"\nstart = 0.0\nend = "
+          "1.0\nparameters = [1.0]\n",
+          "field_factor");
+  refused(uniform, -2.0, "", "susceptibility");
+}
