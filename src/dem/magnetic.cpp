@@ -122,33 +122,43 @@ void DipoleForces::compute(ForceContext& ctx) {
   const double f = ctx.field_factor;
   if (f == 0) return;
   const std::size_t n = P.size();
-  m_.resize(n); // grows with the ghosts of a rebuild only
+  m_.resize(n), on_.resize(n); // grow with the ghosts of a rebuild only
   for (std::size_t i = 0; i < n; ++i) {
     const double chi = chi_[std::size_t(P.type[i])];
-    m_[i] = chi == 0 ? Vec3::Zero()
-                     : Vec3(magnetic_coefficient(P.radius[i], chi) * field_.field(P.x[i], f));
+    on_[i] = chi != 0;
+    m_[i] = on_[i] ? Vec3(magnetic_coefficient(P.radius[i], chi) * field_.field(P.x[i], f))
+                   : Vec3::Zero();
   }
   const auto& pairs = ctx.lists.near;
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
   const std::size_t np = pairs.size();
+  const double c2 = cutoff_ * cutoff_, k = 3.0 * kMu0 / (4.0 * kPi);
   // Pairs are sorted by their first particle: its force sums in a register over its run
   // (the same sums in the same order on every rank count, as the contacts).
-  for (std::size_t k = 0; k < np;) {
-    const std::uint32_t i = I[k];
+  for (std::size_t q = 0; q < np;) {
+    const std::uint32_t i = I[q];
+    if (!on_[i]) { // a particle without a moment: none of its pairs acts
+      while (q < np && I[q] == i) ++q;
+      continue;
+    }
     const Vec3 xi = P.x[i], mi = m_[i];
     const double ri = P.radius[i];
     Vec3 fi = Vec3::Zero();
-    for (; k < np && I[k] == i; ++k) {
-      const std::uint32_t j = J[k];
+    for (; q < np && I[q] == i; ++q) {
+      const std::uint32_t j = J[q];
+      if (!on_[j]) continue;
       const double rc = ri + P.radius[j];
       Vec3 r = xi - P.x[j];
-      const double d2 = r.squaredNorm();
-      if (d2 >= cutoff_ * cutoff_ * rc * rc || d2 == 0 || mi.squaredNorm() == 0 ||
-          m_[j].squaredNorm() == 0)
-        continue;
-      if (d2 < rc * rc) r *= rc / std::sqrt(d2); // overlapping: the force of touching spheres
-      const Vec3 fij = pair_force(mi, m_[j], r);
+      double d2 = r.squaredNorm();
+      if (d2 >= c2 * rc * rc || d2 == 0) continue;
+      if (d2 < rc * rc) r *= rc / std::sqrt(d2), d2 = rc * rc; // overlap: as if touching
+      // pair_force with r unnormalized: k [(mi.r) mj + (mj.r) mi + (mi.mj - 5 (mi.r)(mj.r)/r^2)
+      // r] / r^5
+      const Vec3 mj = m_[j];
+      const double inv2 = 1.0 / d2, inv5 = inv2 * inv2 * std::sqrt(inv2);
+      const double a = mi.dot(r), b = mj.dot(r);
+      const Vec3 fij = (k * inv5) * (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b * inv2) * r);
       fi += fij;
       P.f[j] -= fij;
     }

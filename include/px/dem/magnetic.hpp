@@ -77,7 +77,8 @@ private:
   MagneticField field_;
   std::vector<double> chi_;
   double cutoff_, reach_;
-  std::vector<Vec3> m_; ///< moments of all slots (owned and ghost), scratch
+  std::vector<Vec3> m_;     ///< moments of all slots (owned and ghost), scratch
+  std::vector<char> on_;    ///< whether the slot's type is susceptible, scratch
 };
 
 } // namespace px::dem
