@@ -318,3 +318,77 @@ TEST(Magnetic, BadInputNamesTheKey) {
           "field_factor");
   refused(uniform, -2.0, "", "susceptibility");
 }
+
+// Chains along a uniform field: 300 susceptible spheres (chi = 1, B = 0.1 T along z) start on a
+// loose jittered lattice (2 d spacing) without gravity. With dipoles they pull together into
+// contacts whose line of centres lies along the field: the mean |cos theta| of the touching
+// pairs' axes against z, 0.5 for an isotropic packing, must pass 0.85 (chains of touching
+// spheres sit within a few degrees of the field; the tolerance leaves room for branches and
+// chains bent at the walls). The same field without dipoles moves nothing (no contact forms).
+TEST(Magnetic, ChainsAlignWithAUniformField) {
+  const std::string dir = pxtest::scratch_dir("magnetic-chains");
+  auto text = [&](bool dipoles) {
+    return fmt::format(R"(
+[run]
+dt = 4e-6
+steps = 1
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [0.014, 0.014, 0.014]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "ferrite"
+density = 2500.0
+diameter = 1e-3
+susceptibility = 1.0
+[contact.particle]
+kn = 1000.0
+restitution = 0.3
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 300
+region_lo = [0.0, 0.0, 0.0]
+region_hi = [0.014, 0.014, 0.014]
+spacing = 2.0
+jitter = 0.5
+[magnetic]
+dipoles = {}
+[[magnetic.source]]
+kind = "uniform"
+B = [0.0, 0.0, 0.1]
+)",
+                       dipoles);
+  };
+  auto alignment = [](const px::dem::Engine& e, double& pairs) {
+    const auto& p = e.particles();
+    const auto& l = e.lists().contacts;
+    double loc[2] = {0, 0}, g[2];
+    for (std::size_t k = 0; k < l.size(); ++k) {
+      const auto i = l.i[k], j = l.j[k];
+      const Vec3 r = p.x[i] - p.x[j];
+      const double rs = p.radius[i] + p.radius[j];
+      if (r.squaredNorm() >= rs * rs) continue;
+      const double share = (i < p.n_owned && j < p.n_owned) ? 1.0 : 0.5;
+      loc[0] += share, loc[1] += share * std::abs(r[2]) / r.norm();
+    }
+    MPI_Allreduce(loc, g, 2, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+    pairs = g[0];
+    return g[0] > 0 ? g[1] / g[0] : 0.0;
+  };
+  const auto with = load(text(true)), without = load(text(false)); // the engines keep a reference
+  px::dem::Engine e(MPI_COMM_WORLD, with, true);
+  e.setup();
+  for (int n = 0; n < 5000; ++n) e.step();
+  double pairs = 0;
+  const double a = alignment(e, pairs);
+  PRINT0("chains in a uniform field on %d rank(s): %.0f touching pairs, mean |cos theta| = %.3f\n",
+         world_size(), pairs, a);
+  EXPECT_GT(pairs, 100.0);
+  EXPECT_GT(a, 0.85);
+  px::dem::Engine still(MPI_COMM_WORLD, without, true);
+  still.setup();
+  for (int n = 0; n < 500; ++n) still.step();
+  EXPECT_EQ(still.stats().contacts, 0.0);
+}
