@@ -8,7 +8,9 @@
 namespace px::config {
 
 namespace {
-const std::vector<std::string> kSourceNames{"uniform", "gradient", "force", "profile"};
+const std::vector<std::string> kSourceNames{"uniform", "gradient", "force", "profile", "coil"};
+/// Largest coil cache (nodes): 12 doubles a node on every rank, 384 MB.
+constexpr double kMaxCacheNodes = 4e6;
 
 std::string vec(const Vec3& v) {
   return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]);
@@ -81,6 +83,17 @@ void read_magnetic(Table& top, Case& c) {
         s.fail("kind", "= \"profile\" varies the field along z, which is periodic");
       break;
     }
+    case FieldSourceKind::Coil:
+      f.centre = s.vec3("centre", std::nullopt);
+      f.radius = s.real("radius", std::nullopt, Range::positive());
+      f.turns = double(s.integer("turns", 1, Range{1, 1e7}));
+      f.current = s.real("current", std::nullopt);
+      for (int a = 0; a < 3; ++a)
+        if (c.domain.periodic[a])
+          s.fail("kind", fmt::format("= \"coil\" in a box periodic along {}: a coil's field is "
+                                     "not periodic",
+                                     "xyz"[a]));
+      break;
     }
     s.finish();
     m.sources.push_back(f);
@@ -88,6 +101,22 @@ void read_magnetic(Table& top, Case& c) {
   if (m.sources.empty())
     t.fail("source", "is required: add at least one [[magnetic.source]] (kind = \"uniform\", "
                      "\"gradient\", \"force\" or \"profile\")");
+  double rmin = 0;
+  for (const auto& s : m.sources)
+    if (s.kind == FieldSourceKind::Coil) rmin = rmin == 0 ? s.radius : std::min(rmin, s.radius);
+  if (rmin > 0) {
+    m.coil_cache_spacing = t.real("coil_cache_spacing", rmin / 32, Range::nonnegative());
+    if (m.coil_cache_spacing > 0) {
+      double nodes = 1;
+      for (int a = 0; a < 3; ++a) nodes *= std::floor(c.domain.size[a] / m.coil_cache_spacing) + 2;
+      if (nodes > kMaxCacheNodes)
+        t.fail("coil_cache_spacing",
+               fmt::format("= {} m gives {:.3g} cache nodes over the domain, more than {:.0g} "
+                           "(12 values each on every rank): take a larger spacing, or 0 for the "
+                           "exact field",
+                           m.coil_cache_spacing, nodes, kMaxCacheNodes));
+    }
+  }
   m.dipoles = t.boolean("dipoles", false);
   m.cutoff = t.real("cutoff", 3.0, Range{1.0, 20.0});
   if (m.dipoles && !m.has_field())
@@ -123,10 +152,24 @@ std::string describe_magnetic(const Case& c) {
                          *std::min_element(s.bz.begin(), s.bz.end()),
                          *std::max_element(s.bz.begin(), s.bz.end()));
       break;
+    case FieldSourceKind::Coil:
+      what = fmt::format("circular coil, axis z, centre {} m, radius {} m, {} turns x {} A (B at "
+                         "the centre {:.6g} T)",
+                         vec(s.centre), s.radius, s.turns, s.current,
+                         1.25663706212e-6 * s.turns * s.current / (2 * s.radius));
+      break;
     }
     o +=
         fmt::format("{} source {}: {}\n", k == 0 ? "[magnetic]" : "          ", name(s.kind), what);
   }
+  bool coils = false;
+  for (const auto& s : m.sources) coils = coils || s.kind == FieldSourceKind::Coil;
+  if (coils)
+    o += m.coil_cache_spacing > 0
+             ? fmt::format("           coil field and gradient cached on a grid of {} m, "
+                           "trilinear between nodes\n",
+                           m.coil_cache_spacing)
+             : "           coil field evaluated exactly at every particle (no cache)\n";
   o += fmt::format("           magnetophoretic force {}; induced point dipoles {}\n",
                    m.has_force() ? "on" : "none (no gradient)",
                    m.dipoles ? fmt::format("on, cut off at {} (r_i + r_j)", m.cutoff) : "off");

@@ -15,7 +15,24 @@ std::vector<double> effective_susceptibilities(const config::Case& c) {
 }
 } // namespace
 
-MagneticField::MagneticField(const config::Magnetic& m) {
+Vec3 loop_field(const Vec3& c, double a, double nI, const Vec3& x) {
+  const Vec3 d = x - c;
+  const double rho2 = d[0] * d[0] + d[1] * d[1], rho = std::sqrt(rho2), z = d[2];
+  const double C = kMu0 * nI / kPi;
+  if (rho < 1e-9 * a) // on the axis (the closed form's limit)
+    return Vec3(0, 0, kMu0 * nI * a * a / (2 * std::pow(a * a + z * z, 1.5)));
+  const double r2 = rho2 + z * z;
+  // on the wire itself the field is infinite: closer than 1e-6 a it is held at that distance
+  const double alpha2 = std::max(a * a + r2 - 2 * a * rho, 1e-12 * a * a),
+               beta2 = a * a + r2 + 2 * a * rho;
+  const double beta = std::sqrt(beta2), k = std::sqrt(1 - alpha2 / beta2);
+  const double K = std::comp_ellint_1(k), E = std::comp_ellint_2(k);
+  const double brho = C * z / (2 * alpha2 * beta * rho) * ((a * a + r2) * E - alpha2 * K);
+  const double bz = C / (2 * alpha2 * beta) * ((a * a - r2) * E + alpha2 * K);
+  return Vec3(brho * d[0] / rho, brho * d[1] / rho, bz);
+}
+
+MagneticField::MagneticField(const config::Magnetic& m, const Vec3& box) {
   using K = config::FieldSourceKind;
   for (const auto& s : m.sources) {
     switch (s.kind) {
@@ -38,6 +55,45 @@ MagneticField::MagneticField(const config::Magnetic& m) {
       profiles_.push_back(std::move(p));
       break;
     }
+    case K::Coil:
+      coils_.push_back({s.centre, s.radius, s.turns * s.current});
+      break;
+    }
+  }
+  const double h = m.coil_cache_spacing;
+  if (coils_.empty() || h <= 0 || box.minCoeff() <= 0) return;
+  // the cache: nodes from 0 to the box's far side along each axis
+  for (int a = 0; a < 3; ++a) n_[a] = int(std::ceil(box[a] / h)) + 1, h_[a] = box[a] / (n_[a] - 1);
+  cached_ = true;
+}
+
+void MagneticField::fill_cache() const {
+  cache_.resize(std::size_t(n_[0]) * n_[1] * n_[2] * 12);
+  std::size_t q = 0;
+  for (int k = 0; k < n_[2]; ++k)
+    for (int j = 0; j < n_[1]; ++j)
+      for (int i = 0; i < n_[0]; ++i, q += 12) {
+        Vec3 b;
+        Mat3 g;
+        coils_exact(lo_ + Vec3(i * h_[0], j * h_[1], k * h_[2]), b, g);
+        for (int r = 0; r < 3; ++r) {
+          cache_[q + r] = b[r];
+          for (int c = 0; c < 3; ++c) cache_[q + 3 + 3 * r + c] = g(r, c);
+        }
+      }
+}
+
+void MagneticField::coils_exact(const Vec3& x, Vec3& b, Mat3& g) const {
+  b.setZero(), g.setZero();
+  for (const auto& c : coils_) {
+    b += loop_field(c.centre, c.radius, c.nI, x);
+    const double h = 1e-5 * c.radius;
+    for (int a = 0; a < 3; ++a) {
+      Vec3 xp = x, xm = x;
+      xp[a] += h, xm[a] -= h;
+      g.col(a) +=
+          (loop_field(c.centre, c.radius, c.nI, xp) - loop_field(c.centre, c.radius, c.nI, xm)) /
+          (2 * h);
     }
   }
 }
@@ -63,30 +119,75 @@ void MagneticField::Profile::eval(double zz, double& b, double& dbdz) const {
   dbdz = (d00 * bz[q] + d01 * bz[q + 1]) / h + d10 * slope[q] + d11 * slope[q + 1];
 }
 
-void MagneticField::field_and_gradient(const Vec3& x, Vec3& b, Vec3& g) const {
+void MagneticField::field_and_gradient(const Vec3& x, Vec3& b, Mat3& g) const {
   b = b0_ + g_.cwiseProduct(x);
-  g = g_;
+  g = g_.asDiagonal();
   for (const auto& p : profiles_) {
     double bz, dbdz;
     p.eval(x[2], bz, dbdz);
-    b[2] += bz, g[2] += dbdz;
+    b[2] += bz, g(2, 2) += dbdz;
+  }
+  if (coils_.empty()) return;
+  if (!cached_) {
+    Vec3 bc;
+    Mat3 gc;
+    coils_exact(x, bc, gc);
+    b += bc, g += gc;
+    return;
+  }
+  if (cache_.empty()) fill_cache();
+  // trilinear in the cache (a point outside the box is clamped to it)
+  int c0[3];
+  double w[3];
+  for (int a = 0; a < 3; ++a) {
+    const double u = std::clamp((x[a] - lo_[a]) / h_[a], 0.0, double(n_[a] - 1));
+    c0[a] = std::min(int(u), n_[a] - 2);
+    w[a] = u - c0[a];
+  }
+  double v[12] = {0};
+  for (int dk = 0; dk < 2; ++dk)
+    for (int dj = 0; dj < 2; ++dj)
+      for (int di = 0; di < 2; ++di) {
+        const double wt = (di ? w[0] : 1 - w[0]) * (dj ? w[1] : 1 - w[1]) * (dk ? w[2] : 1 - w[2]);
+        const double* node =
+            &cache_[12 * ((std::size_t(c0[2] + dk) * n_[1] + (c0[1] + dj)) * n_[0] + (c0[0] + di))];
+        for (int q = 0; q < 12; ++q) v[q] += wt * node[q];
+      }
+  for (int r = 0; r < 3; ++r) {
+    b[r] += v[r];
+    for (int c = 0; c < 3; ++c) g(r, c) += v[3 + 3 * r + c];
   }
 }
 
 Vec3 MagneticField::field(const Vec3& x, double f) const {
-  Vec3 b, g;
+  if (coils_.empty()) { // the cheap analytic sources alone: no gradient needed
+    Vec3 b = b0_ + g_.cwiseProduct(x);
+    for (const auto& p : profiles_) {
+      double bz, dbdz;
+      p.eval(x[2], bz, dbdz);
+      b[2] += bz;
+    }
+    return f * b;
+  }
+  Vec3 b;
+  Mat3 g;
   field_and_gradient(x, b, g);
   return f * b;
 }
 
 Vec3 MagneticField::b_grad_b(const Vec3& x, double f) const {
-  Vec3 b, g;
+  Vec3 b;
+  Mat3 g;
   field_and_gradient(x, b, g);
-  return (f * f) * (b.cwiseProduct(g) + k_);
+  return (f * f) * (g * b + k_);
 }
 
-Magnetophoresis::Magnetophoresis(const config::Case& c)
-    : field_(c.magnetic), chi_(effective_susceptibilities(c)) {}
+std::shared_ptr<const MagneticField> make_field(const config::Case& c) {
+  return std::make_shared<const MagneticField>(c.magnetic, c.domain.size);
+}
+
+Magnetophoresis::Magnetophoresis(const config::Case& c, std::shared_ptr<const MagneticField> field)
+    : field_(std::move(field)), chi_(effective_susceptibilities(c)) {}
 
 void Magnetophoresis::compute(ForceContext& ctx) {
   auto& P = ctx.p;
@@ -95,12 +196,12 @@ void Magnetophoresis::compute(ForceContext& ctx) {
   for (std::size_t i = 0; i < P.n_owned; ++i) {
     const double chi = chi_[std::size_t(P.type[i])];
     if (chi == 0) continue;
-    P.f[i] += magnetic_coefficient(P.radius[i], chi) * field_.b_grad_b(P.x[i], f);
+    P.f[i] += magnetic_coefficient(P.radius[i], chi) * field_->b_grad_b(P.x[i], f);
   }
 }
 
-DipoleForces::DipoleForces(const config::Case& c)
-    : field_(c.magnetic), chi_(effective_susceptibilities(c)), cutoff_(c.magnetic.cutoff),
+DipoleForces::DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field)
+    : field_(std::move(field)), chi_(effective_susceptibilities(c)), cutoff_(c.magnetic.cutoff),
       reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()) {}
 
 Vec3 DipoleForces::pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
@@ -126,7 +227,7 @@ void DipoleForces::compute(ForceContext& ctx) {
   for (std::size_t i = 0; i < n; ++i) {
     const double chi = chi_[std::size_t(P.type[i])];
     on_[i] = chi != 0;
-    m_[i] = on_[i] ? Vec3(magnetic_coefficient(P.radius[i], chi) * field_.field(P.x[i], f))
+    m_[i] = on_[i] ? Vec3(magnetic_coefficient(P.radius[i], chi) * field_->field(P.x[i], f))
                    : Vec3::Zero();
   }
   const auto& pairs = ctx.lists.near;

@@ -29,8 +29,11 @@ ForceModels build_force_models(const config::Case& c) {
   if (!c.domain.periodic[2]) m.add(std::make_unique<WallContacts>(c));
   if (c.coupling.enabled) m.add(std::make_unique<FluidForces>(c.coupling.forces_per_fluid_step));
   // magnetics last: a case without [magnetic] keeps its summation order
-  if (c.magnetic.enabled && c.magnetic.has_force()) m.add(std::make_unique<Magnetophoresis>(c));
-  if (c.magnetic.enabled && c.magnetic.dipoles) m.add(std::make_unique<DipoleForces>(c));
+  if (c.magnetic.enabled && (c.magnetic.has_force() || c.magnetic.dipoles)) {
+    const auto field = make_field(c); // one field (and coil cache) for both models
+    if (c.magnetic.has_force()) m.add(std::make_unique<Magnetophoresis>(c, field));
+    if (c.magnetic.dipoles) m.add(std::make_unique<DipoleForces>(c, field));
+  }
   return m;
 }
 

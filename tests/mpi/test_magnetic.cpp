@@ -317,6 +317,11 @@ TEST(Magnetic, BadInputNamesTheKey) {
           "1.0\nparameters = [1.0]\n",
           "field_factor");
   refused(uniform, -2.0, "", "susceptibility");
+  const std::string coil = "[magnetic]\n{}[[magnetic.source]]\nkind = \"coil\"\ncentre = [0.0045, "
+                           "0.002, 0.0]\nradius = 0.01\ncurrent = 5.0\n";
+  refused(fmt::format(fmt::runtime(coil), "coil_cache_spacing = 1e-6\n"), 0.5, "",
+          "coil_cache_spacing");
+  EXPECT_NO_THROW(load(magnetic_case(1e-6, fmt::format(fmt::runtime(coil), ""), 0.5, dir)));
 }
 
 // Chains along a uniform field: 300 susceptible spheres (chi = 1, B = 0.1 T along z) start on a
@@ -391,4 +396,90 @@ B = [0.0, 0.0, 0.1]
   still.setup();
   for (int n = 0; n < 500; ++n) still.step();
   EXPECT_EQ(still.stats().contacts, 0.0);
+}
+
+namespace {
+/// A circular coil source (axis z) for the kernel tests.
+px::config::FieldSource coil(const Vec3& c, double a, double turns, double current) {
+  px::config::FieldSource s;
+  s.kind = px::config::FieldSourceKind::Coil;
+  s.centre = c, s.radius = a, s.turns = turns, s.current = current;
+  return s;
+}
+} // namespace
+
+// The loop's closed form (elliptic integrals) against a direct Biot-Savart sum over 40000
+// straight pieces of the loop (midpoint rule, error ~ (2 pi / 40000)^2 ~ 3e-8; tolerance 1e-6
+// of |B|), off the axis, inside and outside the loop and near the wire; and the on-axis limit.
+TEST(MagneticKernel, LoopFieldAgainstBiotSavart) {
+  const Vec3 c(0.01, -0.02, 0.05);
+  const double a = 0.03, nI = 250.0;
+  auto biot_savart = [&](const Vec3& x) {
+    const int n = 40000;
+    Vec3 b = Vec3::Zero();
+    for (int q = 0; q < n; ++q) {
+      const double t0 = 2 * kPi * q / n, t1 = 2 * kPi * (q + 1) / n, tm = 0.5 * (t0 + t1);
+      const Vec3 p0 = c + a * Vec3(std::cos(t0), std::sin(t0), 0);
+      const Vec3 p1 = c + a * Vec3(std::cos(t1), std::sin(t1), 0);
+      const Vec3 pm = c + a * Vec3(std::cos(tm), std::sin(tm), 0);
+      const Vec3 r = x - pm;
+      b += kMu0 * nI / (4 * kPi) * (p1 - p0).cross(r) / std::pow(r.norm(), 3);
+    }
+    return b;
+  };
+  for (const Vec3& d : {Vec3(0.012, 0.004, 0.02), Vec3(0.05, -0.01, -0.03), Vec3(0.028, 0, 0.002),
+                        Vec3(0.002, 0.001, -0.04)}) {
+    const Vec3 b = px::dem::loop_field(c, a, nI, c + d), ref = biot_savart(c + d);
+    EXPECT_LT((b - ref).norm(), 1e-6 * ref.norm()) << d.transpose();
+  }
+  const Vec3 on = px::dem::loop_field(c, a, nI, c + Vec3(0, 0, 0.02));
+  EXPECT_NEAR(on[2], kMu0 * nI * a * a / (2 * std::pow(a * a + 0.02 * 0.02, 1.5)), 1e-12);
+  EXPECT_EQ(on[0], 0.0);
+}
+
+// A Helmholtz pair (two coils R apart) has B = (4/5)^{3/2} mu0 N I / R at its centre and no
+// gradient there (tolerance: the central differences, 1e-6 of B / R). Everywhere the coils'
+// gradient is divergence- and curl-free (trace and antisymmetric part below 1e-6 of |J|). The
+// cache at the default spacing R/32 against the exact field over 2000 random points of the box:
+// the field varies over the distance to the wire (down to 0.3 R in this box), and the measured
+// largest errors are 7e-4 of the largest |B| and 3.9e-3 of the largest |(B.grad)B| (at R/16:
+// 4.2e-3 and 2.4e-2, so they fall as h^2.5); tolerances 1.5e-3 and 6e-3.
+TEST(MagneticKernel, CoilsHelmholtzDivergenceAndCache) {
+  const double R = 0.04, N = 100, I = 2.0;
+  const Vec3 c(0.02, 0.02, 0.05);
+  px::config::Magnetic m;
+  m.sources = {coil(c - Vec3(0, 0, R / 2), R, N, I), coil(c + Vec3(0, 0, R / 2), R, N, I)};
+  m.coil_cache_spacing = 0;
+  const px::dem::MagneticField exact(m, Vec3(0.04, 0.04, 0.1));
+  Vec3 b;
+  px::dem::Mat3 g;
+  exact.field_and_gradient(c, b, g);
+  const double bh = std::pow(0.8, 1.5) * kMu0 * N * I / R;
+  EXPECT_NEAR(b[2], bh, 1e-12 * bh);
+  EXPECT_LT(g.norm() * R, 1e-6 * bh);
+  for (const Vec3& x :
+       {Vec3(0.01, 0.03, 0.02), Vec3(0.035, 0.005, 0.09), Vec3(0.02, 0.021, 0.07)}) {
+    exact.field_and_gradient(x, b, g);
+    EXPECT_LT(std::abs(g.trace()), 1e-6 * g.norm()) << x.transpose();
+    EXPECT_LT((g - g.transpose()).norm(), 1e-6 * g.norm()) << x.transpose();
+  }
+  m.coil_cache_spacing = R / 32;
+  const px::dem::MagneticField cached(m, Vec3(0.04, 0.04, 0.1));
+  double bmax = 0, fmax = 0, eb = 0, ef = 0;
+  std::uint64_t s = 12345;
+  auto uni = [&]() { // xorshift: the same points on every rank
+    s ^= s << 13, s ^= s >> 7, s ^= s << 17;
+    return double(s >> 11) / double(1ull << 53);
+  };
+  for (int q = 0; q < 2000; ++q) {
+    const Vec3 x(0.04 * uni(), 0.04 * uni(), 0.1 * uni());
+    const Vec3 be = exact.field(x, 1), fe = exact.b_grad_b(x, 1);
+    bmax = std::max(bmax, be.norm()), fmax = std::max(fmax, fe.norm());
+    eb = std::max(eb, (cached.field(x, 1) - be).norm());
+    ef = std::max(ef, (cached.b_grad_b(x, 1) - fe).norm());
+  }
+  PRINT0("coil cache at R/32: max |B error| / max |B| = %.3g, max |(B.grad)B error| / max = %.3g\n",
+         eb / bmax, ef / fmax);
+  EXPECT_LT(eb, 1.5e-3 * bmax);
+  EXPECT_LT(ef, 6e-3 * fmax);
 }

@@ -15,7 +15,8 @@ enum class FieldSourceKind {
   Uniform,  ///< B = B0 everywhere: magnetizes, no force of its own
   Gradient, ///< B_a = B0_a + G_a x_a, each component linear along its own axis
   Force,    ///< (B.grad)B = K given directly [T^2/m]; no field (moments need another source)
-  Profile   ///< tabulated axial field B_z(z) with its gradient, linear between the points
+  Profile,  ///< tabulated axial field B_z(z) with its gradient (cubic Hermite between points)
+  Coil      ///< a circular coil of N turns carrying I, axis along z (exact loop field)
 };
 const char* name(FieldSourceKind k);
 
@@ -26,7 +27,11 @@ struct FieldSource {
   Vec3 force{0, 0, 0};    ///< force: K = (B.grad)B [T^2/m]
   /// profile: heights [m] (strictly increasing) and the axial field there [T]
   std::vector<double> z, bz;
-  std::string path; ///< profile: the CSV it came from ("" when given inline)
+  std::string path;     ///< profile: the CSV it came from ("" when given inline)
+  Vec3 centre{0, 0, 0}; ///< coil: centre of the loop [m]
+  double radius = 0;    ///< coil: loop radius [m]
+  double turns = 1;     ///< coil: number of turns
+  double current = 0;   ///< coil: current per turn [A] (positive: counter-clockwise seen from +z)
 };
 
 struct Magnetic {
@@ -36,6 +41,9 @@ struct Magnetic {
   /// cutoff (r_i + r_j) centre to centre.
   bool dipoles = false;
   double cutoff = 3.0; ///< in contact distances r_i + r_j [-]
+  /// Coils: node spacing of the grid their field and its gradient are cached on [m] (0: the
+  /// exact loop field at every particle and step; default: the smallest coil radius / 32)
+  double coil_cache_spacing = 0;
   /// Whether some source has a field (uniform, gradient, profile): moments need one.
   bool has_field() const;
   /// Whether some source exerts a force on a single particle (gradient, force, profile).

@@ -7,23 +7,35 @@
 #include "px/config/case.hpp"
 #include "px/dem/force_model.hpp"
 
+#include <array>
+#include <memory>
 #include <vector>
 
 namespace px::dem {
 
+using Mat3 = Eigen::Matrix3d;
+
 inline constexpr double kMu0 = 1.25663706212e-6; ///< vacuum permeability [T m/A] (CODATA 2018)
 
+/// The exact field of a circular current loop (axis z, centre c, radius a, n I ampere-turns) at
+/// x [T]: the closed form in complete elliptic integrals (Simpson, Lane, Immer & Youngquist,
+/// NASA/TM-2013-217919), on the axis its limit mu0 n I a^2 / (2 (a^2 + z^2)^{3/2}).
+Vec3 loop_field(const Vec3& c, double a, double nI, const Vec3& x);
+
 /// The sum of the case's field sources, scaled by the timeline's field factor f: B(x) = f B_s(x)
-/// and (B.grad)B = f^2 [(B_s.grad)B_s + K] with K the "force" sources' (B.grad)B. Every source
-/// kind has a diagonal gradient (each component varies along its own axis only), so
-/// (B.grad)B_a = B_a dB_a/dx_a.
+/// and (B.grad)B = f^2 [J_s B_s + K] with J_s = dB_s/dx and K the "force" sources' (B.grad)B.
+/// Uniform, gradient and profile sources are analytic; coils are exact loop fields, with J by
+/// central differences, cached on a grid over the domain unless coil_cache_spacing = 0.
 class MagneticField {
 public:
-  explicit MagneticField(const config::Magnetic& m);
+  /// `box` is the domain size (the coil cache covers [0, box]).
+  explicit MagneticField(const config::Magnetic& m, const Vec3& box = Vec3::Zero());
   /// B [T] at x.
   Vec3 field(const Vec3& x, double f) const;
   /// (B.grad)B [T^2/m] at x.
   Vec3 b_grad_b(const Vec3& x, double f) const;
+  /// B and J = dB/dx of the sources at factor 1.
+  void field_and_gradient(const Vec3& x, Vec3& b, Mat3& g) const;
 
 private:
   /// An axial profile as a cubic Hermite spline through the points (tangents: finite
@@ -32,9 +44,22 @@ private:
     std::vector<double> z, bz, slope;
     void eval(double zz, double& b, double& dbdz) const;
   };
-  void field_and_gradient(const Vec3& x, Vec3& b, Vec3& g) const;
+  struct Coil {
+    Vec3 centre;
+    double radius, nI;
+  };
+  /// The coils' B and J, exact (J by central differences of step 1e-5 of the radius).
+  void coils_exact(const Vec3& x, Vec3& b, Mat3& g) const;
   Vec3 b0_{0, 0, 0}, g_{0, 0, 0}, k_{0, 0, 0};
   std::vector<Profile> profiles_;
+  std::vector<Coil> coils_;
+  /// The coil cache: nodes lo + h (i, j, k), 12 values a node (B, then J row by row), filled
+  /// at the first evaluation (a model list built only for its reach never fills it).
+  void fill_cache() const;
+  Vec3 lo_{0, 0, 0}, h_{0, 0, 0};
+  std::array<int, 3> n_{0, 0, 0};
+  bool cached_ = false;
+  mutable std::vector<double> cache_;
 };
 
 /// V chi_eff / mu0 of particle i [m^3 A/(T m)]: its moment per field, m = coef B.
@@ -42,16 +67,19 @@ inline double magnetic_coefficient(double radius, double chi_eff) {
   return (4.0 / 3.0) * 3.14159265358979323846 * radius * radius * radius * chi_eff / kMu0;
 }
 
+/// The field of case c's sources over its domain (one per run, shared by the models).
+std::shared_ptr<const MagneticField> make_field(const config::Case& c);
+
 /// The force of the external field on each owned susceptible particle.
 class Magnetophoresis final : public ForceModel {
 public:
-  explicit Magnetophoresis(const config::Case& c);
+  Magnetophoresis(const config::Case& c, std::shared_ptr<const MagneticField> field);
   const char* name() const override { return "magnetophoresis"; }
   Phase phase() const override { return Phase::Magnetic; }
   void compute(ForceContext& ctx) override;
 
 private:
-  MagneticField field_;
+  std::shared_ptr<const MagneticField> field_;
   std::vector<double> chi_; ///< effective susceptibility per type
 };
 
@@ -61,7 +89,7 @@ private:
 /// at its centre (a ghost's from its own position); no torque on isotropic spheres.
 class DipoleForces final : public ForceModel {
 public:
-  explicit DipoleForces(const config::Case& c);
+  DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field);
   const char* name() const override { return "dipoles"; }
   Phase phase() const override { return Phase::Magnetic; }
   /// Pairs up to cutoff (r_i + r_j): (cutoff - 1) d_max beyond contact.
@@ -74,11 +102,11 @@ public:
   static double pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r);
 
 private:
-  MagneticField field_;
+  std::shared_ptr<const MagneticField> field_;
   std::vector<double> chi_;
   double cutoff_, reach_;
-  std::vector<Vec3> m_;     ///< moments of all slots (owned and ghost), scratch
-  std::vector<char> on_;    ///< whether the slot's type is susceptible, scratch
+  std::vector<Vec3> m_;  ///< moments of all slots (owned and ghost), scratch
+  std::vector<char> on_; ///< whether the slot's type is susceptible, scratch
 };
 
 } // namespace px::dem
