@@ -81,6 +81,26 @@ SizeDistribution read_size(Table& t) {
   return s;
 }
 
+/// `<key>_distribution` ("constant", "uniform", "normal") with `<key>_min`, `<key>_max` and, for
+/// "normal", `<key>_std`, about the type's value of `key` (which must lie in [min, max]).
+PropertyDistribution read_property(Table& t, const std::string& key, double value, Range r) {
+  PropertyDistribution d;
+  const std::string k =
+      t.choice(key + "_distribution", "constant", {"constant", "uniform", "normal"});
+  if (k == "constant") return d;
+  d.kind = k == "uniform" ? PropertyKind::Uniform : PropertyKind::Normal;
+  d.lo = t.real(key + "_min", std::nullopt, r);
+  d.hi = t.real(key + "_max", std::nullopt, r);
+  if (!(d.hi > d.lo))
+    t.fail(key + "_max", fmt::format("= {} must exceed {}_min = {}", d.hi, key, d.lo));
+  if (value < d.lo || value > d.hi)
+    t.fail(key, fmt::format("= {} lies outside [{}_min, {}_max] = [{}, {}]: with a distribution "
+                            "it is the mean",
+                            value, key, key, d.lo, d.hi));
+  if (d.kind == PropertyKind::Normal) d.std = t.real(key + "_std", std::nullopt, Range::positive());
+  return d;
+}
+
 /// output.probe_every and [[output.probe]] (docs/case-reference.md, "[output]").
 void read_probes(Table& t, Case& c) {
   c.output.probe_every = t.integer("probe_every", 1, Range{1, 1e15});
@@ -254,6 +274,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     for (const auto& o : c.types)
       if (o.name == p.name) t.fail("name", fmt::format("= \"{}\" is defined twice", p.name));
     p.density = t.real("density", std::nullopt, Range{1.0, 1e5}); // aerogel .. osmium x 4
+    p.density_distribution = read_property(t, "density", p.density, Range{1.0, 1e5});
     p.size = read_size(t);
     // the material (contact.model = "hertz-mindlin"; checked against the model below)
     if (t.has("youngs_modulus")) p.youngs_modulus = t.real("youngs_modulus", 0.0, Range{1e3, 1e13});
@@ -261,6 +282,8 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
       p.poisson_ratio = t.real("poisson_ratio", 0.0, Range{0.0, 0.5, false, true});
     // diamagnetic down to -1 (a perfect diamagnet); ferrites reach 1e3-1e4
     p.susceptibility = t.real("susceptibility", 0.0, Range{-1.0, 1e5, true, false});
+    p.susceptibility_distribution =
+        read_property(t, "susceptibility", p.susceptibility, Range{-1.0, 1e5, true, false});
     t.finish();
     c.types.push_back(p);
   }
@@ -633,7 +656,7 @@ double Case::smallest_diameter() const {
 namespace {
 /// The lightest particle of type a (smallest diameter): it sets the stiffest contact time [kg].
 double lightest_mass(const Case& c, int a) {
-  return c.types[a].density * sphere_volume(c.types[a].size.smallest());
+  return c.types[a].density_min() * sphere_volume(c.types[a].size.smallest());
 }
 
 /// One law's normal impact at speed v between bodies of effective mass ms and radius rs: the
@@ -747,13 +770,22 @@ std::string describe(const Case& c) {
         "log){}",
         c.skin, c.spatial_sort ? "" : "; sort = id (memory order by id)");
   for (const auto& t : c.types) {
-    const double ms = t.density * sphere_volume(t.size.smallest());
-    const double ml = t.density * sphere_volume(t.size.largest());
+    const double ms = t.density_min() * sphere_volume(t.size.smallest());
+    const double ml = t.density_max() * sphere_volume(t.size.largest());
     line("particles  '{}': density {} kg/m^3, {} diameter {}..{} m, mass {:.6g}..{:.6g} kg{}",
          t.name, t.density, name(t.size.kind), t.size.smallest(), t.size.largest(), ms, ml,
          t.susceptibility != 0 ? fmt::format(", susceptibility {} (effective {:.6g})",
                                              t.susceptibility, t.effective_susceptibility())
                                : std::string());
+    // only what differs from a constant (the checkpoints' fingerprint)
+    auto dist = [&](const char* what, const PropertyDistribution& pd) {
+      if (pd.kind != PropertyKind::Constant)
+        line("           '{}' {} drawn per particle: {} on [{}, {}]{}", t.name, what,
+             pd.kind == PropertyKind::Uniform ? "uniform" : "normal", pd.lo, pd.hi,
+             pd.kind == PropertyKind::Normal ? fmt::format(", std {}", pd.std) : std::string());
+    };
+    dist("density", t.density_distribution);
+    dist("susceptibility", t.susceptibility_distribution);
   }
   const int nt = c.ntypes();
   // Per law: its contact time and the normal impact speed whose overlap reaches

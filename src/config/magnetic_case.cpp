@@ -41,7 +41,9 @@ void read_magnetic(Table& top, Case& c) {
   if (c.ntypes() == 0)
     top.fail("magnetic", "is given but the case has no [[particles]]: the field acts on them");
   bool susceptible = false;
-  for (const auto& p : c.types) susceptible = susceptible || p.susceptibility != 0;
+  for (const auto& p : c.types)
+    susceptible = susceptible || p.susceptibility != 0 ||
+                  p.susceptibility_distribution.kind != PropertyKind::Constant;
   if (!susceptible)
     top.fail("magnetic", "is given but every particle type has susceptibility = 0: set "
                          "[[particles]] susceptibility (the material's chi, e.g. 0.25) for the "

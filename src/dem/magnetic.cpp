@@ -1,5 +1,7 @@
 #include "px/dem/magnetic.hpp"
 
+#include "px/dem/placement.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -8,12 +10,21 @@ namespace px::dem {
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 
-std::vector<double> effective_susceptibilities(const config::Case& c) {
-  std::vector<double> chi;
-  for (const auto& t : c.types) chi.push_back(t.effective_susceptibility());
-  return chi;
-}
 } // namespace
+
+Susceptibilities::Susceptibilities(const config::Case& c) : types_(c.types), seed_(c.run.seed) {
+  for (const auto& t : c.types) {
+    chi_.push_back(t.effective_susceptibility());
+    drawn_.push_back(t.susceptibility_distribution.kind != config::PropertyKind::Constant);
+  }
+}
+
+double Susceptibilities::drawn(std::size_t type, std::int64_t id) const {
+  const auto& t = types_[type];
+  const double chi = sample_property(t.susceptibility, t.susceptibility_distribution, seed_,
+                                     std::uint64_t(id), kSusceptibilityDraw);
+  return chi / (1 + chi / 3);
+}
 
 Vec3 loop_field(const Vec3& c, double a, double nI, const Vec3& x) {
   const Vec3 d = x - c;
@@ -187,21 +198,21 @@ std::shared_ptr<const MagneticField> make_field(const config::Case& c) {
 }
 
 Magnetophoresis::Magnetophoresis(const config::Case& c, std::shared_ptr<const MagneticField> field)
-    : field_(std::move(field)), chi_(effective_susceptibilities(c)) {}
+    : field_(std::move(field)), chi_(c) {}
 
 void Magnetophoresis::compute(ForceContext& ctx) {
   auto& P = ctx.p;
   const double f = ctx.field_factor;
   if (f == 0) return;
   for (std::size_t i = 0; i < P.n_owned; ++i) {
-    const double chi = chi_[std::size_t(P.type[i])];
+    const double chi = chi_.of(P.type[i], P.id[i]);
     if (chi == 0) continue;
     P.f[i] += magnetic_coefficient(P.radius[i], chi) * field_->b_grad_b(P.x[i], f);
   }
 }
 
 DipoleForces::DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field)
-    : field_(std::move(field)), chi_(effective_susceptibilities(c)), cutoff_(c.magnetic.cutoff),
+    : field_(std::move(field)), chi_(c), cutoff_(c.magnetic.cutoff),
       reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()) {}
 
 Vec3 DipoleForces::pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
@@ -225,7 +236,7 @@ void DipoleForces::compute(ForceContext& ctx) {
   const std::size_t n = P.size();
   m_.resize(n), on_.resize(n); // grow with the ghosts of a rebuild only
   for (std::size_t i = 0; i < n; ++i) {
-    const double chi = chi_[std::size_t(P.type[i])];
+    const double chi = chi_.of(P.type[i], P.id[i]);
     on_[i] = chi != 0;
     m_[i] = on_[i] ? Vec3(magnetic_coefficient(P.radius[i], chi) * field_->field(P.x[i], f))
                    : Vec3::Zero();

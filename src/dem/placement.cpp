@@ -69,7 +69,9 @@ std::int64_t place_lattice(const config::Case& c, const config::Placement& pl,
         Vec3 v = pl.velocity;
         for (int k = 0; k < 3; ++k)
           v[k] += pl.velocity_jitter * (2.0 * hash_uniform(seed, u, 20 + k) - 1.0);
-        p.add(gid, pl.type, 0.5 * d, ty.density, x, v, Vec3::Zero());
+        p.add(gid, pl.type, 0.5 * d,
+              sample_property(ty.density, ty.density_distribution, seed, u, kDensityDraw), x, v,
+              Vec3::Zero());
       }
   return placed;
 }
@@ -279,6 +281,24 @@ double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, st
   }
   }
   return s.d;
+}
+
+double sample_property(double value, const config::PropertyDistribution& d, std::uint64_t seed,
+                       std::uint64_t id, std::uint64_t draw) {
+  using K = config::PropertyKind;
+  switch (d.kind) {
+  case K::Constant:
+    return value;
+  case K::Uniform:
+    return d.lo + hash_uniform(seed, id, draw) * (d.hi - d.lo);
+  case K::Normal:
+    for (std::uint64_t k = 0; k < 1000; ++k) { // rejection to the cut-offs [lo, hi]
+      const double v = value + d.std * normal(seed, id, draw + 2 * k);
+      if (v >= d.lo && v <= d.hi) return v;
+    }
+    return std::clamp(value, d.lo, d.hi);
+  }
+  return value;
 }
 
 void check_memory(const config::Case& c, const grid::Decomposition& dec) {

@@ -8,6 +8,7 @@
 #include "px/dem/engine.hpp"
 #include "px/dem/magnetic.hpp"
 #include "px/dem/models.hpp"
+#include "px/dem/placement.hpp"
 
 #include <cmath>
 #include <fmt/format.h>
@@ -482,4 +483,86 @@ TEST(MagneticKernel, CoilsHelmholtzDivergenceAndCache) {
          eb / bmax, ef / fmax);
   EXPECT_LT(eb, 1.5e-3 * bmax);
   EXPECT_LT(ef, 6e-3 * fmax);
+}
+
+// Per-particle density and susceptibility drawn from their type's distributions: every particle
+// holds the draw of its id (so any rank count places the same bed), inside the cut-offs, with
+// the distribution's mean over 2000 particles (truncated normal of density: mean 1114.2, std
+// about 28 kg/m^3 at cut-offs of -2.1 and +2.2 std; tolerance 3 std / sqrt(n) + 0.5 = 2.4 kg/m^3.
+// Uniform susceptibility on [0.1, 0.4]: the mean of chi/(1 + chi/3) is (3 chi - 9 ln(1 +
+// chi/3)) / 0.3 between the bounds; tolerance 3 std / sqrt(n)). The time-step rule takes the
+// smallest density.
+TEST(Magnetic, PropertyDistributionsArePerParticle) {
+  const std::string text = R"(
+[run]
+dt = 1e-6
+steps = 1
+[domain]
+size = [0.05, 0.05, 0.05]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "bead"
+density = 1114.0
+density_distribution = "normal"
+density_std = 30.0
+density_min = 1050.0
+density_max = 1180.0
+diameter = 2e-3
+susceptibility = 0.25
+susceptibility_distribution = "uniform"
+susceptibility_min = 0.1
+susceptibility_max = 0.4
+[contact.particle]
+kn = 100.0
+restitution = 0.5
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 2000
+region_lo = [0.0, 0.0, 0.0]
+region_hi = [0.05, 0.05, 0.05]
+spacing = 1.5
+[magnetic]
+[[magnetic.source]]
+kind = "gradient"
+gradient = [0.0, 0.0, 1.0]
+)";
+  const auto c = load(text);
+  px::dem::Engine e(MPI_COMM_WORLD, c, true);
+  e.setup();
+  const auto& p = e.particles();
+  const auto& ty = c.types[0];
+  const px::dem::Susceptibilities chi(c);
+  double loc[4] = {0, 0, 0, 0}, g[4];
+  int bad = 0;
+  for (std::size_t i = 0; i < p.n_owned; ++i) {
+    const double rho = p.mass[i] / (kPi / 6 * 8e-9);
+    const double want = px::dem::sample_property(ty.density, ty.density_distribution, c.run.seed,
+                                                 std::uint64_t(p.id[i]), px::dem::kDensityDraw);
+    bad += std::abs(rho - want) > 1e-9 * want || rho < 1050 || rho > 1180;
+    const double x = chi.of(0, p.id[i]);
+    bad += x < 0.1 / (1 + 0.1 / 3) || x > 0.4 / (1 + 0.4 / 3);
+    loc[0] += 1, loc[1] += rho, loc[2] += x, loc[3] += x * x;
+  }
+  MPI_Allreduce(loc, g, 4, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  EXPECT_EQ(bad, 0);
+  ASSERT_EQ(g[0], 2000.0);
+  const double rho_mean = g[1] / g[0], chi_mean = g[2] / g[0];
+  const double chi_std = std::sqrt(g[3] / g[0] - chi_mean * chi_mean);
+  auto prim = [](double x) { return 3 * x - 9 * std::log(1 + x / 3); };
+  const double chi_ref = (prim(0.4) - prim(0.1)) / 0.3;
+  PRINT0("drawn properties: mean density %.2f kg/m^3, mean effective susceptibility %.5f "
+         "(expected %.5f)\n",
+         rho_mean, chi_mean, chi_ref);
+  EXPECT_NEAR(rho_mean, 1114.2, 2.4);
+  EXPECT_NEAR(chi_mean, chi_ref, 3 * chi_std / std::sqrt(g[0]));
+  // the dt rule's contact time: the lightest particle, at density_min
+  std::string light = text;
+  const std::string dist = "density = 1114.0\ndensity_distribution = \"normal\"\ndensity_std = "
+                           "30.0\ndensity_min = 1050.0\ndensity_max = 1180.0\n";
+  ASSERT_NE(light.find(dist), std::string::npos);
+  light.replace(light.find(dist), dist.size(), "density = 1050.0\n");
+  const auto lightest = load(light);
+  EXPECT_DOUBLE_EQ(px::config::derive(c).t_contact, px::config::derive(lightest).t_contact);
 }

@@ -34,13 +34,32 @@ struct SizeDistribution {
   double mean_volume() const; ///< expected particle volume [m^3] (for bulk-volume fills)
 };
 
+/// A per-particle property drawn about its type's value: constant (the value itself), uniform
+/// on [lo, hi], or normal with the type's value as mean and standard deviation `std`,
+/// truncated to [lo, hi]. Drawn from (run.seed, particle id), so it does not depend on the rank
+/// count.
+enum class PropertyKind { Constant, Uniform, Normal };
+struct PropertyDistribution {
+  PropertyKind kind = PropertyKind::Constant;
+  double lo = 0, hi = 0, std = 0;
+};
+
 struct ParticleType {
   std::string name;
-  double density = 0; ///< [kg/m^3]
+  double density = 0; ///< [kg/m^3] (with a distribution: its mean, or the uniform's midpoint)
+  PropertyDistribution density_distribution;
+  /// the smallest and largest density a particle of the type can draw [kg/m^3]
+  double density_min() const {
+    return density_distribution.kind == PropertyKind::Constant ? density : density_distribution.lo;
+  }
+  double density_max() const {
+    return density_distribution.kind == PropertyKind::Constant ? density : density_distribution.hi;
+  }
   SizeDistribution size;
   /// Volume susceptibility chi_p of the particle material [-] (physics.md §5.2); 0: not
   /// magnetic. The force models use the sphere's effective chi_p / (1 + chi_p / 3).
   double susceptibility = 0;
+  PropertyDistribution susceptibility_distribution; ///< drawn per particle like the density
   double effective_susceptibility() const { return susceptibility / (1 + susceptibility / 3); }
   /// Material of the type (contact.model = "hertz-mindlin" only; 0 otherwise)
   double youngs_modulus = 0; ///< [Pa]

@@ -67,6 +67,25 @@ inline double magnetic_coefficient(double radius, double chi_eff) {
   return (4.0 / 3.0) * 3.14159265358979323846 * radius * radius * radius * chi_eff / kMu0;
 }
 
+/// Each particle's effective susceptibility chi/(1 + chi/3): its type's, or drawn from the
+/// type's susceptibility distribution by (run.seed, id) (no per-particle field: ghosts and
+/// restarts draw the same value).
+class Susceptibilities {
+public:
+  explicit Susceptibilities(const config::Case& c);
+  double of(int type, std::int64_t id) const {
+    const auto t = std::size_t(type);
+    return drawn_[t] ? drawn(t, id) : chi_[t];
+  }
+
+private:
+  double drawn(std::size_t type, std::int64_t id) const;
+  std::vector<double> chi_;
+  std::vector<char> drawn_;
+  std::vector<config::ParticleType> types_;
+  std::uint64_t seed_;
+};
+
 /// The field of case c's sources over its domain (one per run, shared by the models).
 std::shared_ptr<const MagneticField> make_field(const config::Case& c);
 
@@ -80,7 +99,7 @@ public:
 
 private:
   std::shared_ptr<const MagneticField> field_;
-  std::vector<double> chi_; ///< effective susceptibility per type
+  Susceptibilities chi_;
 };
 
 /// The force between the induced point dipoles of two susceptible particles closer than
@@ -103,7 +122,7 @@ public:
 
 private:
   std::shared_ptr<const MagneticField> field_;
-  std::vector<double> chi_;
+  Susceptibilities chi_;
   double cutoff_, reach_;
   std::vector<Vec3> m_;  ///< moments of all slots (owned and ghost), scratch
   std::vector<char> on_; ///< whether the slot's type is susceptible, scratch

@@ -16,6 +16,12 @@ namespace px::dem {
 using px::hash_uniform;
 /// One diameter drawn from a size distribution for particle `id` [m].
 double sample_diameter(const config::SizeDistribution& s, std::uint64_t seed, std::uint64_t id);
+/// A property of particle `id` drawn from its distribution about `value` (the draws from
+/// `draw` on, a stream of the property's own).
+double sample_property(double value, const config::PropertyDistribution& d, std::uint64_t seed,
+                       std::uint64_t id, std::uint64_t draw);
+/// Draw streams of the per-particle properties (apart from the diameter's and the jitter's).
+inline constexpr std::uint64_t kDensityDraw = 1000, kSusceptibilityDraw = 3000;
 
 /// Refuse lattice fills that no rank of this job could hold, even spread evenly (InputError
 /// naming the count, the memory per rank needed and the node's). Collective over dec.comm().
