@@ -121,6 +121,9 @@ void read_magnetic(Table& top, Case& c) {
   }
   m.dipoles = t.boolean("dipoles", false);
   m.cutoff = t.real("cutoff", 3.0, Range{1.0, 20.0});
+  m.mutual_iterations = int(t.integer("mutual_induction_iterations", 0, Range{0, 100}));
+  if (m.mutual_iterations > 0 && !m.dipoles)
+    t.fail("mutual_induction_iterations", "needs dipoles = true (the neighbours' dipole fields)");
   if (m.dipoles && !m.has_field())
     t.fail("dipoles", "= true needs a field to magnetize the particles: a source of kind "
                       "\"uniform\", \"gradient\" or \"profile\" (\"force\" gives only (B.grad)B)");
@@ -174,7 +177,12 @@ std::string describe_magnetic(const Case& c) {
              : "           coil field evaluated exactly at every particle (no cache)\n";
   o += fmt::format("           magnetophoretic force {}; induced point dipoles {}\n",
                    m.has_force() ? "on" : "none (no gradient)",
-                   m.dipoles ? fmt::format("on, cut off at {} (r_i + r_j)", m.cutoff) : "off");
+                   m.dipoles ? fmt::format("on, cut off at {} (r_i + r_j){}", m.cutoff,
+                                           m.mutual_iterations > 0
+                                               ? fmt::format(", mutual induction ({} iterations)",
+                                                             m.mutual_iterations)
+                                               : std::string())
+                             : "off");
   return o;
 }
 

@@ -412,8 +412,8 @@ void Engine::post_force() {
 void Engine::compute_forces(bool initial) {
   // one call per model (its own loop over the arrays); gravity first, assigning f and t
   overlap_.max = 0;
-  ForceContext ctx{p_,       lists_,  c_.run.dt, gravity_,     counters_,
-                   overlap_, initial, sep_band_, field_factor_};
+  ForceContext ctx{p_,       lists_,  c_.run.dt, gravity_,      counters_,
+                   overlap_, initial, sep_band_, field_factor_, ex_.get()};
   for (auto& m : models_) {
     ScopedPhase s(timers_, m->phase());
     m->compute(ctx);

@@ -2,13 +2,21 @@
 
 #include "px/dem/placement.hpp"
 
+#include "px/core/error.hpp"
+#include "px/parallel/exchange.hpp"
+
 #include <algorithm>
 #include <cmath>
+#include <fmt/format.h>
+#include <mpi.h>
 
 namespace px::dem {
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
+/// Mutual induction: the largest relative change of a moment in the last iteration that still
+/// counts as converged.
+constexpr double kMaxMutualChange = 1e-3;
 
 } // namespace
 
@@ -213,7 +221,8 @@ void Magnetophoresis::compute(ForceContext& ctx) {
 
 DipoleForces::DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field)
     : field_(std::move(field)), chi_(c), cutoff_(c.magnetic.cutoff),
-      reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()) {}
+      reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()),
+      iterations_(c.magnetic.mutual_iterations) {}
 
 Vec3 DipoleForces::pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
   const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
@@ -229,18 +238,83 @@ double DipoleForces::pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r) 
   return -kMu0 / (4.0 * kPi * r2 * rn) * (3.0 * mi.dot(e) * mj.dot(e) - mi.dot(mj));
 }
 
-void DipoleForces::compute(ForceContext& ctx) {
+Vec3 DipoleForces::dipole_field(const Vec3& m, const Vec3& r) {
+  const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
+  return kMu0 / (4.0 * kPi * r2 * rn) * (3.0 * m.dot(r) / r2 * r - m);
+}
+
+void DipoleForces::declare_fields(ParticleStore& p) const {
+  if (iterations_ == 0) return;
+  FieldSpec s;
+  s.name = "mag_m", s.unit = "A m^2", s.model = "dipoles (mutual induction)";
+  s.doc = "induced magnetic moment, iterated with the neighbours' fields in every evaluation";
+  s.ghost = GhostPolicy::AtSetup, s.migrate = false, s.checkpoint = false;
+  p.add_field<Vec3>(s);
+}
+
+void DipoleForces::moments(ForceContext& ctx, Vec3* m) {
   auto& P = ctx.p;
   const double f = ctx.field_factor;
-  if (f == 0) return;
-  const std::size_t n = P.size();
-  m_.resize(n), on_.resize(n); // grow with the ghosts of a rebuild only
+  const std::size_t n = P.size(), no = P.n_owned;
+  on_.resize(n); // grows with the ghosts of a rebuild only
+  if (iterations_ > 0) coef_.resize(n), bext_.resize(n), bloc_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const double chi = chi_.of(P.type[i], P.id[i]);
     on_[i] = chi != 0;
-    m_[i] = on_[i] ? Vec3(magnetic_coefficient(P.radius[i], chi) * field_->field(P.x[i], f))
-                   : Vec3::Zero();
+    const double c = on_[i] ? magnetic_coefficient(P.radius[i], chi) : 0.0;
+    const Vec3 b = on_[i] ? field_->field(P.x[i], f) : Vec3::Zero();
+    m[i] = c * b;
+    if (iterations_ > 0) coef_[i] = c, bext_[i] = b;
   }
+  // Mutual induction: m_i = c_i (B_ext(x_i) + sum_j B_dip,j(x_i)) over the pairs within the
+  // cutoff, by fixed-point iteration from the external moments; the owners' new moments go to
+  // the ghosts after each iteration (the sums follow the canonical pair order, as the forces).
+  const auto& pairs = ctx.lists.near;
+  const double c2 = cutoff_ * cutoff_;
+  for (int it = 0; it < iterations_; ++it) {
+    for (std::size_t i = 0; i < no; ++i) bloc_[i] = bext_[i];
+    for (std::size_t q = 0; q < pairs.size(); ++q) {
+      const std::uint32_t i = pairs.i[q], j = pairs.j[q];
+      if (!on_[i] || !on_[j]) continue;
+      const double rc = P.radius[i] + P.radius[j];
+      Vec3 r = P.x[i] - P.x[j];
+      const double d2 = r.squaredNorm();
+      if (d2 >= c2 * rc * rc || d2 == 0) continue;
+      if (d2 < rc * rc) r *= rc / std::sqrt(d2);
+      if (i < no) bloc_[i] += dipole_field(m[j], r);
+      if (j < no) bloc_[j] += dipole_field(m[i], r); // the field is even in r
+    }
+    double loc[2] = {0, 0}, glob[2];
+    for (std::size_t i = 0; i < no; ++i) {
+      if (!on_[i]) continue;
+      const Vec3 next = coef_[i] * bloc_[i];
+      loc[0] = std::max(loc[0], (next - m[i]).norm()), loc[1] = std::max(loc[1], next.norm());
+      m[i] = next;
+    }
+    ctx.exchange->forward_field(P, "mag_m");
+    MPI_Allreduce(loc, glob, 2, MPI_DOUBLE, MPI_MAX, ctx.exchange->comm());
+    last_change_ = glob[1] > 0 ? glob[0] / glob[1] : 0.0;
+  }
+  if (!std::isfinite(last_change_) || last_change_ > kMaxMutualChange)
+    throw RuntimeFailure(fmt::format(
+        "the induced dipoles' mutual induction did not converge in {} iteration(s): the last "
+        "changed a moment by {:.3g} of the largest (limit {}); the susceptibility is too high "
+        "for the iteration at this cutoff, or give magnetic.mutual_induction_iterations more",
+        iterations_, last_change_, kMaxMutualChange));
+}
+
+void DipoleForces::compute(ForceContext& ctx) {
+  auto& P = ctx.p;
+  if (ctx.field_factor == 0) return;
+  const std::size_t n = P.size();
+  Vec3* mom = nullptr;
+  if (iterations_ > 0) { // the moments live in the field the ghost exchange refreshes
+    mom = static_cast<std::vector<Vec3>*>(P.find("mag_m")->data)->data();
+  } else {
+    m_.resize(n); // grows with the ghosts of a rebuild only
+    mom = m_.data();
+  }
+  moments(ctx, mom);
   const auto& pairs = ctx.lists.near;
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
@@ -254,7 +328,7 @@ void DipoleForces::compute(ForceContext& ctx) {
       while (q < np && I[q] == i) ++q;
       continue;
     }
-    const Vec3 xi = P.x[i], mi = m_[i];
+    const Vec3 xi = P.x[i], mi = mom[i];
     const double ri = P.radius[i];
     Vec3 fi = Vec3::Zero();
     for (; q < np && I[q] == i; ++q) {
@@ -267,7 +341,7 @@ void DipoleForces::compute(ForceContext& ctx) {
       if (d2 < rc * rc) r *= rc / std::sqrt(d2), d2 = rc * rc; // overlap: as if touching
       // pair_force with r unnormalized: k [(mi.r) mj + (mj.r) mi + (mi.mj - 5 (mi.r)(mj.r)/r^2)
       // r] / r^5
-      const Vec3 mj = m_[j];
+      const Vec3 mj = mom[j];
       const double inv2 = 1.0 / d2, inv5 = inv2 * inv2 * std::sqrt(inv2);
       const double a = mi.dot(r), b = mj.dot(r);
       const Vec3 fij = (k * inv5) * (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b * inv2) * r);

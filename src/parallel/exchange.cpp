@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstring>
 #include <fmt/format.h>
+#include <stdexcept>
+#include <string>
 
 namespace px::parallel {
 
@@ -359,8 +361,19 @@ double* doubles_of(const dem::Field& f) {
 
 void ParticleExchange::forward(dem::ParticleStore& p) {
   (void)p; // the fields are reached through the table (refresh_, made by send_ghosts)
+  forward_fields(refresh_);
+}
+
+void ParticleExchange::forward_field(dem::ParticleStore& p, std::string_view name) {
+  const dem::Field* f = p.find(name);
+  if (!f) throw std::logic_error("ParticleExchange::forward_field: no field " + std::string(name));
+  one_.assign(1, f);
+  forward_fields(one_);
+}
+
+void ParticleExchange::forward_fields(const std::vector<const dem::Field*>& fields) {
   MPI_Comm comm = dec_.comm();
-  const std::size_t per = reals(refresh_);
+  const std::size_t per = reals(fields);
   MPI_Request req[52];
   int nr = 0;
   for (std::size_t c = 0; c < ch_.size(); ++c) {
@@ -375,7 +388,7 @@ void ParticleExchange::forward(dem::ParticleStore& p) {
     auto& b = sbuf_[c];
     b.resize(per * ch.send_idx.size());
     double* o = b.data();
-    for (const dem::Field* f : refresh_) { // field after field
+    for (const dem::Field* f : fields) { // field after field
       const double* a = doubles_of(*f);
       if (f->components() == 1) {
         for (std::uint32_t i : ch.send_idx) *o++ = a[i];
@@ -393,7 +406,7 @@ void ParticleExchange::forward(dem::ParticleStore& p) {
   MPI_Waitall(nr, req, MPI_STATUSES_IGNORE);
   for (std::size_t c = 0; c < ch_.size(); ++c) {
     const double* s = rbuf_[c].data();
-    for (const dem::Field* f : refresh_) {
+    for (const dem::Field* f : fields) {
       const std::size_t m = std::size_t(f->components()) * ch_[c].recv_count;
       std::copy(s, s + m, doubles_of(*f) + std::size_t(f->components()) * ch_[c].recv_start);
       s += m;

@@ -566,3 +566,64 @@ gradient = [0.0, 0.0, 1.0]
   const auto lightest = load(light);
   EXPECT_DOUBLE_EQ(px::config::derive(c).t_contact, px::config::derive(lightest).t_contact);
 }
+
+// Mutual induction (20 iterations) against the closed forms of two and three induced dipoles at
+// spacing s = 1.2 d with chi = 3 (chi_eff = 1.5). With c = V chi_eff / mu0 the moment per field
+// and a = c mu0 / (4 pi s^3) = 0.036: a pair along the field has m = c B0 / (1 - 2 a), across it
+// m = c B0 / (1 + a); three in a line along the field solve m_e = c B0 + 2 a m_c + a m_e / 4 and
+// m_c = c B0 + 4 a m_e. The iteration contracts by ~0.07 per step, so 20 iterations leave
+// 1e-23: tolerance 1e-12 of the moment. At 2 ranks the particles sit on both sides of the split
+// (the moments cross through the ghosts every iteration).
+TEST(Magnetic, MutualInductionOfTwoAndThreeDipoles) {
+  const std::string dir = pxtest::scratch_dir("magnetic-mutual");
+  const double B0 = 0.02, chi = 3.0, chi_eff = chi / (1 + chi / 3), s = 1.2 * kD;
+  const double c = kPi / 6 * kD * kD * kD * chi_eff / kMu0;
+  const double a = kMu0 * c / (4 * kPi * s * s * s); // the dipole field per moment, times c
+  const double xc = 4.5e-3;
+  auto moments = [&](const std::vector<Vec3>& x, const Vec3& b) {
+    write_particles(dir, x);
+    const auto cs = load(magnetic_case(1e-6,
+                                       fmt::format(R"(
+[magnetic]
+dipoles = true
+mutual_induction_iterations = 20
+[[magnetic.source]]
+kind = "uniform"
+B = [{}, {}, {}]
+)",
+                                                   b[0], b[1], b[2]),
+                                       chi, dir));
+    px::dem::Engine e(MPI_COMM_WORLD, cs, true);
+    e.setup();
+    const auto& p = e.particles();
+    const auto& m = *static_cast<const std::vector<Vec3>*>(p.find("mag_m")->data);
+    std::vector<double> loc(3 * x.size(), 0.0), g(3 * x.size());
+    for (std::size_t i = 0; i < p.n_owned; ++i)
+      for (int k = 0; k < 3; ++k) loc[3 * std::size_t(p.id[i]) + k] = m[i][k];
+    MPI_Allreduce(loc.data(), g.data(), int(g.size()), MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+    std::vector<Vec3> out;
+    for (std::size_t i = 0; i < x.size(); ++i)
+      out.emplace_back(g[3 * i], g[3 * i + 1], g[3 * i + 2]);
+    return out;
+  };
+  const Vec3 l(xc - s / 2, 2e-3, 4e-3), r(xc + s / 2, 2e-3, 4e-3);
+  const auto along = moments({l, r}, Vec3(B0, 0, 0));
+  const double m_along = c * B0 / (1 - 2 * a);
+  for (const auto& m : along) EXPECT_NEAR(m[0], m_along, 1e-12 * m_along);
+  const auto across = moments({l, r}, Vec3(0, 0, B0));
+  const double m_across = c * B0 / (1 + a);
+  for (const auto& m : across) EXPECT_NEAR(m[2], m_across, 1e-12 * m_across);
+  // three along the field: [1 - a/4, -2a; -4a, 1] (m_e, m_c) = c B0 (1, 1)
+  const double det = (1 - a / 4) - 8 * a * a;
+  const double me = c * B0 * (1 + 2 * a) / det, mc = c * B0 * ((1 - a / 4) + 4 * a) / det;
+  const auto three = moments(
+      {Vec3(xc - s, 2e-3, 4e-3), Vec3(xc, 2e-3, 4e-3), Vec3(xc + s, 2e-3, 4e-3)}, Vec3(B0, 0, 0));
+  PRINT0("mutual induction on %d rank(s): pair along x %.6f, across %.6f, three in a line end "
+         "%.6f, middle %.6f (of c B0)\n",
+         world_size(), along[0][0] / (c * B0), across[0][2] / (c * B0), three[0][0] / (c * B0),
+         three[1][0] / (c * B0));
+  EXPECT_NEAR(three[0][0], me, 1e-12 * me);
+  EXPECT_NEAR(three[2][0], me, 1e-12 * me);
+  EXPECT_NEAR(three[1][0], mc, 1e-12 * mc);
+  EXPECT_GT(m_along / (c * B0), 1.05); // the induction is not negligible here
+}

@@ -41,6 +41,9 @@ struct Magnetic {
   /// cutoff (r_i + r_j) centre to centre.
   bool dipoles = false;
   double cutoff = 3.0; ///< in contact distances r_i + r_j [-]
+  /// Mutual induction: each moment from the external field plus its neighbours' dipole fields
+  /// (within the cutoff), this many fixed-point iterations per force evaluation (0: off)
+  int mutual_iterations = 0;
   /// Coils: node spacing of the grid their field and its gradient are cached on [m] (0: the
   /// exact loop field at every particle and step; default: the smallest coil radius / 32)
   double coil_cache_spacing = 0;

@@ -21,6 +21,10 @@
 #include <string>
 #include <vector>
 
+namespace px::parallel {
+class ParticleExchange;
+} // namespace px::parallel
+
 namespace px::dem {
 
 /// Counters that show the parallel paths were exercised (summed over ranks by
@@ -80,6 +84,9 @@ struct ForceContext {
   double sep_band = 0;
   /// The timeline's factor on every [magnetic] source's field at this evaluation's time [-].
   double field_factor = 1;
+  /// The ghost exchange, for a model whose per-particle state changes within an evaluation
+  /// (forward_field(p, name) refreshes one field of the ghosts; collective).
+  parallel::ParticleExchange* exchange = nullptr;
 };
 
 class ForceModel {

@@ -114,7 +114,14 @@ public:
   /// Pairs up to cutoff (r_i + r_j): (cutoff - 1) d_max beyond contact.
   double reach() const override { return reach_; }
   void compute(ForceContext& ctx) override;
+  /// With mutual induction: the moments (mag_m), refreshed on the ghosts every iteration.
+  void declare_fields(ParticleStore& p) const override;
+  /// With mutual induction: the largest relative change of a moment in the last iteration of
+  /// the last evaluation (over all ranks) [-].
+  double last_change() const { return last_change_; }
 
+  /// Field of dipole m at r from it [T]: mu0/(4 pi r^3) [3 (m.r^) r^ - m].
+  static Vec3 dipole_field(const Vec3& m, const Vec3& r);
   /// Force on i from j [N] for moments mi, mj [A m^2] at r = x_i - x_j (|r| > 0).
   static Vec3 pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r);
   /// Interaction energy of the two dipoles [J]: -mu0/(4 pi r^3) [3 (mi.r^)(mj.r^) - mi.mj].
@@ -124,8 +131,15 @@ private:
   std::shared_ptr<const MagneticField> field_;
   Susceptibilities chi_;
   double cutoff_, reach_;
-  std::vector<Vec3> m_;  ///< moments of all slots (owned and ghost), scratch
-  std::vector<char> on_; ///< whether the slot's type is susceptible, scratch
+  /// The moments from the external field, then (mutual induction) iterated with the
+  /// neighbours' fields; fills m (all slots) and on_.
+  void moments(ForceContext& ctx, Vec3* m);
+  int iterations_;
+  double last_change_ = 0;
+  std::vector<Vec3> m_;           ///< moments of all slots (owned and ghost), scratch
+  std::vector<char> on_;          ///< whether the slot's type is susceptible, scratch
+  std::vector<double> coef_;      ///< V chi_eff / mu0 of each slot, scratch (mutual)
+  std::vector<Vec3> bext_, bloc_; ///< external and local field of each slot, scratch (mutual)
 };
 
 } // namespace px::dem

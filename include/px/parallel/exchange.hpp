@@ -10,6 +10,7 @@
 #include "px/grid/decomposition.hpp"
 
 #include <cstddef>
+#include <string_view>
 #include <vector>
 
 namespace px::parallel {
@@ -32,6 +33,11 @@ public:
   /// Refresh the fields with ghost policy EveryStep (positions with the periodic image shift,
   /// velocities, angular velocities) of all ghosts.
   void forward(dem::ParticleStore& p);
+  /// Refresh one field of all ghosts from their owners (a model's state that changes within a
+  /// force evaluation, e.g. iterated dipole moments). Throws std::logic_error for an unknown
+  /// field.
+  void forward_field(dem::ParticleStore& p, std::string_view name);
+  MPI_Comm comm() const { return dec_.comm(); }
   /// Add the ghosts' values of the fields with ghost policy SumBack onto their owners, channel
   /// after channel in a fixed order (the same sum on any message timing). Does nothing without
   /// such a field.
@@ -62,6 +68,9 @@ private:
   std::vector<std::vector<char>> mbuf_s_, mbuf_r_, cbuf_s_, cbuf_r_;
   /// The store's fields by policy, listed at each ghost build / migration (not per step).
   std::vector<const dem::Field*> moving_, setup_, refresh_, summed_;
+  /// forward() of these fields
+  void forward_fields(const std::vector<const dem::Field*>& fields);
+  std::vector<const dem::Field*> one_; ///< forward_field()'s list (no allocation per call)
   std::vector<std::uint32_t> keep_;
 };
 
