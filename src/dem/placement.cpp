@@ -232,13 +232,13 @@ std::int64_t place_file(const config::Case& c, const config::Placement& pl,
               "type '{}' (the contact time and the safe dt are set from the type's sizes): "
               "declare a size distribution for the type that covers the file's sizes",
               pl.path, fp.file_id, fp.d, dmin, c.types[pl.type].name));
-        if (fp.rho < c.types[pl.type].density * (1 - 1e-9))
-          throw InputError(fmt::format("{}: particle {} has density {} kg/m^3, below the density "
-                                       "{} kg/m^3 of type '{}' (the contact time and the safe dt "
-                                       "are set from the type): set the type's density to the "
-                                       "file's lowest",
-                                       pl.path, fp.file_id, fp.rho, c.types[pl.type].density,
-                                       c.types[pl.type].name));
+        if (fp.rho < c.types[pl.type].density_min() * (1 - 1e-9))
+          throw InputError(fmt::format("{}: particle {} has density {} kg/m^3, below the lowest "
+                                       "density {} kg/m^3 of type '{}' (the contact time and the "
+                                       "safe dt are set from the type): set the type's density "
+                                       "(or density_min) to the file's lowest",
+                                       pl.path, fp.file_id, fp.rho,
+                                       c.types[pl.type].density_min(), c.types[pl.type].name));
         if (fp.d > dmax * (1 + 1e-9))
           throw InputError(fmt::format("{}: particle {} has diameter {} m, larger than the "
                                        "largest diameter {} m of type '{}' (the neighbour search "

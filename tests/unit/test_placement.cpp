@@ -128,7 +128,7 @@ TEST(Placement, BadParticleFilesAreRefusedWithFileAndLine) {
                       std::string(kLammpsHead) +
                           "1 1 0.001 2500 0.001 0.001 0.001\n2 1 0.001 1000 0.003 0.001 0.001\n",
                       "");
-  EXPECT_TRUE(has(e, "particle 2 has density 1000 kg/m^3, below the density 2500")) << e;
+  EXPECT_TRUE(has(e, "particle 2 has density 1000 kg/m^3, below the lowest density 2500")) << e;
   // the same file with the type's density at the file's lowest is accepted
   e = placement_error("light2.data",
                       std::string(kLammpsHead) +
