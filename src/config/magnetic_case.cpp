@@ -87,7 +87,17 @@ void read_magnetic(Table& top, Case& c) {
     }
     case FieldSourceKind::Coil:
       f.centre = s.vec3("centre", std::nullopt);
-      f.radius = s.real("radius", std::nullopt, Range::positive());
+      f.rectangle = s.choice("shape", "circle", {"circle", "rectangle"}) == "rectangle";
+      if (f.rectangle) {
+        const auto sides = s.reals("sides", std::nullopt, Range::positive());
+        if (sides.size() != 2)
+          s.fail("sides", fmt::format("has {} entries: a rectangular coil needs its two side "
+                                      "lengths [along x, along y]",
+                                      sides.size()));
+        f.side_x = sides[0], f.side_y = sides[1];
+      } else {
+        f.radius = s.real("radius", std::nullopt, Range::positive());
+      }
       f.turns = double(s.integer("turns", 1, Range{1, 1e7}));
       f.current = s.real("current", std::nullopt);
       for (int a = 0; a < 3; ++a)
@@ -105,7 +115,8 @@ void read_magnetic(Table& top, Case& c) {
                      "\"gradient\", \"force\" or \"profile\")");
   double rmin = 0;
   for (const auto& s : m.sources)
-    if (s.kind == FieldSourceKind::Coil) rmin = rmin == 0 ? s.radius : std::min(rmin, s.radius);
+    if (s.kind == FieldSourceKind::Coil)
+      rmin = rmin == 0 ? s.coil_size() : std::min(rmin, s.coil_size());
   if (rmin > 0) {
     m.coil_cache_spacing = t.real("coil_cache_spacing", rmin / 32, Range::nonnegative());
     if (m.coil_cache_spacing > 0) {
@@ -158,10 +169,14 @@ std::string describe_magnetic(const Case& c) {
                          *std::max_element(s.bz.begin(), s.bz.end()));
       break;
     case FieldSourceKind::Coil:
-      what = fmt::format("circular coil, axis z, centre {} m, radius {} m, {} turns x {} A (B at "
-                         "the centre {:.6g} T)",
-                         vec(s.centre), s.radius, s.turns, s.current,
-                         1.25663706212e-6 * s.turns * s.current / (2 * s.radius));
+      what = s.rectangle
+                 ? fmt::format("rectangular coil, axis z, centre {} m, sides {} x {} m, {} turns x "
+                               "{} A",
+                               vec(s.centre), s.side_x, s.side_y, s.turns, s.current)
+                 : fmt::format("circular coil, axis z, centre {} m, radius {} m, {} turns x {} A "
+                               "(B at the centre {:.6g} T)",
+                               vec(s.centre), s.radius, s.turns, s.current,
+                               1.25663706212e-6 * s.turns * s.current / (2 * s.radius));
       break;
     }
     o +=

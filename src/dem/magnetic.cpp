@@ -51,6 +51,25 @@ Vec3 loop_field(const Vec3& c, double a, double nI, const Vec3& x) {
   return Vec3(brho * d[0] / rho, brho * d[1] / rho, bz);
 }
 
+Vec3 rectangle_field(const Vec3& c, double sx, double sy, double nI, const Vec3& x) {
+  const double hx = 0.5 * sx, hy = 0.5 * sy;
+  const Vec3 corner[4] = {c + Vec3(hx, -hy, 0), c + Vec3(hx, hy, 0), c + Vec3(-hx, hy, 0),
+                          c + Vec3(-hx, -hy, 0)}; // counter-clockwise seen from +z
+  Vec3 b = Vec3::Zero();
+  for (int s = 0; s < 4; ++s) {
+    const Vec3 r1 = x - corner[s], r2 = x - corner[(s + 1) % 4];
+    const double n1 = r1.norm(), n2 = r2.norm();
+    // on the wire's line the field is infinite: held at 1e-12 of the side squared
+    const double den = std::max(n1 * n2 * (n1 * n2 + r1.dot(r2)), 1e-24 * sx * sx * sy * sy);
+    b += r1.cross(r2) * ((n1 + n2) / den);
+  }
+  return kMu0 * nI / (4 * kPi) * b;
+}
+
+Vec3 MagneticField::Coil::field(const Vec3& x) const {
+  return rectangle ? rectangle_field(centre, sx, sy, nI, x) : loop_field(centre, radius, nI, x);
+}
+
 MagneticField::MagneticField(const config::Magnetic& m, const Vec3& box) {
   using K = config::FieldSourceKind;
   for (const auto& s : m.sources) {
@@ -75,7 +94,7 @@ MagneticField::MagneticField(const config::Magnetic& m, const Vec3& box) {
       break;
     }
     case K::Coil:
-      coils_.push_back({s.centre, s.radius, s.turns * s.current});
+      coils_.push_back({s.centre, s.radius, s.turns * s.current, s.rectangle, s.side_x, s.side_y});
       break;
     }
   }
@@ -105,14 +124,12 @@ void MagneticField::fill_cache() const {
 void MagneticField::coils_exact(const Vec3& x, Vec3& b, Mat3& g) const {
   b.setZero(), g.setZero();
   for (const auto& c : coils_) {
-    b += loop_field(c.centre, c.radius, c.nI, x);
-    const double h = 1e-5 * c.radius;
+    b += c.field(x);
+    const double h = 1e-5 * c.size();
     for (int a = 0; a < 3; ++a) {
       Vec3 xp = x, xm = x;
       xp[a] += h, xm[a] -= h;
-      g.col(a) +=
-          (loop_field(c.centre, c.radius, c.nI, xp) - loop_field(c.centre, c.radius, c.nI, xm)) /
-          (2 * h);
+      g.col(a) += (c.field(xp) - c.field(xm)) / (2 * h);
     }
   }
 }

@@ -323,6 +323,10 @@ TEST(Magnetic, BadInputNamesTheKey) {
   refused(fmt::format(fmt::runtime(coil), "coil_cache_spacing = 1e-6\n"), 0.5, "",
           "coil_cache_spacing");
   EXPECT_NO_THROW(load(magnetic_case(1e-6, fmt::format(fmt::runtime(coil), ""), 0.5, dir)));
+  const std::string rect = "[magnetic]\n[[magnetic.source]]\nkind = \"coil\"\nshape = "
+                           "\"rectangle\"\ncentre = [0.0045, 0.002, 0.0]\ncurrent = 5.0\nsides = ";
+  refused(rect + "[0.02, 0.01, 0.01]\n", 0.5, "", "sides");
+  EXPECT_NO_THROW(load(magnetic_case(1e-6, rect + "[0.02, 0.01]\n", 0.5, dir)));
 }
 
 // Chains along a uniform field: 300 susceptible spheres (chi = 1, B = 0.1 T along z) start on a
@@ -626,4 +630,34 @@ B = [{}, {}, {}]
   EXPECT_NEAR(three[2][0], me, 1e-12 * me);
   EXPECT_NEAR(three[1][0], mc, 1e-12 * mc);
   EXPECT_GT(m_along / (c * B0), 1.05); // the induction is not negligible here
+}
+
+// A rectangular coil's closed form (four straight sides) against a direct Biot-Savart sum over
+// 40000 pieces per side (midpoint rule: error ~ (side / 40000)^2 relative, ~1e-9; tolerance
+// 1e-6 of |B|) at points inside, outside, above and near a side; far away it is the dipole of
+// moment n I A (at 30 sides the next multipole term is ~(1/30)^2 ~ 1e-3: tolerance 3e-3).
+TEST(MagneticKernel, RectangularCoilAgainstBiotSavart) {
+  const Vec3 c(0.01, 0.02, 0.03);
+  const double sx = 0.04, sy = 0.025, nI = 120.0;
+  auto biot_savart = [&](const Vec3& x) {
+    const Vec3 k[5] = {c + Vec3(sx / 2, -sy / 2, 0), c + Vec3(sx / 2, sy / 2, 0),
+                       c + Vec3(-sx / 2, sy / 2, 0), c + Vec3(-sx / 2, -sy / 2, 0),
+                       c + Vec3(sx / 2, -sy / 2, 0)};
+    Vec3 b = Vec3::Zero();
+    const int n = 40000;
+    for (int s = 0; s < 4; ++s)
+      for (int q = 0; q < n; ++q) {
+        const Vec3 dl = (k[s + 1] - k[s]) / n, pm = k[s] + (q + 0.5) * dl, r = x - pm;
+        b += kMu0 * nI / (4 * kPi) * dl.cross(r) / std::pow(r.norm(), 3);
+      }
+    return b;
+  };
+  for (const Vec3& d : {Vec3(0.005, -0.003, 0.0), Vec3(0.03, 0.01, 0.02), Vec3(0.0, 0.0, -0.015),
+                        Vec3(0.019, 0.002, 0.001)}) {
+    const Vec3 b = px::dem::rectangle_field(c, sx, sy, nI, c + d), ref = biot_savart(c + d);
+    EXPECT_LT((b - ref).norm(), 1e-6 * ref.norm()) << d.transpose();
+  }
+  const double z = 30 * sx, m = nI * sx * sy; // on the axis: mu0 m / (2 pi z^3)
+  const Vec3 far = px::dem::rectangle_field(c, sx, sy, nI, c + Vec3(0, 0, z));
+  EXPECT_NEAR(far[2], kMu0 * m / (2 * kPi * z * z * z), 3e-3 * kMu0 * m / (2 * kPi * z * z * z));
 }

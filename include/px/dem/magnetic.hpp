@@ -21,6 +21,10 @@ inline constexpr double kMu0 = 1.25663706212e-6; ///< vacuum permeability [T m/A
 /// x [T]: the closed form in complete elliptic integrals (Simpson, Lane, Immer & Youngquist,
 /// NASA/TM-2013-217919), on the axis its limit mu0 n I a^2 / (2 (a^2 + z^2)^{3/2}).
 Vec3 loop_field(const Vec3& c, double a, double nI, const Vec3& x);
+/// The exact field of a rectangular loop (axis z, centre c, sides sx along x and sy along y, n I
+/// ampere-turns, counter-clockwise seen from +z) at x [T]: the closed form of its four straight
+/// sides, each mu0 I / (4 pi) (r1 x r2)(|r1| + |r2|) / (|r1| |r2| (|r1| |r2| + r1.r2)).
+Vec3 rectangle_field(const Vec3& c, double sx, double sy, double nI, const Vec3& x);
 
 /// The sum of the case's field sources, scaled by the timeline's field factor f: B(x) = f B_s(x)
 /// and (B.grad)B = f^2 [J_s B_s + K] with J_s = dB_s/dx and K the "force" sources' (B.grad)B.
@@ -47,6 +51,10 @@ private:
   struct Coil {
     Vec3 centre;
     double radius, nI;
+    bool rectangle = false;
+    double sx = 0, sy = 0;
+    Vec3 field(const Vec3& x) const;
+    double size() const { return rectangle ? 0.5 * std::min(sx, sy) : radius; }
   };
   /// The coils' B and J, exact (J by central differences of step 1e-5 of the radius).
   void coils_exact(const Vec3& x, Vec3& b, Mat3& g) const;
