@@ -22,13 +22,14 @@ void CooAssembly::overflow() const {
 
 void CooAssembly::finish(Mat A) {
   if (!ready_) {
-    // the first assembly fixes the pattern (PETSc may rewrite the index arrays: a copy)
-    std::vector<PetscInt> i = i_, j = j_;
-    PX_CHECK_PETSC(MatSetPreallocationCOOLocal(A, PetscCount(n_), i.data(), j.data()));
+    // the first assembly fixes the pattern; PETSc keeps its own copy, so the indices go
+    PX_CHECK_PETSC(MatSetPreallocationCOOLocal(A, PetscCount(n_), i_.data(), j_.data()));
+    count_ = n_;
+    std::vector<PetscInt>().swap(i_), std::vector<PetscInt>().swap(j_);
     ready_ = true;
-  } else if (n_ != i_.size()) {
+  } else if (n_ != count_) {
     throw std::logic_error(
-        fmt::format("CooAssembly: {} entries where the first assembly had {}", n_, i_.size()));
+        fmt::format("CooAssembly: {} entries where the first assembly had {}", n_, count_));
   }
   PX_CHECK_PETSC(MatSetValuesCOO(A, v_.data(), INSERT_VALUES));
 }

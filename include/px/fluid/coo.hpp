@@ -2,7 +2,8 @@
 /// \file Matrix assembly through PETSc's coordinate interface (MatSetPreallocationCOOLocal +
 /// MatSetValuesCOO): the first assembly records each entry's (row, column) in the local
 /// numbering of the matrix's DMDA; every later one hands PETSc the values in the same order,
-/// with no index translation or row search per entry. Repeated entries are summed.
+/// with no index translation or row search per entry. Repeated entries are summed. After the
+/// first assembly only the values are kept (8 B an entry; PETSc holds the pattern).
 #include "px/fluid/access.hpp"
 
 #include <petscmat.h>
@@ -34,7 +35,7 @@ private:
   Layout lay_;
   std::vector<PetscInt> i_, j_;
   std::vector<PetscScalar> v_;
-  std::size_t n_ = 0;
+  std::size_t n_ = 0, count_ = 0; ///< entries of this assembly, and of the first
   bool ready_ = false;
 };
 
