@@ -176,7 +176,7 @@ std::string describe_magnetic(const Case& c) {
                  : fmt::format("circular coil, axis z, centre {} m, radius {} m, {} turns x {} A "
                                "(B at the centre {:.6g} T)",
                                vec(s.centre), s.radius, s.turns, s.current,
-                               1.25663706212e-6 * s.turns * s.current / (2 * s.radius));
+                               kMu0 * s.turns * s.current / (2 * s.radius));
       break;
     }
     o +=

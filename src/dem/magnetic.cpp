@@ -9,28 +9,29 @@
 #include <cmath>
 #include <fmt/format.h>
 #include <mpi.h>
+#include <numbers>
 
 namespace px::dem {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 /// Mutual induction: the largest relative change of a moment in the last iteration that still
 /// counts as converged.
 constexpr double kMaxMutualChange = 1e-3;
 
 } // namespace
 
-Susceptibilities::Susceptibilities(const config::Case& c) : types_(c.types), seed_(c.run.seed) {
+Susceptibilities::Susceptibilities(const config::Case& c) : seed_(c.run.seed) {
   for (const auto& t : c.types) {
     chi_.push_back(t.effective_susceptibility());
-    drawn_.push_back(t.susceptibility_distribution.kind != config::PropertyKind::Constant);
+    value_.push_back(t.susceptibility);
+    dist_.push_back(t.susceptibility_distribution);
   }
 }
 
 double Susceptibilities::drawn(std::size_t type, std::int64_t id) const {
-  const auto& t = types_[type];
-  const double chi = sample_property(t.susceptibility, t.susceptibility_distribution, seed_,
-                                     std::uint64_t(id), kSusceptibilityDraw);
+  const double chi =
+      sample_property(value_[type], dist_[type], seed_, std::uint64_t(id), kSusceptibilityDraw);
   return chi / (1 + chi / 3);
 }
 
@@ -196,15 +197,6 @@ void MagneticField::field_and_gradient(const Vec3& x, Vec3& b, Mat3& g) const {
 }
 
 Vec3 MagneticField::field(const Vec3& x, double f) const {
-  if (coils_.empty()) { // the cheap analytic sources alone: no gradient needed
-    Vec3 b = b0_ + g_.cwiseProduct(x);
-    for (const auto& p : profiles_) {
-      double bz, dbdz;
-      p.eval(x[2], bz, dbdz);
-      b[2] += bz;
-    }
-    return f * b;
-  }
   Vec3 b;
   Mat3 g;
   field_and_gradient(x, b, g);
@@ -241,14 +233,6 @@ DipoleForces::DipoleForces(const config::Case& c, std::shared_ptr<const Magnetic
       reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()),
       iterations_(c.magnetic.mutual_iterations) {}
 
-Vec3 DipoleForces::pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
-  const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
-  const Vec3 e = r / rn;
-  const double a = mi.dot(e), b = mj.dot(e);
-  const double c = 3.0 * kMu0 / (4.0 * kPi * r2 * r2);
-  return c * (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b) * e);
-}
-
 double DipoleForces::pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r) {
   const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
   const Vec3 e = r / rn;
@@ -262,11 +246,15 @@ Vec3 DipoleForces::dipole_field(const Vec3& m, const Vec3& r) {
 
 void DipoleForces::declare_fields(ParticleStore& p) const {
   if (iterations_ == 0) return;
-  FieldSpec s;
-  s.name = "mag_m", s.unit = "A m^2", s.model = "dipoles (mutual induction)";
-  s.doc = "induced magnetic moment, iterated with the neighbours' fields in every evaluation";
-  s.ghost = GhostPolicy::AtSetup, s.migrate = false, s.checkpoint = false;
-  p.add_field<Vec3>(s);
+  // recomputed from the positions in every evaluation: neither migrated nor checkpointed
+  p.add_field<Vec3>(
+      {.name = "mag_m",
+       .unit = "A m^2",
+       .doc = "induced magnetic moment, iterated with the neighbours' fields in every evaluation",
+       .model = "dipoles (mutual induction)",
+       .ghost = GhostPolicy::AtSetup,
+       .migrate = false,
+       .checkpoint = false});
 }
 
 void DipoleForces::moments(ForceContext& ctx, Vec3* m) {
@@ -287,17 +275,12 @@ void DipoleForces::moments(ForceContext& ctx, Vec3* m) {
   // cutoff, by fixed-point iteration from the external moments; the owners' new moments go to
   // the ghosts after each iteration (the sums follow the canonical pair order, as the forces).
   const auto& pairs = ctx.lists.near;
-  const double c2 = cutoff_ * cutoff_;
   for (int it = 0; it < iterations_; ++it) {
     for (std::size_t i = 0; i < no; ++i) bloc_[i] = bext_[i];
     for (std::size_t q = 0; q < pairs.size(); ++q) {
       const std::uint32_t i = pairs.i[q], j = pairs.j[q];
-      if (!on_[i] || !on_[j]) continue;
-      const double rc = P.radius[i] + P.radius[j];
-      Vec3 r = P.x[i] - P.x[j];
-      const double d2 = r.squaredNorm();
-      if (d2 >= c2 * rc * rc || d2 == 0) continue;
-      if (d2 < rc * rc) r *= rc / std::sqrt(d2);
+      Vec3 r;
+      if (!on_[i] || !interacting(P, i, j, r)) continue;
       if (i < no) bloc_[i] += dipole_field(m[j], r);
       if (j < no) bloc_[j] += dipole_field(m[i], r); // the field is even in r
     }
@@ -336,7 +319,6 @@ void DipoleForces::compute(ForceContext& ctx) {
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
   const std::size_t np = pairs.size();
-  const double c2 = cutoff_ * cutoff_, k = 3.0 * kMu0 / (4.0 * kPi);
   // Pairs are sorted by their first particle: its force sums in a register over its run
   // (the same sums in the same order on every rank count, as the contacts).
   for (std::size_t q = 0; q < np;) {
@@ -345,23 +327,13 @@ void DipoleForces::compute(ForceContext& ctx) {
       while (q < np && I[q] == i) ++q;
       continue;
     }
-    const Vec3 xi = P.x[i], mi = mom[i];
-    const double ri = P.radius[i];
+    const Vec3 mi = mom[i];
     Vec3 fi = Vec3::Zero();
     for (; q < np && I[q] == i; ++q) {
       const std::uint32_t j = J[q];
-      if (!on_[j]) continue;
-      const double rc = ri + P.radius[j];
-      Vec3 r = xi - P.x[j];
-      double d2 = r.squaredNorm();
-      if (d2 >= c2 * rc * rc || d2 == 0) continue;
-      if (d2 < rc * rc) r *= rc / std::sqrt(d2), d2 = rc * rc; // overlap: as if touching
-      // pair_force with r unnormalized: k [(mi.r) mj + (mj.r) mi + (mi.mj - 5 (mi.r)(mj.r)/r^2)
-      // r] / r^5
-      const Vec3 mj = mom[j];
-      const double inv2 = 1.0 / d2, inv5 = inv2 * inv2 * std::sqrt(inv2);
-      const double a = mi.dot(r), b = mj.dot(r);
-      const Vec3 fij = (k * inv5) * (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b * inv2) * r);
+      Vec3 r;
+      if (!interacting(P, i, j, r)) continue;
+      const Vec3 fij = pair_force(mi, mom[j], r);
       fi += fij;
       P.f[j] -= fij;
     }

@@ -237,8 +237,8 @@ std::int64_t place_file(const config::Case& c, const config::Placement& pl,
                                        "density {} kg/m^3 of type '{}' (the contact time and the "
                                        "safe dt are set from the type): set the type's density "
                                        "(or density_min) to the file's lowest",
-                                       pl.path, fp.file_id, fp.rho,
-                                       c.types[pl.type].density_min(), c.types[pl.type].name));
+                                       pl.path, fp.file_id, fp.rho, c.types[pl.type].density_min(),
+                                       c.types[pl.type].name));
         if (fp.d > dmax * (1 + 1e-9))
           throw InputError(fmt::format("{}: particle {} has diameter {} m, larger than the "
                                        "largest diameter {} m of type '{}' (the neighbour search "

@@ -11,6 +11,8 @@
 
 namespace px::config {
 
+inline constexpr double kMu0 = 1.25663706212e-6; ///< vacuum permeability [T m/A] (CODATA 2018)
+
 /// One external field source. Sources add: B = sum of their fields, (B.grad)B from the sum.
 enum class FieldSourceKind {
   Uniform,  ///< B = B0 everywhere: magnetizes, no force of its own

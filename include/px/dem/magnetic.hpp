@@ -8,14 +8,16 @@
 #include "px/dem/force_model.hpp"
 
 #include <array>
+#include <cmath>
 #include <memory>
+#include <numbers>
 #include <vector>
 
 namespace px::dem {
 
 using Mat3 = Eigen::Matrix3d;
 
-inline constexpr double kMu0 = 1.25663706212e-6; ///< vacuum permeability [T m/A] (CODATA 2018)
+using config::kMu0;
 
 /// The exact field of a circular current loop (axis z, centre c, radius a, n I ampere-turns) at
 /// x [T]: the closed form in complete elliptic integrals (Simpson, Lane, Immer & Youngquist,
@@ -72,7 +74,7 @@ private:
 
 /// V chi_eff / mu0 of particle i [m^3 A/(T m)]: its moment per field, m = coef B.
 inline double magnetic_coefficient(double radius, double chi_eff) {
-  return (4.0 / 3.0) * 3.14159265358979323846 * radius * radius * radius * chi_eff / kMu0;
+  return (4.0 / 3.0) * std::numbers::pi * radius * radius * radius * chi_eff / kMu0;
 }
 
 /// Each particle's effective susceptibility chi/(1 + chi/3): its type's, or drawn from the
@@ -83,14 +85,13 @@ public:
   explicit Susceptibilities(const config::Case& c);
   double of(int type, std::int64_t id) const {
     const auto t = std::size_t(type);
-    return drawn_[t] ? drawn(t, id) : chi_[t];
+    return dist_[t].kind == config::PropertyKind::Constant ? chi_[t] : drawn(t, id);
   }
 
 private:
   double drawn(std::size_t type, std::int64_t id) const;
-  std::vector<double> chi_;
-  std::vector<char> drawn_;
-  std::vector<config::ParticleType> types_;
+  std::vector<double> chi_, value_; ///< per type: the effective and the given susceptibility
+  std::vector<config::PropertyDistribution> dist_;
   std::uint64_t seed_;
 };
 
@@ -130,8 +131,15 @@ public:
 
   /// Field of dipole m at r from it [T]: mu0/(4 pi r^3) [3 (m.r^) r^ - m].
   static Vec3 dipole_field(const Vec3& m, const Vec3& r);
-  /// Force on i from j [N] for moments mi, mj [A m^2] at r = x_i - x_j (|r| > 0).
-  static Vec3 pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r);
+  /// Force on i from j [N] for moments mi, mj [A m^2] at r = x_i - x_j (|r| > 0):
+  /// 3 mu0 / (4 pi) [(mi.r) mj + (mj.r) mi + (mi.mj - 5 (mi.r)(mj.r) / r^2) r] / r^5 (the
+  /// kernel's own formula, with r not normalized).
+  static Vec3 pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
+    const double inv2 = 1.0 / r.squaredNorm(), inv5 = inv2 * inv2 * std::sqrt(inv2);
+    const double a = mi.dot(r), b = mj.dot(r);
+    return (3.0 * kMu0 / (4.0 * std::numbers::pi) * inv5) *
+           (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b * inv2) * r);
+  }
   /// Interaction energy of the two dipoles [J]: -mu0/(4 pi r^3) [3 (mi.r^)(mj.r^) - mi.mj].
   static double pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r);
 
@@ -142,6 +150,17 @@ private:
   /// The moments from the external field, then (mutual induction) iterated with the
   /// neighbours' fields; fills m (all slots) and on_.
   void moments(ForceContext& ctx, Vec3* m);
+  /// Whether slots i and j interact: both susceptible and closer than the cutoff; r = x_i - x_j,
+  /// taken at contact distance when they overlap.
+  bool interacting(const ParticleStore& P, std::uint32_t i, std::uint32_t j, Vec3& r) const {
+    if (!on_[j]) return false;
+    const double rc = P.radius[i] + P.radius[j];
+    r = P.x[i] - P.x[j];
+    const double d2 = r.squaredNorm();
+    if (d2 >= cutoff_ * cutoff_ * rc * rc || d2 == 0) return false;
+    if (d2 < rc * rc) r *= rc / std::sqrt(d2); // overlap: as if touching
+    return true;
+  }
   int iterations_;
   double last_change_ = 0;
   std::vector<Vec3> m_;           ///< moments of all slots (owned and ghost), scratch
