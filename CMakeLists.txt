@@ -97,7 +97,7 @@ px_layer(px_fluid
   USES px_grid px_storage)
 px_layer(px_coupling
   SOURCES src/coupling/drag.cpp src/coupling/voidage.cpp src/coupling/sampler.cpp
-          src/coupling/filter.cpp src/coupling/self_slip.cpp
+          src/coupling/filter.cpp src/coupling/self_slip.cpp src/coupling/chain_drag.cpp
           src/coupling/coupled.cpp src/coupling/watchdog.cpp
   USES px_dem px_fluid)
 px_layer(px_output # frames, diagnostics and probes, checkpoint policy and restart checks

@@ -31,6 +31,15 @@ void log_wall_hindrance(px::Log& log, const px::config::Case& c) {
   log.info(std::string_view(s).substr(0, s.size() - 1));
 }
 
+/// The chain drag reduction of each susceptible type at the domain centre ([magnetic.chain_drag]).
+void log_chain_drag(px::Log& log, const px::config::Case& c) {
+  const std::string s = px::coupling::ChainDrag(c).describe(c);
+  if (!s.empty()) log.info(std::string_view(s).substr(0, s.size() - 1));
+  if (c.magnetic.dipoles)
+    log.warn("[magnetic.chain_drag] with dipoles = true: the resolved dipole chains and the chain "
+             "drag reduction may count the same chains twice (physics.md §3.3.3)");
+}
+
 int run_case(const std::string& file, const std::vector<std::string>& sets,
              const std::string& outdir, const std::string& restart, bool check_only) {
   MPI_Comm comm = PETSC_COMM_WORLD;
@@ -74,6 +83,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
       if (c.coupling.enabled) // the voidage mesh: ratio against the blocks, ghost width
         px::coupling::VoidageMesh mesh(dec, c.coupling, c.largest_diameter(), c.skin);
       if (c.coupling.wall_hindrance) log_wall_hindrance(log, c);
+      if (c.magnetic.chain_drag.enabled) log_chain_drag(log, c);
       if (!restart.empty()) { // the restart file against this case (integrity, identity, step)
         const auto r = px::io::open_restart(comm, c, restart);
         log.infof("restart    {}: step {}, t = {:.9g} s, written by {} rank(s)", r->path(),
@@ -99,6 +109,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
                   2 * d.min_steps_per_contact, px::config::name(c.run.integrator));
     }
     if (c.coupling.wall_hindrance) log_wall_hindrance(log, c);
+    if (c.magnetic.chain_drag.enabled) log_chain_drag(log, c);
     px::run::Driver driver(comm, c);
     driver.start(restart);
     const auto r = driver.run();

@@ -138,6 +138,21 @@ void read_magnetic(Table& top, Case& c) {
   if (m.dipoles && !m.has_field())
     t.fail("dipoles", "= true needs a field to magnetize the particles: a source of kind "
                       "\"uniform\", \"gradient\" or \"profile\" (\"force\" gives only (B.grad)B)");
+  if (t.has("chain_drag")) {
+    Table d = t.sub("chain_drag");
+    auto& cd = m.chain_drag;
+    cd.enabled = true;
+    if (!c.coupling.enabled)
+      t.fail("chain_drag", "reduces the fluid's drag, but the case has no [fluid] (or no "
+                           "[[particles]]): remove [magnetic.chain_drag]");
+    if (!m.has_field())
+      t.fail("chain_drag", "needs a field: its chain strength grows with |B|^2, and \"force\" "
+                           "sources give only (B.grad)B");
+    cd.coefficient = d.real("coefficient", 0.56, Range::nonnegative());
+    cd.exponent = d.real("exponent", 0.62, Range::positive());
+    cd.min_factor = d.real("min_factor", 0.2, Range{1e-3, 1.0});
+    d.finish();
+  }
   t.finish();
 }
 
@@ -198,6 +213,12 @@ std::string describe_magnetic(const Case& c) {
                                                              m.mutual_iterations)
                                                : std::string())
                              : "off");
+  if (m.chain_drag.enabled) {
+    const auto& cd = m.chain_drag;
+    o += fmt::format("           chain drag reduction: drag x clamp(1 - {} S^{}, {}, 1), S = "
+                     "chi_eff^2 |B|^2 / (mu0 (rho_p - rho_f) |g| d)\n",
+                     cd.coefficient, cd.exponent, cd.min_factor);
+  }
   return o;
 }
 

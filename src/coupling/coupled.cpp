@@ -110,6 +110,7 @@ void CoupledSolver::make_fluid() {
     if (c_.coupling.self_slip_correction) mobility_ = std::make_unique<SelfMobility>();
   }
   if (c_.coupling.wall_hindrance) walls_ = std::make_unique<WallHindrance>(c_);
+  if (c_.magnetic.chain_drag.enabled) chains_ = std::make_unique<ChainDrag>(c_);
   for (int k = 0; k < 3; ++k)
     gv_[k] = global_of(voidage_->dm()), gv_loc_[k] = local_of(voidage_->dm());
 }
@@ -309,6 +310,7 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
   else
     voidage_->gather(p, raw(gv_loc_), grad_p_.data());
   const Vec3 G = fluid_->mean_pressure_gradient(); // periodic axes: P = P' + G.x
+  const double field_f = engine_.field_factor(), g_abs = engine_.gravity().norm();
 
   with_drag_law(c_.coupling.drag.law, [&](auto L) {
     using Law = decltype(L);
@@ -321,8 +323,9 @@ void CoupledSolver::evaluate(const dem::ParticleStore& p, const Vec3* v_slip, do
       const Vec3 u = cell ? Vec3(S.velocity(x) / eps) : S.velocity(x);
       const double w = (u - v_slip[i]).norm();
       // the wall hindrance multiplies the law, inside the self-slip correction: the particle's
-      // own disturbance is that of its whole drag
-      const double f = walls_ ? walls_->factor(p.type[i], d) : 1.0;
+      // own disturbance is that of its whole drag; so does the chain drag reduction
+      const double f = (walls_ ? walls_->factor(p.type[i], d) : 1.0) *
+                       (chains_ ? chains_->factor(p, i, field_f, g_abs) : 1.0);
       const double beta =
           mobility_ ? corrected_beta<Law>(e_seen, w, x, d, f) : f * Law::beta({eps, w, d, rho, mu});
       k[i] = beta * p.inv_mass[i];

@@ -237,6 +237,49 @@ TEST(Coupled, WallHindranceGivesRichardsonZakisWallTerm) {
   }
 }
 
+// [magnetic.chain_drag] (issue 18, item 5): a susceptible sphere in a uniform field has its drag
+// times psi = clamp(1 - a S^b, psi_min, 1), S = chi_eff^2 B^2 / (mu0 (rho_p - rho_f) g d), so it
+// settles at the law's terminal speed under the weight / psi (beta(v) v psi = w), written out
+// here from physics.md §3.3.3, not from the code's kernel. One-way, so the speed is the law's
+// exactly (3.9e-7 above): tolerance 1e-4. Three fields: S = 0.5 (psi = 0.636); the same S
+// reached with twice the field and a timeline field_factor of 0.5 (the factor must reach the
+// drag); and S = 20, where 1 - a S^b < 0 and the clamp holds (min_factor = 0.4 given). Uniform
+// fields exert no force, so only the drag changes. The column is 0.4 m tall: the clamped sphere
+// falls 0.2 m in 1 s (measured error 1e-5 after 0.5 s at psi = 0.636, 2.4e-4 at 0.4).
+TEST(Coupled, ChainDragReductionScalesTheDragOfSusceptibleSpheres) {
+  const double d = 2.5e-3, rho_p = 1300.0, rho_f = 1000.0, mu = 1e-3, g = 9.81, chi = 0.3;
+  const double chi_eff = chi / (1 + chi / 3), mu0 = 1.25663706212e-6;
+  const double b_half = std::sqrt(0.5 * mu0 * (rho_p - rho_f) * g * d) / chi_eff; // S = 0.5
+  const double b_clamp = std::sqrt(20.0 * mu0 * (rho_p - rho_f) * g * d) / chi_eff;
+  const std::string ramp = "[[timeline]]\nparameter = \"field_factor\"\ntype = \"constant\"\n"
+                           "start = 0.0\nend = 1.0\nparameters = [0.5]\n";
+  for (const auto& [B, timeline, S, lo] :
+       {std::tuple{b_half, std::string(), 0.5, 0.2}, std::tuple{2 * b_half, ramp, 0.5, 0.2},
+        std::tuple{b_clamp, std::string(), 20.0, 0.4}}) {
+    const double psi = std::clamp(1.0 - 0.56 * std::pow(S, 0.62), lo, 1.0);
+    const double vt = terminal(px::config::DragLaw::SchillerNaumann, d, rho_p, rho_f, mu, 1.0,
+                               g / psi); // beta(v) v = w / psi
+    std::string text = single_sphere(
+        rho_p, 0.0311, 0.0137, 0.39, kWater,
+        fmt::format("[coupling]\nmode = \"one-way\"\ndrag = \"schiller-naumann\"\ndtratio = "
+                    "10\n[magnetic]\n[magnetic.chain_drag]\nmin_factor = {}\n"
+                    "[[magnetic.source]]\nkind = \"uniform\"\nB = [0.0, 0.0, {:.17g}]\n{}",
+                    lo, B, timeline));
+    text.replace(text.find("steps = 1000"), 12, "steps = 10000");
+    text.replace(text.find("diameter = 2.5e-3"), 17, "diameter = 2.5e-3\nsusceptibility = 0.3");
+    text.replace(text.find("size = [0.05, 0.05, 0.1]"), 24, "size = [0.05, 0.05, 0.4]");
+    text.replace(text.find("cells = [4, 4, 8]"), 17, "cells = [4, 4, 32]");
+    const auto c = px::config::load_case_text(text, "chain-drag.toml");
+    Loop loop(c);
+    loop.run(10000);
+    const auto s1 = state_of(loop.cs().engine(), 0, MPI_COMM_WORLD);
+    PRINT0("  chain drag, B = %.4g T%s: S = %.3g, psi = %.4f: v_z = %.6f m/s, expected %.6f m/s "
+           "(error %.2e)\n",
+           B, timeline.empty() ? "" : " x 0.5", S, psi, s1.v[2], -vt, std::abs(-s1.v[2] - vt) / vt);
+    EXPECT_NEAR(-s1.v[2], vt, 1e-4 * vt) << B;
+  }
+}
+
 // A still column with the usual 1e5 Pa outlet datum and one filtered sphere (the case that
 // stopped at its first fluid step: the flow is so weak that the pressure correction that would
 // remove SIMPLE's last mass residual is below one ulp of the 1e5 Pa pressure, and the residual

@@ -307,6 +307,10 @@ TEST(Magnetic, BadInputNamesTheKey) {
   const std::string uniform = "[magnetic]\n[[magnetic.source]]\nkind = \"uniform\"\nB = [0.0, 0.0, "
                               "0.1]\n";
   refused(uniform, 0.0, "", "susceptibility");
+  // chain drag reduction without a fluid (this case has none)
+  refused("[magnetic]\n[magnetic.chain_drag]\n[[magnetic.source]]\nkind = \"uniform\"\nB = [0.0, "
+          "0.0, 0.1]\n",
+          0.5, "", "chain_drag");
   refused("[magnetic]\ndipoles = true\n[[magnetic.source]]\nkind = \"force\"\nBgradB = [0.0, 0.0, "
           "1.0]\n",
           0.5, "", "dipoles");

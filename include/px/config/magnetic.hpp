@@ -54,6 +54,17 @@ struct Magnetic {
   /// Coils: node spacing of the grid their field and its gradient are cached on [m] (0: the
   /// exact loop field at every particle and step; default: the smallest coil radius / 32)
   double coil_cache_spacing = 0;
+  /// Chain drag reduction (Cruz-Fierro; physics.md §3.3.3), [magnetic.chain_drag]: the drag of
+  /// each susceptible particle times psi = clamp(1 - a S^b, psi_min, 1), S the chain strength
+  /// chi_eff^2 |B|^2 / (mu0 (rho_p - rho_f) |g| d) (mu0 M^2 over the effective weight per area,
+  /// M = chi_eff |B| / mu0). The thesis' OCR gives a = 0.56, b = 0.62 and only the denominator of
+  /// S: both are unconfirmed against Cruz-Fierro (2005), hence keys.
+  struct ChainDrag {
+    bool enabled = false;
+    double coefficient = 0.56; ///< a [-]
+    double exponent = 0.62;    ///< b [-]
+    double min_factor = 0.2;   ///< psi_min [-], a guard (psi reaches 0 at S = 2.55)
+  } chain_drag;
   /// Whether some source has a field (uniform, gradient, profile): moments need one.
   bool has_field() const;
   /// Whether some source exerts a force on a single particle (gradient, force, profile).

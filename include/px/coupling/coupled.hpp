@@ -27,6 +27,7 @@
 #include "px/config/case.hpp"
 #include "px/core/petsc_handle.hpp"
 #include "px/core/timers.hpp"
+#include "px/coupling/chain_drag.hpp"
 #include "px/coupling/drag.hpp"
 #include "px/coupling/filter.hpp"
 #include "px/coupling/sampler.hpp"
@@ -112,7 +113,7 @@ private:
   double own_solid_fraction(const Vec3& x, double d) const;
   /// The drag coefficient on the undisturbed slip (self_slip.hpp) for the sampled slip w and
   /// the voidage eps_seen read at the particle (interpolated, or gathered with "cell"); the
-  /// law's beta times `factor` (the wall hindrance, 1 without).
+  /// law's beta times `factor` (the wall hindrance and the chain drag reduction, 1 without).
   template <class Law>
   double corrected_beta(double eps_seen, double w, const Vec3& x, double d, double factor) const;
 
@@ -134,6 +135,7 @@ private:
   std::unique_ptr<GaussianFilter> filter_; ///< coupling.filter_width > 0 only
   std::unique_ptr<SelfMobility> mobility_; ///< coupling.self_slip_correction only
   std::unique_ptr<WallHindrance> walls_;   ///< coupling.wall_hindrance only
+  std::unique_ptr<ChainDrag> chains_;      ///< [magnetic.chain_drag] only
   double self_s_ = 0; ///< std of the particle's own source as sampled (sigma and the grid) [m]
   /// coupling.sampling = "cell" only: superficial face velocity eps_f u_f (global, local), the
   /// voidage on the voidage DM for the gather (global, local), and its value per particle

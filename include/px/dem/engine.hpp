@@ -77,6 +77,10 @@ public:
   const grid::Decomposition& decomposition() const { return *dec_; }
   std::int64_t step_index() const { return step_; }
   double time() const { return double(step_) * c_.run.dt; }
+  /// Gravity [m/s^2] and the [magnetic] field factor [-] of the next force evaluation (the
+  /// timeline's values; set before each evaluation).
+  const Vec3& gravity() const { return gravity_; }
+  double field_factor() const { return field_factor_; }
   std::int64_t global_count() const { return n_global_; }
   /// Particles removed at the open top (domain.top_exit = "remove") so far, and their mass
   /// [kg]: global values, the same on every rank. With them the particle mass balance closes:
