@@ -101,7 +101,7 @@ px_layer(px_coupling
           src/coupling/coupled.cpp src/coupling/watchdog.cpp
   USES px_dem px_fluid)
 px_layer(px_output # frames, diagnostics and probes, checkpoint policy and restart checks
-  SOURCES src/io/frames.cpp src/io/restart.cpp src/io/diagnostics.cpp
+  SOURCES src/io/frames.cpp src/io/restart.cpp src/io/diagnostics.cpp src/io/bubbles.cpp
   USES px_dem px_fluid px_storage
   PRIVATE PkgConfig::HDF5)
 px_layer(px_run SOURCES src/run/driver.cpp USES px_coupling px_output) # the one run driver

@@ -56,6 +56,8 @@ px_mpi_test(px_force_model_tests SOURCES mpi/test_force_models.cpp RANKS 1 2 3 T
             LABEL mpi)
 # magnetic force models against closed forms (issue 18)
 px_mpi_test(px_magnetic_tests SOURCES mpi/test_magnetic.cpp RANKS 1 2 TIMEOUT 120 LABEL mpi)
+# bubbles in the voidage: labelling, tracking, the run's bubbles.csv (issue 19)
+px_mpi_test(px_bubble_tests SOURCES mpi/test_bubbles.cpp RANKS 1 2 TIMEOUT 120 LABEL mpi)
 px_mpi_test(px_diagnostics_tests SOURCES mpi/test_diagnostics.cpp RANKS 1 2 3 TIMEOUT 300
             LABEL mpi)
 px_mpi_test(px_verification_tests SOURCES verification/test_dem_physics.cpp RANKS 1 2
@@ -259,6 +261,10 @@ set_tests_properties(layering PROPERTIES TIMEOUT 30 LABELS "unit")
 add_test(NAME validate_evaluators
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_validate.py)
 set_tests_properties(validate_evaluators PROPERTIES TIMEOUT 60 LABELS "validation")
+# the probe-signal and bubble-size evaluators (jobs/probe_signals.py, jobs/bubble_stats.py)
+add_test(NAME signal_evaluators
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_signals.py)
+set_tests_properties(signal_evaluators PROPERTIES TIMEOUT 60 LABELS "validation")
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)

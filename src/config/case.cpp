@@ -131,6 +131,29 @@ void read_probes(Table& t, Case& c) {
   }
 }
 
+/// [output.bubbles] (docs/case-reference.md, "[output]").
+void read_bubbles(Table& t, Case& c) {
+  if (!t.has("bubbles")) return;
+  Table b = t.sub("bubbles");
+  Bubbles& s = c.output.bubbles;
+  if (!c.fluid.enabled)
+    t.fail("bubbles", "are found in the fluid's voidage: this case has no [fluid] section");
+  s.enabled = true;
+  s.every = b.integer("every", std::nullopt, Range{1, 1e15});
+  s.threshold = b.real("threshold", 0.8, Range{0.0, 1.0, true, true});
+  s.min_cells = int(b.integer("min_cells", 2, Range{1, 1e9}));
+  s.z_min = b.real("z_min", 0.0, Range{0.0, c.domain.size[2]});
+  const std::string view = b.choice("view", "wall-layer", {"wall-layer", "depth-average"});
+  s.depth_average = view == "depth-average";
+  s.slice_layer = int(b.integer("slice_layer", 0, Range::nonnegative()));
+  if (s.slice_layer >= c.domain.cells[1])
+    b.fail("slice_layer", fmt::format("= {} is not a y cell layer: the grid has {} (0 to {})",
+                                      s.slice_layer, c.domain.cells[1], c.domain.cells[1] - 1));
+  if (s.depth_average && b.has("slice_layer"))
+    b.fail("slice_layer", "is for view = \"wall-layer\"; \"depth-average\" averages every layer");
+  b.finish();
+}
+
 /// One law table. `def`: the parent law (nullptr for [contact.particle]); `wall`: a wall table
 /// (it may name the wall's material under Hertz-Mindlin).
 ContactLaw read_law(Table& t, const ContactLaw* def, const ContactSection& cs, bool wall) {
@@ -552,6 +575,7 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     c.output.checkpoint_keep = int(t.integer("checkpoint_keep", 3, Range{1, 1e6}));
     c.output.checkpoint_at_end = t.boolean("checkpoint_at_end", true);
     read_probes(t, c);
+    read_bubbles(t, c);
     t.finish();
   }
   {
@@ -867,6 +891,12 @@ std::string describe(const Case& c) {
   line("           checkpoints: every {} steps, every {} wall minutes, at end {}, keep {}",
        c.output.checkpoint_every, c.output.checkpoint_minutes, c.output.checkpoint_at_end,
        c.output.checkpoint_keep);
+  if (const auto& b = c.output.bubbles; b.enabled)
+    line("           bubbles: every {} steps, cells with eps > {} from z = {} m, components of "
+         ">= {} cells not touching the top layer; 2-D view: {}",
+         b.every, b.threshold, b.z_min, b.min_cells,
+         b.depth_average ? std::string("depth mean over y")
+                         : fmt::format("y layer {} (0: the wall y = 0)", b.slice_layer));
   line("[watchdog] max_overlap = {} of the smaller diameter", c.watchdog.max_overlap);
   return o;
 }

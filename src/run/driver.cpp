@@ -7,6 +7,7 @@
 #include "px/dem/engine.hpp"
 #include "px/fluid/solver.hpp"
 #include "px/grid/decomposition.hpp"
+#include "px/io/bubbles.hpp"
 #include "px/io/diagnostics.hpp"
 #include "px/io/frames.hpp"
 #include "px/io/restart.hpp"
@@ -160,6 +161,13 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   // case without a fluid)
   std::optional<io::ProbeSeries> probes;
   if (fluid_) probes.emplace(comm_, c_, first, *fluid_);
+  // bubbles.csv, bubble_stats.csv: the first step (unless a restart kept it), then every
+  // output.bubbles.every steps
+  std::optional<io::BubbleSeries> bubbles;
+  if (fluid_ && o.bubbles.enabled) {
+    bubbles.emplace(comm_, c_, fluid_->grid().cell_dm(), first);
+    if (first == 0) bubbles->sample(first, time(), fluid_->voidage());
+  }
   const dem::ParticleStore* particles = engine_ ? &engine_->particles() : nullptr;
   std::unique_ptr<io::FrameWriter> frames;
   if (o.frames_every > 0) {
@@ -172,6 +180,7 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
     if (fluid_rows) fluid_rows->flush();
     if (layer_rows) layer_rows->flush();
     if (probes) probes->flush();
+    if (bubbles) bubbles->flush();
   };
   io::CheckpointClock clock(comm_, o, first);
   std::int64_t last_checkpoint = first;
@@ -270,6 +279,7 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
                       mom[2]);
     }
     if (probes && q % o.probe_every == 0) probes->sample(q, time(), *fluid_);
+    if (bubbles && q % o.bubbles.every == 0) bubbles->sample(q, time(), fluid_->voidage());
     if (frames && q % o.frames_every == 0) frames->write(q, time(), particles, fluid_);
     if (observer && !observer({q, time(), fluid_now})) stop = true;
     const auto due = clock.poll(q);
@@ -354,6 +364,7 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   add(fluid_ != nullptr, "fluid_diagnostics.csv");
   add(kind_ == Kind::Coupled, "voidage_layers.csv");
   add(!o.probes.empty(), "probes.csv");
+  add(o.bubbles.enabled, "bubbles.csv, bubble_stats.csv");
   add(engine_ && o.final_state, "final_particles.csv");
   add(last_checkpoint > first, "checkpoints/");
   log.infof("output written to {}/ ({})", dir, files);

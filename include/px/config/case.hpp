@@ -158,6 +158,18 @@ struct Probe {
   Vec3 position{0, 0, 0}; ///< inside the domain [m]
 };
 
+/// [output.bubbles]: bubble statistics from the fluid voidage during the run (physics.md §11.5;
+/// docs/output.md, "Bubbles").
+struct Bubbles {
+  bool enabled = false;
+  std::int64_t every = 0;     ///< steps between samples
+  double threshold = 0.8;     ///< a cell with eps > threshold is bubble [-]
+  int min_cells = 2;          ///< components of fewer cells are dropped (noise)
+  double z_min = 0;           ///< cells whose centres lie below z_min are never bubble [m]
+  bool depth_average = false; ///< the 2-D view: the mean over y instead of one y layer
+  int slice_layer = 0;        ///< the 2-D view's y cell layer (0: against the wall y = 0)
+};
+
 struct Output {
   std::string directory;              ///< output folder
   std::int64_t progress_every = 0;    ///< steps between progress lines (0: about 20 per run)
@@ -173,6 +185,7 @@ struct Output {
   bool checkpoint_at_end = true;     ///< write one after the last step
   std::vector<Probe> probes;         ///< pressure probes (fluid runs only)
   std::int64_t probe_every = 1;      ///< steps between probes.csv rows (>= 1)
+  Bubbles bubbles;                   ///< [output.bubbles] (fluid runs only)
 };
 
 struct Watchdog {

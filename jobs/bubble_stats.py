@@ -1,0 +1,134 @@
+#!/usr/bin/python3
+"""Bubble-size statistics from a run's bubbles.csv (issue 19, item 2; thesis Table 5.10).
+
+The histogram of the bubbles' equivalent diameters (2-D view by default, as the thesis' camera;
+--view 3d for the 3-D components) over the samples after --skip, the Gaussian fit
+    y = a exp(-((x - mu) / sigma)^2 / 2)          (thesis Eq. 5.3.1, x in cm)
+to the bin counts (least squares, Gauss-Newton from the moments) with its R^2, and the
+D'Agostino-Pearson K^2 normality test of the diameters (P = exp(-K^2 / 2), K^2 chi-squared
+with 2 degrees of freedom; the thesis does not name its test).
+
+    jobs/bubble_stats.py OUT [--view 2d|3d] [--skip 1.0] [--bin 0.5] [--plot hist.png] [--json F]
+"""
+import argparse
+import csv
+import json
+import math
+import os
+
+import numpy as np
+
+
+def read_bubbles(out, view, skip):
+    d, rise = [], []
+    with open(os.path.join(out, "bubbles.csv"), newline="") as f:
+        for row in csv.DictReader(f):
+            if row["view"] != view or float(row["time"]) < skip:
+                continue
+            d.append(float(row["d_eq"]))
+            if row["rise_velocity"] != "nan":
+                rise.append(float(row["rise_velocity"]))
+    return np.array(d), np.array(rise)
+
+
+def gaussian_fit(x, y):
+    """a, mu, sigma, R^2 of y = a exp(-((x - mu)/sigma)^2 / 2) by Gauss-Newton on the residuals,
+    started from the moments of the histogram."""
+    w = np.maximum(y, 0)
+    mu = float(np.sum(w * x) / np.sum(w))
+    sigma = float(math.sqrt(max(np.sum(w * (x - mu) ** 2) / np.sum(w), 1e-12)))
+    p = np.array([float(np.max(y)), mu, sigma])
+    for _ in range(100):
+        a, m, s = p
+        z = (x - m) / s
+        g = np.exp(-0.5 * z * z)
+        r = y - a * g
+        J = np.column_stack([g, a * g * z / s, a * g * z * z / s])
+        step, *_ = np.linalg.lstsq(J, r, rcond=None)
+        p = p + step
+        p[2] = abs(p[2])
+        if np.max(np.abs(step) / np.maximum(np.abs(p), 1e-30)) < 1e-12:
+            break
+    a, m, s = p
+    fit = a * np.exp(-0.5 * ((x - m) / s) ** 2)
+    ss_res, ss_tot = np.sum((y - fit) ** 2), np.sum((y - np.mean(y)) ** 2)
+    return float(a), float(m), float(s), float(1 - ss_res / ss_tot) if ss_tot > 0 else math.nan
+
+
+def normality_p(x):
+    """D'Agostino-Pearson K^2 test (D'Agostino, Belanger & D'Agostino 1990): the skewness and
+    kurtosis z-scores (the latter by Anscombe & Glynn 1983), P = exp(-K^2 / 2). Needs n >= 8."""
+    x = np.asarray(x, float)
+    n = len(x)
+    if n < 8:
+        return math.nan
+    d = x - x.mean()
+    m2, m3, m4 = np.mean(d ** 2), np.mean(d ** 3), np.mean(d ** 4)
+    b1, b2 = m3 / m2 ** 1.5, m4 / m2 ** 2
+    y = b1 * math.sqrt((n + 1) * (n + 3) / (6.0 * (n - 2)))
+    beta2 = 3.0 * (n * n + 27 * n - 70) * (n + 1) * (n + 3) / (
+        (n - 2.0) * (n + 5) * (n + 7) * (n + 9))
+    w2 = -1 + math.sqrt(2 * (beta2 - 1))
+    delta = 1 / math.sqrt(0.5 * math.log(w2))
+    alpha = math.sqrt(2.0 / (w2 - 1))
+    z1 = delta * math.asinh(y / alpha)
+    e = 3.0 * (n - 1) / (n + 1)
+    var = 24.0 * n * (n - 2) * (n - 3) / ((n + 1) ** 2 * (n + 3) * (n + 5))
+    xk = (b2 - e) / math.sqrt(var)
+    sb1 = 6.0 * (n * n - 5 * n + 2) / ((n + 7) * (n + 9)) * math.sqrt(
+        6.0 * (n + 3) * (n + 5) / (n * (n - 2) * (n - 3)))
+    A = 6 + 8 / sb1 * (2 / sb1 + math.sqrt(1 + 4 / sb1 ** 2))
+    den = 1 + xk * math.sqrt(2 / (A - 4))
+    t2 = math.copysign(abs((1 - 2 / A) / den) ** (1 / 3), den) if den != 0 else math.nan
+    z2 = ((1 - 2 / (9 * A)) - t2) / math.sqrt(2 / (9 * A))
+    return math.exp(-0.5 * (z1 * z1 + z2 * z2))
+
+
+def analyse(out, view="2d", skip=0.0, bin_cm=0.5):
+    d, rise = read_bubbles(out, view, skip)
+    if len(d) < 3:
+        raise SystemExit(f"bubble_stats: {len(d)} bubbles in view {view} after {skip} s: too few")
+    dcm = 100 * d
+    edges = np.arange(0, dcm.max() + bin_cm, bin_cm)
+    counts, edges = np.histogram(dcm, bins=edges)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    a, mu, sigma, r2 = gaussian_fit(centres, counts.astype(float))
+    res = {"view": view, "bubbles": int(len(d)), "mean_cm": float(dcm.mean()),
+           "std_cm": float(dcm.std()), "fit_a": a, "fit_mu_cm": mu, "fit_sigma_cm": sigma,
+           "fit_r2": r2, "normality_p": normality_p(dcm),
+           "mean_rise_m_s": float(rise.mean()) if len(rise) else math.nan}
+    return res, (centres, counts, edges)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("out", help="the run's output folder (holds bubbles.csv)")
+    ap.add_argument("--view", choices=["2d", "3d"], default="2d")
+    ap.add_argument("--skip", type=float, default=0.0, help="drop samples before this time [s]")
+    ap.add_argument("--bin", type=float, default=0.5, help="histogram bin width [cm]")
+    ap.add_argument("--json", help="write the results to this file")
+    ap.add_argument("--plot", help="write the histogram and its fit to this PNG")
+    a = ap.parse_args()
+    res, (centres, counts, edges) = analyse(a.out, a.view, a.skip, a.bin)
+    for k, v in res.items():
+        print(f"{k} = {v}")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(res, f, indent=1)
+    if a.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.bar(centres, counts, width=edges[1] - edges[0], alpha=0.6, label="bubbles")
+        x = np.linspace(edges[0], edges[-1], 200)
+        ax.plot(x, res["fit_a"] * np.exp(-0.5 * ((x - res["fit_mu_cm"]) / res["fit_sigma_cm"]) ** 2),
+                "k-", label=f"Gaussian, mu {res['fit_mu_cm']:.2f} cm, sigma "
+                f"{res['fit_sigma_cm']:.2f} cm, R2 {res['fit_r2']:.3f}")
+        ax.set_xlabel("equivalent diameter [cm]"), ax.set_ylabel("frequency"), ax.legend()
+        fig.tight_layout()
+        fig.savefig(a.plot, dpi=120)
+
+
+if __name__ == "__main__":
+    main()
