@@ -203,11 +203,16 @@ void read_fluid(Table& top, Case& c, const std::string& dir) {
         if (has_holes) {
           auto h = in.integers("holes", 2, std::nullopt, Range{1, 1e7});
           i.holes = {int(h[0]), int(h[1])};
+          i.pattern = in.choice("pattern", "square", {"square", "triangular"});
           const double ax = c.domain.size[0] / i.holes[0], ay = c.domain.size[1] / i.holes[1];
-          if (i.hole_diameter > std::min(ax, ay))
-            in.fail("hole_diameter",
-                    fmt::format("= {} m does not fit the hole pitch {} x {} m of holes = [{}, {}]",
-                                i.hole_diameter, ax, ay, i.holes[0], i.holes[1]));
+          // staggered rows put the outer holes a quarter pitch from the walls
+          const double fx = i.pattern == "triangular" ? 0.5 : 1.0;
+          if (i.hole_diameter > std::min(fx * ax, ay))
+            in.fail(
+                "hole_diameter",
+                fmt::format("= {} m does not fit the hole pitch {} x {} m of holes = [{}, {}]{}",
+                            i.hole_diameter, ax, ay, i.holes[0], i.holes[1],
+                            fx < 1 ? " (triangular: at most half the x pitch)" : ""));
         } else {
           i.open_area = in.real("open_area", std::nullopt, Range{0.0, 0.9, true, false});
           i.pattern = in.choice("pattern", "square", {"square", "triangular"});

@@ -12,10 +12,15 @@ namespace px::fluid {
 std::vector<std::array<double, 2>> distributor_holes(const config::Inlet& in, double lx,
                                                      double ly) {
   std::vector<std::array<double, 2>> h;
-  if (in.holes[0] > 0) { // holes = [nx, ny]: centred in equal sub-rectangles
+  if (in.holes[0] > 0) {
+    // holes = [nx, ny]: square, centred in equal sub-rectangles; triangular, rows staggered by
+    // half a pitch (even rows at (a + 1/4) p, odd ones at (a + 3/4) p, symmetric in x)
+    const bool tri = in.pattern == "triangular";
     for (int b = 0; b < in.holes[1]; ++b)
-      for (int a = 0; a < in.holes[0]; ++a)
-        h.push_back({(a + 0.5) * lx / in.holes[0], (b + 0.5) * ly / in.holes[1]});
+      for (int a = 0; a < in.holes[0]; ++a) {
+        const double fx = tri ? (b % 2 ? 0.75 : 0.25) : 0.5;
+        h.push_back({(a + fx) * lx / in.holes[0], (b + 0.5) * ly / in.holes[1]});
+      }
     return h;
   }
   // open-area fraction phi with hole diameter dh: square pitch s^2 = pi dh^2 / (4 phi);

@@ -489,6 +489,42 @@ TEST(Fluid, DistributorJetsAndInletFactor) {
   EXPECT_LT(r.reports.back().continuity, 1e-8);
 }
 
+// The thesis' gas distributor (thesis-data.md §1.3): 52 holes of 1/64 in on a triangular array
+// under the 10.16 x 2.54 cm column, as holes = [13, 4] with pattern = "triangular": 52 holes, open
+// area 52 pi/4 (0.397 mm)^2 / A = 0.249 % (the thesis' 0.25 %), rows staggered by half a pitch,
+// every hole clear of the walls, the x pattern symmetric about the centre.
+TEST(Fluid, TriangularDistributorOfTheThesis) {
+  px::config::Inlet in;
+  in.kind = px::config::InletKind::Distributor;
+  in.hole_diameter = 0.397e-3, in.holes = {13, 4}, in.pattern = "triangular";
+  const double lx = 0.1016, ly = 0.0254, px_ = lx / 13;
+  const auto h = px::fluid::distributor_holes(in, lx, ly);
+  ASSERT_EQ(h.size(), 52u);
+  const double open = 52 * kPi / 4 * in.hole_diameter * in.hole_diameter / (lx * ly);
+  EXPECT_NEAR(open, 0.00249, 5e-6);
+  double xsum = 0;
+  for (std::size_t q = 0; q < h.size(); ++q) {
+    const int row = int(q / 13), col = int(q % 13);
+    EXPECT_NEAR(h[q][0], (col + (row % 2 ? 0.75 : 0.25)) * px_, 1e-15);
+    EXPECT_NEAR(h[q][1], (row + 0.5) * ly / 4, 1e-15);
+    EXPECT_GT(std::min({h[q][0], lx - h[q][0], h[q][1], ly - h[q][1]}), in.hole_diameter / 2);
+    xsum += h[q][0];
+  }
+  EXPECT_NEAR(xsum / 52, lx / 2, 1e-15); // two row kinds mirror each other
+  // refused: a hole wider than half the x pitch (staggered rows leave a quarter pitch at a wall)
+  try {
+    px::config::load_case_text(
+        "[run]\ndt = 0.01\nsteps = 1\n[domain]\nsize = [0.02, 0.01, 0.02]\ncells = [4, 2, 4]\n"
+        "[fluid]\ndensity = 1.2\nviscosity = 1.8e-5\n[fluid.boundary]\nbottom = \"inlet\"\n"
+        "[fluid.inlet]\nkind = \"distributor\"\nvelocity = 0.3\nhole_diameter = 0.006\n"
+        "holes = [2, 1]\npattern = \"triangular\"\n",
+        "tri.toml");
+    ADD_FAILURE() << "a 6 mm hole in a 10 mm staggered pitch was accepted";
+  } catch (const px::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("half the x pitch"), std::string::npos) << e.what();
+  }
+}
+
 // Timeline events on the Ergun case (dt = 0.05 s): the inlet factor steps to 0.5 and the outlet
 // pressure to 1e5 Pa at t = 0.075 s, i.e. from the second step on (applied at the start of each
 // step, at the step's new time). The inflow follows the factor exactly (a product: 1e-12), and
