@@ -104,7 +104,7 @@ px_layer(px_output # frames, diagnostics and probes, checkpoint policy and resta
   SOURCES src/io/frames.cpp src/io/restart.cpp src/io/diagnostics.cpp src/io/bubbles.cpp
   USES px_dem px_fluid px_storage
   PRIVATE PkgConfig::HDF5)
-px_layer(px_run SOURCES src/run/driver.cpp USES px_coupling px_output) # the one run driver
+px_layer(px_run SOURCES src/run/driver.cpp src/run/balance.cpp USES px_coupling px_output) # the one run driver
 add_library(px INTERFACE) # everything: the executables and the tests
 target_link_libraries(px INTERFACE px_run)
 

@@ -56,6 +56,8 @@ px_mpi_test(px_force_model_tests SOURCES mpi/test_force_models.cpp RANKS 1 2 3 T
             LABEL mpi)
 # magnetic force models against closed forms (issue 18)
 px_mpi_test(px_magnetic_tests SOURCES mpi/test_magnetic.cpp RANKS 1 2 TIMEOUT 120 LABEL mpi)
+# load balance: the layer split, a rebalanced run against an unbalanced one (issue 19)
+px_mpi_test(px_balance_tests SOURCES mpi/test_balance.cpp RANKS 1 2 TIMEOUT 120 LABEL mpi)
 # bubbles in the voidage: labelling, tracking, the run's bubbles.csv (issue 19)
 px_mpi_test(px_bubble_tests SOURCES mpi/test_bubbles.cpp RANKS 1 2 TIMEOUT 120 LABEL mpi)
 px_mpi_test(px_diagnostics_tests SOURCES mpi/test_diagnostics.cpp RANKS 1 2 3 TIMEOUT 300

@@ -110,9 +110,7 @@ int run_case(const std::string& file, const std::vector<std::string>& sets,
     }
     if (c.coupling.wall_hindrance) log_wall_hindrance(log, c);
     if (c.magnetic.chain_drag.enabled) log_chain_drag(log, c);
-    px::run::Driver driver(comm, c);
-    driver.start(restart);
-    const auto r = driver.run();
+    const auto r = px::run::run_case(comm, c, restart);
     if (r.stop_signal) return px::kExitStopped;
     return px::kExitOk;
   } catch (const px::InputError& e) {

@@ -386,6 +386,19 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
     Table t = top.sub("parallel");
     auto r = t.integers("ranks", 3, std::vector<std::int64_t>{0, 0, 1}, Range{0, 1e6});
     c.ranks = {int(r[0]), int(r[1]), int(r[2])};
+    Balance& b = c.balance;
+    b.enabled = t.choice("balance", "none", {"none", "cost"}) == "cost";
+    if (b.enabled && nt == 0)
+      t.fail("balance", "= \"cost\" balances particles against cells, but the case has no "
+                        "[[particles]] (a fluid-only run is balanced by its even blocks)");
+    if (b.enabled) {
+      b.every = t.integer("balance_every", std::nullopt, Range{1, 1e15});
+      b.threshold = t.real("balance_threshold", 1.15, Range{1.0, 100.0, true, false});
+      b.weight = t.real("balance_weight", 0.0, Range::nonnegative());
+    } else {
+      for (const char* k : {"balance_every", "balance_threshold", "balance_weight"})
+        if (t.has(k)) t.fail(k, "needs balance = \"cost\"");
+    }
     t.finish();
   }
 
@@ -787,7 +800,14 @@ std::string describe(const Case& c) {
            ? ""
            : (c.domain.remove_at_top ? " (top_exit = remove)" : " (top_exit = stop)"),
        c.domain.cells[0], c.domain.cells[1], c.domain.cells[2]);
-  line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides)", c.ranks[0], c.ranks[1], c.ranks[2]);
+  line("[parallel] ranks = [{}, {}, {}] (0 = PETSc decides){}", c.ranks[0], c.ranks[1], c.ranks[2],
+       c.balance.enabled
+           ? fmt::format("; balance: every {} steps, rebalance above max/mean {} of cells + {} "
+                         "particles",
+                         c.balance.every, c.balance.threshold,
+                         c.balance.weight > 0 ? fmt::format("{} x", c.balance.weight)
+                                              : std::string("(measured weight) x"))
+           : std::string());
   if (c.ntypes() > 0)
     line(
         "[neighbor] skin = {} m; ghost cutoff d_max + skin + the longest force-model reach (set-up "

@@ -57,7 +57,15 @@ void Engine::make_layout() {
   // before any particle moved more than skin / 2).
   reach_ = models_.reach();
   ghost_cutoff_ = bin_ = dem::ghost_cutoff(c_, models_);
-  dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, ghost_cutoff_);
+  if (c_.ranges[0].empty()) {
+    dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, c_.ranks, ghost_cutoff_);
+  } else { // the load balancer's ranges (run::run_case): the rank grid is theirs
+    std::array<std::vector<PetscInt>, 3> r;
+    std::array<int, 3> ranks{};
+    for (int a = 0; a < 3; ++a)
+      r[a].assign(c_.ranges[a].begin(), c_.ranges[a].end()), ranks[a] = int(r[a].size());
+    dec_ = std::make_unique<grid::Decomposition>(comm_, c_.domain, ranks, ghost_cutoff_, &r);
+  }
   ex_ = std::make_unique<parallel::ParticleExchange>(*dec_, ghost_cutoff_);
 }
 

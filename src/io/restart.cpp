@@ -23,6 +23,8 @@ std::string case_fingerprint(const config::Case& c) {
   k.run.steps = 0;
   k.output = config::Output{};
   k.ranks = {0, 0, 0};
+  k.ranges = {};
+  k.balance = config::Balance{};
   // numerics a restart may switch: the memory order (round-off) and when the fluid forces are
   // sampled (a "fluid-step" restart from a "substep" file samples its kept force once)
   k.spatial_sort = true;

@@ -12,6 +12,7 @@
 #include "px/io/frames.hpp"
 #include "px/io/restart.hpp"
 #include "px/io/series.hpp"
+#include "px/run/balance.hpp"
 
 #include <filesystem>
 #include <fmt/format.h>
@@ -219,12 +220,40 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   long simple_total = 0, pressure_its_total = 0, fluid_steps = 0;
   bool stop = false;
   std::int64_t q = first;
+  // ---- the load balance ([parallel] balance) ----------------------------------------------------
+  // checked every balance.every steps (in a coupled run at the next fluid step, so the fields and
+  // particles are continued from a fluid step); the cell cost is measured over the loop so far
+  const config::Balance& bal = c_.balance;
+  bool balance_due = false;
+  double particle_steps_owned = 0; // sum over steps of the owned particles (this rank)
+  // the load of the particles and cells now: cell cost = (fluid seconds per cell-step) over
+  // (particle seconds per particle-step), both summed over the ranks since this run() began
+  auto balance = [&](std::int64_t steps_done) -> Load {
+    const auto& P = engine_->particles();
+    double cell_cost = 0; // a DEM run's cells cost nothing
+    if (coupled_ && bal.weight > 0) {
+      cell_cost = 1.0 / bal.weight;
+    } else if (coupled_) {
+      double cells = 1;
+      for (int a = 0; a < 3; ++a) cells *= double(dec.ranges()[a][std::size_t(dec.coord()[a])]);
+      const auto& ct = coupled_->timers();
+      double loc[4] = {particle_seconds, particle_steps_owned,
+                       ct.get(Phase::Voidage) + ct.get(Phase::Fluid), double(steps_done) * cells},
+             g[4];
+      MPI_Allreduce(loc, g, 4, MPI_DOUBLE, MPI_SUM, comm_);
+      cell_cost = g[0] > 0 && g[1] > 0 && g[3] > 0 ? (g[2] / g[3]) / (g[0] / g[1]) : 0.0;
+    }
+    return assess_load(dec, std::span<const Vec3>(P.x.data(), P.n_owned), cell_cost,
+                       engine_->ghost_cutoff(), fluid_ ? 2 : 1);
+  };
+
   while (q < n && !stop) {
     ++q;
     if (engine_) {
       const double a = MPI_Wtime();
       engine_->step();
       particle_seconds += MPI_Wtime() - a;
+      particle_steps_owned += double(engine_->particles().n_owned);
     }
     const bool fluid_now = fluid_ && q % fluid_every == 0;
     fluid::StepReport rep;
@@ -285,6 +314,19 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
     const auto due = clock.poll(q);
     if (due.write) checkpoint();
     if (due.stop) out.stop_signal = due.signal, stop = true;
+    if (bal.enabled && q % bal.every == 0) balance_due = true;
+    if (balance_due && !stop && q < n && (kind_ != Kind::Coupled || fluid_now)) {
+      balance_due = false;
+      const Load L = balance(q - first); // collective
+      const bool go = L.imbalance > bal.threshold && L.predicted < L.imbalance - 0.02;
+      log.infof("step {}: {}{}", q, L.describe(), go ? ": rebalancing" : "");
+      if (go) {
+        if (last_checkpoint != q) checkpoint();
+        out.rebalance = L.ranges;
+        out.checkpoint = io::checkpoint_path(o.directory + "/checkpoints", q);
+        stop = true;
+      }
+    }
     output_seconds += MPI_Wtime() - o0;
     const std::int64_t k = q - first;
     if (k % every == 0 || q == n || stop) {
@@ -307,6 +349,7 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   out.steps = q - first;
   out.loop_seconds = MPI_Wtime() - t0 - output_seconds;
   flush();
+  if (!out.rebalance[0].empty()) return out; // run_case continues on the new ranges
   if (out.stop_signal) {
     log.warnf("stopped on signal {} after step {}: continue with --restart {}", out.stop_signal, q,
               io::checkpoint_path(o.directory + "/checkpoints", q));
@@ -369,6 +412,30 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   add(last_checkpoint > first, "checkpoints/");
   log.infof("output written to {}/ ({})", dir, files);
   return out;
+}
+
+} // namespace px::run
+
+namespace px::run {
+
+Outcome run_case(MPI_Comm comm, const config::Case& c, const std::string& restart, bool quiet) {
+  config::Case seg = c; // the segments' case: the Drivers keep a reference to it
+  std::string from = restart;
+  Outcome total;
+  for (;;) {
+    Outcome o;
+    {
+      Driver d(comm, seg, quiet);
+      d.start(from);
+      o = d.run();
+    }
+    total.steps += o.steps, total.loop_seconds += o.loop_seconds;
+    total.stop_signal = o.stop_signal;
+    if (o.rebalance[0].empty()) return total;
+    ++total.rebalances;
+    seg.ranges = o.rebalance;
+    from = o.checkpoint;
+  }
 }
 
 } // namespace px::run

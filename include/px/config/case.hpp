@@ -188,6 +188,17 @@ struct Output {
   Bubbles bubbles;                   ///< [output.bubbles] (fluid runs only)
 };
 
+/// [parallel] load balance (docs/case-reference.md, "[parallel]"; src/run/balance.cpp): every
+/// `every` steps the modelled cost of each rank, cells + weight x particles, is compared; above
+/// `threshold` (max / mean) the ownership ranges are recomputed along the split axes and the run
+/// continues on them from a checkpoint.
+struct Balance {
+  bool enabled = false;
+  std::int64_t every = 0;  ///< steps between checks
+  double threshold = 1.15; ///< max / mean of the modelled cost that triggers a rebalance
+  double weight = 0;       ///< cells a particle costs (0: measured from the run's timers)
+};
+
 struct Watchdog {
   double max_overlap = 0.1; ///< largest overlap / smaller diameter before stopping [-]
 };
@@ -198,7 +209,11 @@ struct Case {
   Run run;
   Domain domain;
   std::array<int, 3> ranks{0, 0, 1}; ///< rank grid, 0 = let PETSc decide
-  double skin = 0;                   ///< neighbour-list skin [m]
+  Balance balance;                   ///< [parallel] balance keys
+  /// Cells per rank along x, y, z (the load balancer's ownership ranges; empty: even blocks).
+  /// Not a case key: set by run::run_case between the segments of a balanced run.
+  std::array<std::vector<std::int64_t>, 3> ranges;
+  double skin = 0; ///< neighbour-list skin [m]
   /// neighbor.sort: owned particles in a Morton order of their search bins (the canonical pair
   /// order follows it) instead of id order
   bool spatial_sort = true;

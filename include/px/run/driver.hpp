@@ -12,11 +12,13 @@
 /// observer.
 #include "px/config/case.hpp"
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
 #include <mpi.h>
 #include <string>
+#include <vector>
 
 namespace px::dem {
 class Engine;
@@ -37,6 +39,11 @@ struct Outcome {
   int stop_signal = 0;     ///< the signal that stopped the run (a checkpoint was written), or 0
   double loop_seconds = 0; ///< loop time (above)
   std::int64_t steps = 0;  ///< steps taken by this run()
+  /// [parallel] balance: the run stopped for a rebalance after writing `checkpoint`; it goes on
+  /// from there on these ranges (cells per rank along x, y, z; empty: no rebalance)
+  std::array<std::vector<std::int64_t>, 3> rebalance;
+  std::string checkpoint;
+  int rebalances = 0; ///< run_case: rebalances made
 };
 
 /// What the observer sees after each step.
@@ -86,5 +93,12 @@ private:
   dem::Engine* engine_ = nullptr;
   fluid::Solver* fluid_ = nullptr;
 };
+
+/// Run case c from `restart` (a path, "latest", or "" for the start) to its end with one Driver,
+/// or with [parallel] balance one per segment: a segment that stops for a rebalance is followed
+/// by one on the new ranges, continued from its checkpoint (a portable restart: the results stay
+/// the same to round-off). Returns the totals (steps, loop time) and the last stop signal.
+Outcome run_case(MPI_Comm comm, const config::Case& c, const std::string& restart = "",
+                 bool quiet = false);
 
 } // namespace px::run
