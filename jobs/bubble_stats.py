@@ -9,6 +9,13 @@ D'Agostino-Pearson K^2 normality test of the diameters (P = exp(-K^2 / 2), K^2 c
 with 2 degrees of freedom; the thesis does not name its test).
 
     jobs/bubble_stats.py OUT [--view 2d|3d] [--skip 1.0] [--bin 0.5] [--plot hist.png] [--json F]
+                         [--case CASE.toml [--umf U_MF]]
+
+With --case, also the correlations at the bubbles' mean height h above the plate:
+  Darton, La Nauze, Davidson & Harrison (1977): d_b = 0.54 (U - U_mf)^0.4 (h + 4 sqrt(A0))^0.8
+      / g^0.2 (SI; A0 the plate area per hole),
+  Davidson & Harrison (1963): u_b = U - U_mf + 0.711 sqrt(g d_b), for the measured mean d_b,
+with U_mf from --umf or Wen & Yu (1966), Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7.
 """
 import argparse
 import csv
@@ -84,7 +91,43 @@ def normality_p(x):
     return math.exp(-0.5 * (z1 * z1 + z2 * z2))
 
 
-def analyse(out, view="2d", skip=0.0, bin_cm=0.5):
+def wen_yu_umf(d, rho_p, rho_f, mu, g=9.81):
+    """Minimum fluidization velocity by Wen & Yu (1966) [m/s]."""
+    ar = rho_f * (rho_p - rho_f) * g * d ** 3 / mu ** 2
+    return (math.sqrt(33.7 ** 2 + 0.0408 * ar) - 33.7) * mu / (rho_f * d)
+
+
+def darton_diameter(u, umf, h, a0, g=9.81):
+    """Bubble diameter at height h above the plate, Darton et al. (1977) [m]."""
+    return 0.54 * max(u - umf, 0.0) ** 0.4 * (h + 4 * math.sqrt(a0)) ** 0.8 / g ** 0.2
+
+
+def davidson_rise(u, umf, db, g=9.81):
+    """Bubble rise velocity in a bed, Davidson & Harrison (1963) [m/s]."""
+    return u - umf + 0.711 * math.sqrt(g * db)
+
+
+def case_inputs(path):
+    """U, the plate area per hole, and the particle/fluid data of a case file."""
+    import tomllib
+    with open(path, "rb") as f:
+        c = tomllib.load(f)
+    inlet = c["fluid"]["inlet"]
+    size = c["domain"]["size"]
+    area = size[0] * size[1]
+    holes = inlet.get("holes")
+    if holes:
+        a0 = area / (holes[0] * holes[1])
+    elif "open_area" in inlet:
+        a0 = math.pi / 4 * inlet["hole_diameter"] ** 2 / inlet["open_area"]
+    else:
+        a0 = area  # a porous plate: Darton's 4 sqrt(A0) term is then only a length scale
+    p = c["particles"][0]
+    return {"u": inlet["velocity"], "a0": a0, "d": p["diameter"], "rho_p": p["density"],
+            "rho_f": c["fluid"]["density"], "mu": c["fluid"]["viscosity"]}
+
+
+def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None):
     d, rise = read_bubbles(out, view, skip)
     if len(d) < 3:
         raise SystemExit(f"bubble_stats: {len(d)} bubbles in view {view} after {skip} s: too few")
@@ -97,7 +140,23 @@ def analyse(out, view="2d", skip=0.0, bin_cm=0.5):
            "std_cm": float(dcm.std()), "fit_a": a, "fit_mu_cm": mu, "fit_sigma_cm": sigma,
            "fit_r2": r2, "normality_p": normality_p(dcm),
            "mean_rise_m_s": float(rise.mean()) if len(rise) else math.nan}
+    if case:
+        ci = case_inputs(case)
+        u_mf = umf if umf else wen_yu_umf(ci["d"], ci["rho_p"], ci["rho_f"], ci["mu"])
+        h = mean_height(out, view, skip)
+        res.update({"u_m_s": ci["u"], "umf_m_s": u_mf, "mean_height_m": h,
+                    "darton_d_cm": 100 * darton_diameter(ci["u"], u_mf, h, ci["a0"]),
+                    "davidson_rise_m_s": davidson_rise(ci["u"], u_mf, float(d.mean()))})
     return res, (centres, counts, edges)
+
+
+def mean_height(out, view, skip):
+    z = []
+    with open(os.path.join(out, "bubbles.csv"), newline="") as f:
+        for row in csv.DictReader(f):
+            if row["view"] == view and float(row["time"]) >= skip:
+                z.append(float(row["z"]))
+    return float(np.mean(z))
 
 
 def main():
@@ -108,8 +167,11 @@ def main():
     ap.add_argument("--bin", type=float, default=0.5, help="histogram bin width [cm]")
     ap.add_argument("--json", help="write the results to this file")
     ap.add_argument("--plot", help="write the histogram and its fit to this PNG")
+    ap.add_argument("--case", help="the case file: adds the Darton and Davidson-Harrison values")
+    ap.add_argument("--umf", type=float, help="minimum fluidization velocity [m/s] (default: "
+                    "Wen & Yu from the case's particles)")
     a = ap.parse_args()
-    res, (centres, counts, edges) = analyse(a.out, a.view, a.skip, a.bin)
+    res, (centres, counts, edges) = analyse(a.out, a.view, a.skip, a.bin, a.case, a.umf)
     for k, v in res.items():
         print(f"{k} = {v}")
     if a.json:

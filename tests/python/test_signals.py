@@ -91,5 +91,17 @@ class BubbleStats(unittest.TestCase):
         self.assertAlmostEqual(res["mean_rise_m_s"], 0.5)
 
 
+class Correlations(unittest.TestCase):
+    def test_hand_values(self):
+        # Wen & Yu for 720 um glass in air: Ar = 36599, Re_mf = sqrt(1135.69 + 1493.25) - 33.7
+        # = 17.573, U_mf = 17.573 * 1.8e-5 / (1.2 * 7.2e-4) = 0.3661 m/s (by hand)
+        self.assertAlmostEqual(bs.wen_yu_umf(7.2e-4, 2700, 1.2, 1.8e-5), 0.3661, delta=2e-4)
+        # Darton at U - U_mf = 0.1 m/s, h = 0.1 m, A0 = 1e-4 m^2: 0.54 * 0.1^0.4 * 0.14^0.8 /
+        # 9.81^0.2 = 0.54 * 0.39811 * 0.20744 / 1.57882 = 0.028246 m
+        self.assertAlmostEqual(bs.darton_diameter(0.5, 0.4, 0.1, 1e-4), 0.028246, delta=2e-6)
+        # Davidson-Harrison: 0.1 + 0.711 sqrt(9.81 * 0.03) = 0.1 + 0.711 * 0.54249 = 0.48571 m/s
+        self.assertAlmostEqual(bs.davidson_rise(0.5, 0.4, 0.03), 0.48571, delta=1e-5)
+
+
 if __name__ == "__main__":
     unittest.main()
