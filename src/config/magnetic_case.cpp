@@ -87,12 +87,14 @@ void read_magnetic(Table& top, Case& c) {
     }
     case FieldSourceKind::Coil:
       f.centre = s.vec3("centre", std::nullopt);
+      f.axis = int(s.choice("axis", "z", {"x", "y", "z"})[0] - 'x');
       f.rectangle = s.choice("shape", "circle", {"circle", "rectangle"}) == "rectangle";
       if (f.rectangle) {
         const auto sides = s.reals("sides", std::nullopt, Range::positive());
         if (sides.size() != 2)
           s.fail("sides", fmt::format("has {} entries: a rectangular coil needs its two side "
-                                      "lengths [along x, along y]",
+                                      "lengths [along x, along y] (axis z; [y, z] for axis x, "
+                                      "[z, x] for axis y)",
                                       sides.size()));
         f.side_x = sides[0], f.side_y = sides[1];
       } else {
@@ -185,12 +187,12 @@ std::string describe_magnetic(const Case& c) {
       break;
     case FieldSourceKind::Coil:
       what = s.rectangle
-                 ? fmt::format("rectangular coil, axis z, centre {} m, sides {} x {} m, {} turns x "
-                               "{} A",
-                               vec(s.centre), s.side_x, s.side_y, s.turns, s.current)
-                 : fmt::format("circular coil, axis z, centre {} m, radius {} m, {} turns x {} A "
+                 ? fmt::format("rectangular coil, axis {}, centre {} m, sides {} x {} m, {} turns "
+                               "x {} A",
+                               "xyz"[s.axis], vec(s.centre), s.side_x, s.side_y, s.turns, s.current)
+                 : fmt::format("circular coil, axis {}, centre {} m, radius {} m, {} turns x {} A "
                                "(B at the centre {:.6g} T)",
-                               vec(s.centre), s.radius, s.turns, s.current,
+                               "xyz"[s.axis], vec(s.centre), s.radius, s.turns, s.current,
                                kMu0 * s.turns * s.current / (2 * s.radius));
       break;
     }

@@ -68,7 +68,13 @@ Vec3 rectangle_field(const Vec3& c, double sx, double sy, double nI, const Vec3&
 }
 
 Vec3 MagneticField::Coil::field(const Vec3& x) const {
-  return rectangle ? rectangle_field(centre, sx, sy, nI, x) : loop_field(centre, radius, nI, x);
+  // into the coil's frame (a cyclic permutation, so right-handed), the z-axis field, and back
+  const auto g = [&](int k) { return (axis + 1 + k) % 3; };
+  const Vec3 xl(x[g(0)], x[g(1)], x[g(2)]), cl(centre[g(0)], centre[g(1)], centre[g(2)]);
+  const Vec3 bl = rectangle ? rectangle_field(cl, sx, sy, nI, xl) : loop_field(cl, radius, nI, xl);
+  Vec3 b;
+  for (int k = 0; k < 3; ++k) b[g(k)] = bl[k];
+  return b;
 }
 
 MagneticField::MagneticField(const config::Magnetic& m, const Vec3& box) {
@@ -95,7 +101,8 @@ MagneticField::MagneticField(const config::Magnetic& m, const Vec3& box) {
       break;
     }
     case K::Coil:
-      coils_.push_back({s.centre, s.radius, s.turns * s.current, s.rectangle, s.side_x, s.side_y});
+      coils_.push_back(
+          {s.centre, s.radius, s.turns * s.current, s.rectangle, s.side_x, s.side_y, s.axis});
       break;
     }
   }

@@ -414,10 +414,6 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   return out;
 }
 
-} // namespace px::run
-
-namespace px::run {
-
 Outcome run_case(MPI_Comm comm, const config::Case& c, const std::string& restart, bool quiet) {
   config::Case seg = c; // the segments' case: the Drivers keep a reference to it
   std::string from = restart;

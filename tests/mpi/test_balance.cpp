@@ -131,3 +131,40 @@ TEST(Balance, RangesEqualizeTheParticles) {
   MPI_Allreduce(&mine, &most, 1, MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD);
   EXPECT_NEAR(double(most) * pxtest::world_size() / 1000.0, L.predicted, 1e-12);
 }
+
+// A coupled run (the liquid example, split along z: its bed fills the lower slab) rebalanced at
+// step 100 (and at 200 when the cell cost measured on the busy machine moves the ranges again)
+// against the same run on even slabs: the fluid fields are read onto the new blocks and the
+// particles sent to their owners, so after 300 steps (30 fluid steps) the states agree to the
+// pressure solve's tolerance (rtol 1e-8 of a differently partitioned system; measured 1.2e-15 m and
+// 4e-13 m/s): 1e-10 m, 1e-8 m/s.
+TEST(Balance, CoupledRunContinuesOnTheNewRanges) {
+  const std::string dir = pxtest::scratch_dir("balance-coupled");
+  auto make = [&](const std::string& sub, bool on) {
+    std::vector<std::string> s = {"run.end_time=0.0108", "parallel.ranks=[1,1,0]",
+                                  "output.frames_every=0", "output.checkpoint_at_end=false",
+                                  fmt::format("output.directory=\"{}/{}\"", dir, sub)};
+    if (on) s.push_back("parallel.balance=\"cost\""), s.push_back("parallel.balance_every=100");
+    return pxtest::load_file("cases/examples/liquid-bed.toml", s);
+  };
+  const auto on = make("on", true), off = make("off", false);
+  const auto r_on = px::run::run_case(MPI_COMM_WORLD, on, "", true);
+  px::run::run_case(MPI_COMM_WORLD, off, "", true);
+  EXPECT_EQ(r_on.steps, 300);
+  if (pxtest::world_size() > 1) {
+    EXPECT_GE(r_on.rebalances, 1);
+  }
+  if (pxtest::world_rank() != 0) return;
+  const auto a = final_state(dir + "/on/final_particles.csv");
+  const auto b = final_state(dir + "/off/final_particles.csv");
+  ASSERT_EQ(a.size(), b.size());
+  double dx = 0, dv = 0;
+  for (const auto& [id, s] : a) {
+    const auto& t = b.at(id);
+    for (int k = 2; k < 5; ++k) dx = std::max(dx, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
+    for (int k = 5; k < 8; ++k) dv = std::max(dv, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
+  }
+  std::printf("  coupled, %d rebalance(s): |dx| %.2e m, |dv| %.2e m/s\n", r_on.rebalances, dx, dv);
+  EXPECT_LT(dx, 1e-10);
+  EXPECT_LT(dv, 1e-8);
+}

@@ -446,6 +446,49 @@ TEST(MagneticKernel, LoopFieldAgainstBiotSavart) {
   EXPECT_EQ(on[0], 0.0);
 }
 
+// Coils with their axis along x and y: a circular loop in the y-z plane (counter-clockwise seen
+// from +x) against a direct Biot-Savart sum of 40000 straight pieces (tolerance 1e-6 of |B|, as
+// the z loop above) and against its on-axis limit along x; a rectangular coil along y has at its
+// centre the z coil's field, turned onto +y (the frames are cyclic permutations: exact to 1e-15).
+TEST(MagneticKernel, CoilsAlongXAndY) {
+  const double a = 0.03, nI = 200.0;
+  const Vec3 c(0.05, 0.02, 0.04);
+  px::config::Magnetic m;
+  m.sources = {coil(c, a, 100, 2.0)};
+  m.sources[0].axis = 0;
+  m.coil_cache_spacing = 0;
+  const px::dem::MagneticField fx(m);
+  auto biot_savart_x = [&](const Vec3& x) { // the loop c + a (0, cos t, sin t)
+    const int n = 40000;
+    Vec3 b = Vec3::Zero();
+    for (int k = 0; k < n; ++k) {
+      const double t0 = 2 * kPi * k / n, t1 = 2 * kPi * (k + 1) / n, tm = 0.5 * (t0 + t1);
+      const Vec3 dl = a * Vec3(0, std::cos(t1) - std::cos(t0), std::sin(t1) - std::sin(t0));
+      const Vec3 r = x - (c + a * Vec3(0, std::cos(tm), std::sin(tm)));
+      b += kMu0 * nI / (4 * kPi) * dl.cross(r) / std::pow(r.norm(), 3);
+    }
+    return b;
+  };
+  for (const Vec3& d :
+       {Vec3(0.01, 0.005, -0.012), Vec3(-0.02, 0.025, 0.01), Vec3(0.003, 0, 0.029)}) {
+    const Vec3 b = fx.field(c + d, 1), ref = biot_savart_x(c + d);
+    EXPECT_LT((b - ref).norm(), 1e-6 * ref.norm()) << d.transpose();
+  }
+  const Vec3 on = fx.field(c + Vec3(0.02, 0, 0), 1);
+  EXPECT_NEAR(on[0], kMu0 * nI * a * a / (2 * std::pow(a * a + 0.02 * 0.02, 1.5)), 1e-12);
+  EXPECT_LT(std::abs(on[1]) + std::abs(on[2]), 1e-15);
+  px::config::FieldSource r = coil(c, 0, 10, 3.0), rz;
+  r.rectangle = true, r.side_x = 0.04, r.side_y = 0.02, r.radius = 0, r.axis = 1;
+  rz = r, rz.axis = 2;
+  px::config::Magnetic my, mz;
+  my.sources = {r}, mz.sources = {rz};
+  const Vec3 by = px::dem::MagneticField(my).field(c, 1),
+             bz = px::dem::MagneticField(mz).field(c, 1);
+  EXPECT_GT(bz[2], 0.0);
+  EXPECT_NEAR(by[1], bz[2], 1e-15 * bz[2]);
+  EXPECT_LT(std::abs(by[0]) + std::abs(by[2]), 1e-15 * bz[2]);
+}
+
 // A Helmholtz pair (two coils R apart) has B = (4/5)^{3/2} mu0 N I / R at its centre and no
 // gradient there (tolerance: the central differences, 1e-6 of B / R). Everywhere the coils'
 // gradient is divergence- and curl-free (trace and antisymmetric part below 1e-6 of |J|). The

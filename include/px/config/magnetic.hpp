@@ -19,7 +19,7 @@ enum class FieldSourceKind {
   Gradient, ///< B_a = B0_a + G_a x_a, each component linear along its own axis
   Force,    ///< (B.grad)B = K given directly [T^2/m]; no field (moments need another source)
   Profile,  ///< tabulated axial field B_z(z) with its gradient (cubic Hermite between points)
-  Coil      ///< a circular or rectangular coil of N turns carrying I, axis along z (exact field)
+  Coil      ///< a circular or rectangular coil of N turns carrying I, axis along x, y or z
 };
 const char* name(FieldSourceKind k);
 
@@ -30,11 +30,15 @@ struct FieldSource {
   Vec3 force{0, 0, 0};    ///< force: K = (B.grad)B [T^2/m]
   /// profile: heights [m] (strictly increasing) and the axial field there [T]
   std::vector<double> z, bz;
-  std::string path;              ///< profile: the CSV it came from ("" when given inline)
-  Vec3 centre{0, 0, 0};          ///< coil: centre of the loop [m]
-  bool rectangle = false;        ///< coil: rectangular (sides) instead of circular (radius)
+  std::string path;       ///< profile: the CSV it came from ("" when given inline)
+  Vec3 centre{0, 0, 0};   ///< coil: centre of the loop [m]
+  bool rectangle = false; ///< coil: rectangular (sides) instead of circular (radius)
+  /// coil: its axis (0 x, 1 y, 2 z). The coil's own frame is the cyclic one whose third axis is
+  /// this one: (y, z, x) for x, (z, x, y) for y, (x, y, z) for z; `sides` and a positive
+  /// current (counter-clockwise seen from the axis' + end) are in that frame.
+  int axis = 2;
   double radius = 0;             ///< coil: loop radius [m]
-  double side_x = 0, side_y = 0; ///< rectangular coil: side lengths along x and y [m]
+  double side_x = 0, side_y = 0; ///< rectangular coil: sides along the frame's first two axes [m]
   /// coil: its smallest size (radius, or half the shorter side) [m]
   double coil_size() const { return rectangle ? 0.5 * std::min(side_x, side_y) : radius; }
   double turns = 1;   ///< coil: number of turns

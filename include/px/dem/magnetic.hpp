@@ -55,6 +55,7 @@ private:
     double radius, nI;
     bool rectangle = false;
     double sx = 0, sy = 0;
+    int axis = 2; ///< the coil's frame: global axis (axis + 1 + k) % 3 is its axis k
     Vec3 field(const Vec3& x) const;
     double size() const { return rectangle ? 0.5 * std::min(sx, sy) : radius; }
   };
