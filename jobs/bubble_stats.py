@@ -45,18 +45,33 @@ def gaussian_fit(x, y):
     mu = float(np.sum(w * x) / np.sum(w))
     sigma = float(math.sqrt(max(np.sum(w * (x - mu) ** 2) / np.sum(w), 1e-12)))
     p = np.array([float(np.max(y)), mu, sigma])
-    for _ in range(100):
+
+    def sse(q):
+        return float(np.sum((y - q[0] * np.exp(-0.5 * ((x - q[1]) / q[2]) ** 2)) ** 2))
+
+    for _ in range(200):  # Gauss-Newton with step halving: the residual never grows
         a, m, s = p
         z = (x - m) / s
         g = np.exp(-0.5 * z * z)
         r = y - a * g
         J = np.column_stack([g, a * g * z / s, a * g * z * z / s])
         step, *_ = np.linalg.lstsq(J, r, rcond=None)
-        p = p + step
-        p[2] = abs(p[2])
-        if np.max(np.abs(step) / np.maximum(np.abs(p), 1e-30)) < 1e-12:
+        lam, old = 1.0, sse(p)
+        while lam > 1e-9:
+            q = p + lam * step
+            q[2] = abs(q[2])
+            if q[2] > 0 and sse(q) <= old:
+                break
+            lam *= 0.5
+        if lam <= 1e-9:
+            break
+        p = q
+        if np.max(np.abs(lam * step) / np.maximum(np.abs(p), 1e-30)) < 1e-12:
             break
     a, m, s = p
+    span = x.max() - x.min() + (x[1] - x[0] if len(x) > 1 else 1.0)
+    if not (x.min() - span <= m <= x.max() + span and 0 < s <= 2 * span):
+        return math.nan, math.nan, math.nan, math.nan  # no Gaussian in these counts
     fit = a * np.exp(-0.5 * ((x - m) / s) ** 2)
     ss_res, ss_tot = np.sum((y - fit) ** 2), np.sum((y - np.mean(y)) ** 2)
     return float(a), float(m), float(s), float(1 - ss_res / ss_tot) if ss_tot > 0 else math.nan

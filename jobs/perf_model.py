@@ -14,6 +14,7 @@ Lx/px x Ly/py x Lz/pz from the most cubic rank grid the cell counts allow):
   c_g    cost per ghost particle-step [s]: the 2-rank log's communication phase per step over its
          ghost count (one layer of d_max + skin on each inner face, at the bed's solid fraction)
   G(P)   ghosts per rank: the inner faces of a block times that layer, at the bed's density
+         (with --bed-height the blocks tile the bed, as balanced ranges do)
   m(P)   messages per step: 2 per split axis (ghosts) + 2 (migration), each alpha [s]
   alpha  point-to-point latency, alpha_r per Allreduce stage (assumed, --alpha; 2 us default,
          an InfiniBand figure; the 2-core VM's shared-memory latency is lower)
@@ -44,8 +45,8 @@ def parse_log(path):
     m = re.search(r"communication\s+([\d.]+)\s+([\d.]+)", txt)
     out["comm_mean_s"] = float(m[1]) if m else 0.0
     m = re.search(r"on (\d+) ranks \(rank grid (\d+) x (\d+) x (\d+)\)", txt)
-    out["ranks"] = int(m[1]) if m else 1
-    out["grid"] = [int(m[2]), int(m[3]), int(m[4])] if m else [1, 1, 1]
+    out["ranks"] = int(m[1]) if m else None  # a restart's log does not print the rank grid
+    out["grid"] = [int(m[2]), int(m[3]), int(m[4])] if m else None
     m = re.search(r"fluid (\d+) x (\d+) x (\d+) cells", txt)
     out["cells"] = int(m[1]) * int(m[2]) * int(m[3])
     m = re.search(r"fluid dt [\d.e+-]+ s \(dtratio (\d+)\)", txt)
@@ -53,14 +54,15 @@ def parse_log(path):
     return out
 
 
-def calibrate(log1, log2, d, skin, solid, box):
+def calibrate(log1, log2, d, skin, solid, box, split, bed):
     a, b = parse_log(log1), parse_log(log2)
-    if a["ranks"] != 1 or b["ranks"] != 2:
+    if a["ranks"] not in (None, 1) or b["ranks"] not in (None, 2):
         raise SystemExit("perf_model: --calibrate takes a 1-rank log, then a 2-rank log")
     c_p = a["particle_s"] / (a["steps"] * a["n"])
     c_c = (a["voidage_s"] + a["fluid_s"]) / (a["fluid_steps"] * a["cells"])
     # 2 ranks, slabs along the split axis: one inner face per rank
-    ax = b["grid"].index(2)
+    ax = b["grid"].index(2) if b["grid"] else "xyz".index(split)
+    box = [box[0], box[1], min(box[2], bed) if bed else box[2]]  # ghosts only where the bed is
     face = box[0] * box[1] * box[2] / box[ax]
     vp = math.pi / 6 * d ** 3
     ghosts = face * (d + skin) * solid / vp
@@ -88,13 +90,17 @@ def rank_grid(p, cells):
     return best
 
 
-def predict(cal, case, ranks, simulated, alpha, imbalance):
+def predict(cal, case, ranks, simulated, alpha, imbalance, bed):
     import tomllib
     with open(case, "rb") as f:
         c = tomllib.load(f)
     n = c["placement"][0]["count"]
-    cells = c["domain"]["cells"]
-    box = c["domain"]["size"]
+    cells = list(c["domain"]["cells"])
+    box = list(c["domain"]["size"])
+    if bed:  # balanced ranges: every block within the bed (the freeboard's cells go to the top
+        # blocks and cost little), so the blocks tile the bed region
+        cells[2] = max(2, round(cells[2] * bed / box[2]))
+        box[2] = bed
     r = c["coupling"].get("dtratio", 1)
     dt = c["run"]["dt"]
     steps = simulated / dt
@@ -130,6 +136,11 @@ def main():
     ap.add_argument("--diameter", type=float, default=7.2e-4)
     ap.add_argument("--skin", type=float, default=7.2e-5)
     ap.add_argument("--solid", type=float, default=0.55, help="bed solid fraction [-]")
+    ap.add_argument("--bed-height", type=float, default=0.0,
+                    help="height the particles fill [m]: with --calibrate the calibration bed's, "
+                    "else the predicted bed's (balanced ranges tile it); 0: the whole column")
+    ap.add_argument("--split", choices=["x", "y", "z"], default="x",
+                    help="the 2-rank run's split axis, when its log does not print it (a restart)")
     ap.add_argument("--json", help="write the calibration here")
     ap.add_argument("--model", help="a calibration JSON")
     ap.add_argument("--case")
@@ -141,7 +152,7 @@ def main():
     if a.calibrate:
         if not a.box:
             raise SystemExit("perf_model: --calibrate needs --box (the calibration case's size)")
-        cal = calibrate(*a.calibrate, a.diameter, a.skin, a.solid, a.box)
+        cal = calibrate(*a.calibrate, a.diameter, a.skin, a.solid, a.box, a.split, a.bed_height)
         print(json.dumps(cal, indent=1))
         if a.json:
             json.dump(cal, open(a.json, "w"), indent=1)
@@ -149,7 +160,7 @@ def main():
     if not (a.model and a.case):
         raise SystemExit("perf_model: give --calibrate, or --model and --case")
     cal = json.load(open(a.model))
-    rows, steps = predict(cal, a.case, a.ranks, a.simulated, a.alpha, a.imbalance)
+    rows, steps = predict(cal, a.case, a.ranks, a.simulated, a.alpha, a.imbalance, a.bed_height)
     print(f"{a.case}: {steps:.3g} particle steps for {a.simulated} s simulated")
     print("ranks  grid          particles/rank  per step [ms] (particles, fluid, ghosts, "
           "latency)   wall [h]")

@@ -49,13 +49,15 @@ def read_csv(path):
     return rows[0], rows[1:]
 
 
-def close(a, b, scale):
+def close(a, b, scale, nan_ok=False):
     try:
         x, y = float(a), float(b)
     except ValueError:
         return a == b
     if math.isnan(x) or math.isnan(y):
-        return False
+        # a NaN is a failure, except in the bubble files, where "nan" means no bubble (or a new
+        # track without a rise velocity) and must then be "nan" at both rank counts
+        return nan_ok and math.isnan(x) and math.isnan(y)
     return abs(x - y) <= REL * max(abs(x), abs(y), scale)
 
 
@@ -86,7 +88,7 @@ def compare(d1, d2):
             floor = next((f for pat, f in FLOORS if re.search(pat, col)), 0.0)
             scale = max(1e-9 * max(vals, default=0.0), floor / REL)
             for q, (a, b) in enumerate(zip(r1, r2)):
-                if not close(a[k], b[k], scale):
+                if not close(a[k], b[k], scale, name.startswith("bubble")):
                     bad.append(f"{name}: row {q + 1} ({h1[0]} {a[0]}) column {col}: "
                                f"{a[k]} at 1 rank, {b[k]} at 2 ranks")
                     break
