@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 #include <fstream>
 #include <gtest/gtest.h>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -45,6 +46,19 @@ std::map<std::int64_t, std::vector<double>> final_state(const std::string& path)
     s[std::int64_t(v[0])] = v;
   }
   return s;
+}
+
+/// The largest |x_a - x_b| [m] and |v_a - v_b| [m/s] over the particles of two final states.
+std::pair<double, double>
+largest_differences(const std::map<std::int64_t, std::vector<double>>& a,
+                    const std::map<std::int64_t, std::vector<double>>& b) {
+  double dx = 0, dv = 0;
+  for (const auto& [id, s] : a) {
+    const auto& t = b.at(id);
+    for (int k = 2; k < 5; ++k) dx = std::max(dx, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
+    for (int k = 5; k < 8; ++k) dv = std::max(dv, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
+  }
+  return {dx, dv};
 }
 
 std::string settling_bed(const std::string& dir, bool balance) {
@@ -97,12 +111,7 @@ TEST(Balance, BalancedRunRebalancesOnceAndKeepsTheResult) {
   const auto b = final_state(dir + "/off/final_particles.csv");
   ASSERT_EQ(a.size(), 1000u);
   ASSERT_EQ(b.size(), 1000u);
-  double dx = 0, dv = 0;
-  for (const auto& [id, s] : a) {
-    const auto& t = b.at(id);
-    for (int k = 2; k < 5; ++k) dx = std::max(dx, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
-    for (int k = 5; k < 8; ++k) dv = std::max(dv, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
-  }
+  const auto [dx, dv] = largest_differences(a, b);
   std::printf("  balanced against unbalanced after 600 steps: |dx| %.2e m, |dv| %.2e m/s\n", dx,
               dv);
   EXPECT_LT(dx, 1e-12);
@@ -158,12 +167,7 @@ TEST(Balance, CoupledRunContinuesOnTheNewRanges) {
   const auto a = final_state(dir + "/on/final_particles.csv");
   const auto b = final_state(dir + "/off/final_particles.csv");
   ASSERT_EQ(a.size(), b.size());
-  double dx = 0, dv = 0;
-  for (const auto& [id, s] : a) {
-    const auto& t = b.at(id);
-    for (int k = 2; k < 5; ++k) dx = std::max(dx, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
-    for (int k = 5; k < 8; ++k) dv = std::max(dv, std::abs(s[std::size_t(k)] - t[std::size_t(k)]));
-  }
+  const auto [dx, dv] = largest_differences(a, b);
   std::printf("  coupled, %d rebalance(s): |dx| %.2e m, |dv| %.2e m/s\n", r_on.rebalances, dx, dv);
   EXPECT_LT(dx, 1e-10);
   EXPECT_LT(dv, 1e-8);
