@@ -15,7 +15,8 @@ With --case, also the correlations at the bubbles' mean height h above the plate
   Darton, La Nauze, Davidson & Harrison (1977): d_b = 0.54 (U - U_mf)^0.4 (h + 4 sqrt(A0))^0.8
       / g^0.2 (SI; A0 the plate area per hole),
   Davidson & Harrison (1963): u_b = U - U_mf + 0.711 sqrt(g d_b), for the measured mean d_b,
-with U_mf from --umf or Wen & Yu (1966), Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7.
+with U_mf from --umf, or that of the case's drag law at the packed voidage --eps-mf (0.42 by
+default; jobs/validate.py's minimum_fluidization); Wen & Yu's (1966) is printed for context.
 """
 import argparse
 import csv
@@ -23,19 +24,27 @@ import json
 import math
 import os
 
+import sys
+
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from validate import minimum_fluidization, wen_yu_umf  # noqa: E402  (the project's U_mf)
 
 
 def read_bubbles(out, view, skip):
-    d, rise = [], []
+    """The d_eq [m], heights z [m] and valid rise velocities [m/s] of the view's bubbles after
+    `skip` [s]."""
+    d, z, rise = [], [], []
     with open(os.path.join(out, "bubbles.csv"), newline="") as f:
         for row in csv.DictReader(f):
             if row["view"] != view or float(row["time"]) < skip:
                 continue
             d.append(float(row["d_eq"]))
+            z.append(float(row["z"]))
             if row["rise_velocity"] != "nan":
                 rise.append(float(row["rise_velocity"]))
-    return np.array(d), np.array(rise)
+    return np.array(d), np.array(z), np.array(rise)
 
 
 def gaussian_fit(x, y):
@@ -106,12 +115,6 @@ def normality_p(x):
     return math.exp(-0.5 * (z1 * z1 + z2 * z2))
 
 
-def wen_yu_umf(d, rho_p, rho_f, mu, g=9.81):
-    """Minimum fluidization velocity by Wen & Yu (1966) [m/s]."""
-    ar = rho_f * (rho_p - rho_f) * g * d ** 3 / mu ** 2
-    return (math.sqrt(33.7 ** 2 + 0.0408 * ar) - 33.7) * mu / (rho_f * d)
-
-
 def darton_diameter(u, umf, h, a0, g=9.81):
     """Bubble diameter at height h above the plate, Darton et al. (1977) [m]."""
     return 0.54 * max(u - umf, 0.0) ** 0.4 * (h + 4 * math.sqrt(a0)) ** 0.8 / g ** 0.2
@@ -139,11 +142,12 @@ def case_inputs(path):
         a0 = area  # a porous plate: Darton's 4 sqrt(A0) term is then only a length scale
     p = c["particles"][0]
     return {"u": inlet["velocity"], "a0": a0, "d": p["diameter"], "rho_p": p["density"],
-            "rho_f": c["fluid"]["density"], "mu": c["fluid"]["viscosity"]}
+            "rho_f": c["fluid"]["density"], "mu": c["fluid"]["viscosity"],
+            "law": c.get("coupling", {}).get("drag", "di-felice")}
 
 
-def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None):
-    d, rise = read_bubbles(out, view, skip)
+def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None, eps_mf=0.42):
+    d, z, rise = read_bubbles(out, view, skip)
     if len(d) < 3:
         raise SystemExit(f"bubble_stats: {len(d)} bubbles in view {view} after {skip} s: too few")
     dcm = 100 * d
@@ -157,21 +161,15 @@ def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None):
            "mean_rise_m_s": float(rise.mean()) if len(rise) else math.nan}
     if case:
         ci = case_inputs(case)
-        u_mf = umf if umf else wen_yu_umf(ci["d"], ci["rho_p"], ci["rho_f"], ci["mu"])
-        h = mean_height(out, view, skip)
-        res.update({"u_m_s": ci["u"], "umf_m_s": u_mf, "mean_height_m": h,
+        props = (ci["d"], ci["rho_p"], ci["rho_f"], ci["mu"])
+        u_mf = umf if umf else minimum_fluidization(ci["law"], eps_mf, *props)
+        h = float(z.mean())
+        res.update({"u_m_s": ci["u"], "umf_m_s": u_mf, "umf_wen_yu_m_s": wen_yu_umf(*props),
+                    "mean_height_m": h,
                     "darton_d_cm": 100 * darton_diameter(ci["u"], u_mf, h, ci["a0"]),
                     "davidson_rise_m_s": davidson_rise(ci["u"], u_mf, float(d.mean()))})
     return res, (centres, counts, edges)
 
-
-def mean_height(out, view, skip):
-    z = []
-    with open(os.path.join(out, "bubbles.csv"), newline="") as f:
-        for row in csv.DictReader(f):
-            if row["view"] == view and float(row["time"]) >= skip:
-                z.append(float(row["z"]))
-    return float(np.mean(z))
 
 
 def main():
@@ -184,9 +182,11 @@ def main():
     ap.add_argument("--plot", help="write the histogram and its fit to this PNG")
     ap.add_argument("--case", help="the case file: adds the Darton and Davidson-Harrison values")
     ap.add_argument("--umf", type=float, help="minimum fluidization velocity [m/s] (default: "
-                    "Wen & Yu from the case's particles)")
+                    "the case's drag law at --eps-mf)")
+    ap.add_argument("--eps-mf", type=float, default=0.42, help="packed voidage for the law's U_mf")
     a = ap.parse_args()
-    res, (centres, counts, edges) = analyse(a.out, a.view, a.skip, a.bin, a.case, a.umf)
+    res, (centres, counts, edges) = analyse(a.out, a.view, a.skip, a.bin, a.case, a.umf,
+                                            a.eps_mf)
     for k, v in res.items():
         print(f"{k} = {v}")
     if a.json:

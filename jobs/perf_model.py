@@ -25,23 +25,18 @@ does not: its coarse levels go serial; this is the model's weakest term, printed
 import argparse
 import json
 import math
+import os
 import re
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_coupled import parse_run_log  # noqa: E402  (the coupled summary of a run log)
 
 
 def parse_log(path):
     """Steps, particles, particle/voidage/fluid seconds, communication phase and ranks."""
     txt = open(path).read()
-    out = {}
-    m = re.search(r"done: (\d+) particle steps and (\d+) fluid steps of (\d+) particles in ([\d.]+) s",
-                  txt)
-    if not m:
-        raise SystemExit(f"perf_model: {path} has no 'done: ... particle steps' line")
-    out["steps"], out["fluid_steps"], out["n"], out["loop"] = (int(m[1]), int(m[2]), int(m[3]),
-                                                               float(m[4]))
-    m = re.search(r"particles \(DEM \+ fluid forces\) ([\d.]+) s, voidage and exchange ([\d.]+) s, "
-                  r"fluid ([\d.]+) s", txt)
-    out["particle_s"], out["voidage_s"], out["fluid_s"] = float(m[1]), float(m[2]), float(m[3])
+    out = parse_run_log(txt)
     m = re.search(r"communication\s+([\d.]+)\s+([\d.]+)", txt)
     out["comm_mean_s"] = float(m[1]) if m else 0.0
     m = re.search(r"on (\d+) ranks \(rank grid (\d+) x (\d+) x (\d+)\)", txt)

@@ -253,7 +253,7 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
       const double a = MPI_Wtime();
       engine_->step();
       particle_seconds += MPI_Wtime() - a;
-      particle_steps_owned += double(engine_->particles().n_owned);
+      if (bal.enabled) particle_steps_owned += double(engine_->particles().n_owned);
     }
     const bool fluid_now = fluid_ && q % fluid_every == 0;
     fluid::StepReport rep;
