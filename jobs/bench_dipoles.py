@@ -2,10 +2,12 @@
 """Cost of the induced-dipole force (issue 18) against the contacts, on dem-bed 100k
 (cases/bench/dem-bed-100k.toml, 1 mm glass spheres given a susceptibility) in a uniform
 vertical field: the "magnetic forces" phase against the "contacts" phase of the same run, at
-each cutoff, and the run without [magnetic] (no model, no field) for the loop time.
+each cutoff and hold (magnetic.update_every: 1 evaluates the dipoles every step, "auto" holds
+them within a fifth of the contact time, here 3 steps), and the run without [magnetic] (no
+model, no field) for the loop time. The phase time is per run, so the ratio is per step.
 
   bench_dipoles.py [--exe build/px-hpc] [--out bench-dipoles] [--steps 300] [--ranks 1]
-                   [--cutoffs 2 2.5 3] [--fraction 1.0] [--repeats 3]
+                   [--cutoffs 2 2.5 3] [--update-every 1 auto] [--fraction 1.0] [--repeats 3]
 
 --fraction f makes a fraction f of the bed susceptible (a second, non-magnetic type takes the
 rest, by id parity for f = 0.5; 1.0 and 0.5 only). The bed file is unpacked by
@@ -26,13 +28,15 @@ FIELD = """
 [magnetic]
 dipoles = true
 cutoff = {cutoff}
+update_every = {every}
 [[magnetic.source]]
 kind = "uniform"
 B = [0.0, 0.0, 0.05]
 """
 
 
-def variant_case(out, cutoff, fraction):
+def variant_case(out, variant, fraction):
+    cutoff, every = variant if variant else (None, None)
     text = open(CASE).read()
     text = text.replace('path = "beds/', 'path = "' + os.path.join(ROOT, "cases", "bench", "beds") + "/")
     if cutoff is not None:
@@ -40,11 +44,15 @@ def variant_case(out, cutoff, fraction):
             text = text.replace('diameter = 1.0e-3\n', 'diameter = 1.0e-3\nsusceptibility = 0.264\n', 1)
         else:
             raise SystemExit("--fraction other than 1.0 is not implemented in this driver")
-        text += FIELD.format(cutoff=cutoff)
-    path = os.path.join(out, f"case-{cutoff}.toml")
+        text += FIELD.format(cutoff=cutoff, every=every if every != "auto" else '"auto"')
+    path = os.path.join(out, f"case-{cutoff}-{every}.toml")
     with open(path, "w") as f:
         f.write(text)
     return path
+
+
+def variant_name(v):
+    return "none" if v is None else f"{v[0]:g}/{v[1]}"
 
 
 def phase(log, name):
@@ -60,17 +68,18 @@ def main():
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--ranks", type=int, default=1)
     ap.add_argument("--cutoffs", type=float, nargs="+", default=[2.0, 2.5, 3.0])
+    ap.add_argument("--update-every", nargs="+", default=["1", "auto"])
     ap.add_argument("--fraction", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    variants = [None] + a.cutoffs
+    variants = [None] + [(c, k) for c in a.cutoffs for k in a.update_every]
     cases = {v: variant_case(a.out, v, a.fraction) for v in variants}
     rows = {v: [] for v in variants}
     for rep in range(a.repeats):
         for v in variants:
             cmd = ([] if a.ranks == 1 else ["mpiexec", "-n", str(a.ranks)]) + [
-                a.exe, cases[v], "--output", os.path.join(a.out, f"run-{v}"),
+                a.exe, cases[v], "--output", os.path.join(a.out, "run-" + variant_name(v)),
                 "--set", f"run.steps={a.steps}", "--set", "output.checkpoint_at_end=false"]
             p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                env=ENV)
@@ -81,12 +90,12 @@ def main():
                             phase(p.stdout, "neighbour search")))
     print(f"dem-bed 100k, {a.steps} steps, {a.ranks} rank(s), median of {a.repeats} "
           f"(max over ranks of each phase)")
-    print(f"{'cutoff':>8} {'loop s':>8} {'contacts s':>11} {'dipoles s':>10} {'ratio':>7} "
+    print(f"{'cutoff/hold':>12} {'loop s':>8} {'contacts s':>11} {'dipoles s':>10} {'ratio':>7} "
           f"{'neighbour s':>12}")
     for v in variants:
         med = [statistics.median(r[k] for r in rows[v]) for k in range(4)]
         ratio = med[2] / med[1] if med[1] > 0 else 0.0
-        print(f"{'none' if v is None else v:>8} {med[0]:>8.2f} {med[1]:>11.2f} {med[2]:>10.2f} "
+        print(f"{variant_name(v):>12} {med[0]:>8.2f} {med[1]:>11.2f} {med[2]:>10.2f} "
               f"{ratio:>7.2f} {med[3]:>12.2f}")
 
 

@@ -612,6 +612,9 @@ Case build(toml::table& root, const std::string& file, const std::string& dir) {
                                                "contact), or a second-order integrator")
                                  : std::string("20-50")));
   }
+  if (c.magnetic.dipoles && c.magnetic.update_auto) // the steps within a fifth of t_c
+    c.magnetic.update_every = int(std::clamp(
+        std::floor(kDipoleHoldFraction * d.t_contact / c.run.dt), 1.0, double(kMaxAutoDipoleHold)));
   return c;
 }
 

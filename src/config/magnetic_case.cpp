@@ -135,6 +135,14 @@ void read_magnetic(Table& top, Case& c) {
   m.dipoles = t.boolean("dipoles", false);
   m.cutoff = t.real("cutoff", 3.0, Range{1.0, 20.0});
   m.mutual_iterations = int(t.integer("mutual_induction_iterations", 0, Range{0, 100}));
+  if (t.has("update_every") && t.is_string("update_every")) {
+    t.choice("update_every", "auto", {"auto"});
+  } else if (t.has("update_every")) {
+    m.update_every = int(t.integer("update_every", 1, Range{1, 1000}));
+    m.update_auto = false;
+    if (!m.dipoles)
+      t.fail("update_every", "holds the induced dipoles' forces, but dipoles = false: remove it");
+  }
   if (m.mutual_iterations > 0 && !m.dipoles)
     t.fail("mutual_induction_iterations", "needs dipoles = true (the neighbours' dipole fields)");
   if (m.dipoles && !m.has_field())
@@ -209,12 +217,19 @@ std::string describe_magnetic(const Case& c) {
              : "           coil field evaluated exactly at every particle (no cache)\n";
   o += fmt::format("           magnetophoretic force {}; induced point dipoles {}\n",
                    m.has_force() ? "on" : "none (no gradient)",
-                   m.dipoles ? fmt::format("on, cut off at {} (r_i + r_j){}", m.cutoff,
-                                           m.mutual_iterations > 0
-                                               ? fmt::format(", mutual induction ({} iterations)",
-                                                             m.mutual_iterations)
-                                               : std::string())
-                             : "off");
+                   m.dipoles
+                       ? fmt::format(
+                             "on, cut off at {} (r_i + r_j){}, {}", m.cutoff,
+                             m.mutual_iterations > 0
+                                 ? fmt::format(", mutual induction ({} iterations)",
+                                               m.mutual_iterations)
+                                 : std::string(),
+                             m.update_every == 1
+                                 ? std::string("evaluated every step")
+                                 : fmt::format("evaluated every {} steps and held in between{}",
+                                               m.update_every,
+                                               m.update_auto ? " (auto: within t_c / 5)" : ""))
+                       : "off");
   if (m.chain_drag.enabled) {
     const auto& cd = m.chain_drag;
     o += fmt::format("           chain drag reduction: drag x clamp(1 - {} S^{}, {}, 1), S = "

@@ -57,6 +57,10 @@ bool Table::is_array(const std::string& key) const {
   return t_ && t_->get(key) && t_->get(key)->is_array();
 }
 
+bool Table::is_string(const std::string& key) const {
+  return t_ && t_->get(key) && t_->get(key)->is_string();
+}
+
 std::size_t Table::array_size(const std::string& key) const {
   return is_array(key) ? t_->get(key)->as_array()->size() : 0;
 }

@@ -43,6 +43,8 @@ public:
   bool has(const std::string& key) const;
   /// The key is present and holds an array.
   bool is_array(const std::string& key) const;
+  /// The key is present and holds a string.
+  bool is_string(const std::string& key) const;
   /// Elements of the array at `key` (0: absent or not an array).
   std::size_t array_size(const std::string& key) const;
   const std::string& path() const { return path_; }

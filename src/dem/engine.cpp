@@ -422,6 +422,7 @@ void Engine::compute_forces(bool initial) {
   overlap_.max = 0;
   ForceContext ctx{p_,       lists_,  c_.run.dt, gravity_,      counters_,
                    overlap_, initial, sep_band_, field_factor_, ex_.get()};
+  ctx.step = initial ? step_ : step_ + 1;
   for (auto& m : models_) {
     ScopedPhase s(timers_, m->phase());
     m->compute(ctx);

@@ -238,7 +238,7 @@ void Magnetophoresis::compute(ForceContext& ctx) {
 DipoleForces::DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field)
     : field_(std::move(field)), chi_(c), cutoff_(c.magnetic.cutoff),
       reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()),
-      iterations_(c.magnetic.mutual_iterations) {}
+      iterations_(c.magnetic.mutual_iterations), every_(c.magnetic.update_every) {}
 
 double DipoleForces::pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r) {
   const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
@@ -252,6 +252,12 @@ Vec3 DipoleForces::dipole_field(const Vec3& m, const Vec3& r) {
 }
 
 void DipoleForces::declare_fields(ParticleStore& p) const {
+  if (every_ > 1)
+    p.add_field<Vec3>({.name = "mag_f",
+                       .unit = "N",
+                       .doc = "induced-dipole force of the last evaluation, held until the next "
+                              "(magnetic.update_every)",
+                       .model = "dipoles (held forces)"});
   if (iterations_ == 0) return;
   // recomputed from the positions in every evaluation: neither migrated nor checkpointed
   p.add_field<Vec3>(
@@ -312,6 +318,15 @@ void DipoleForces::moments(ForceContext& ctx, Vec3* m) {
 
 void DipoleForces::compute(ForceContext& ctx) {
   auto& P = ctx.p;
+  Vec3* held = nullptr;
+  if (every_ > 1) {
+    held = static_cast<std::vector<Vec3>*>(P.find("mag_f")->data)->data();
+    if (ctx.step % every_ != 0 && !ctx.initial) { // between evaluations: the held forces
+      for (std::size_t i = 0; i < P.n_owned; ++i) P.f[i] += held[i];
+      return;
+    }
+    std::fill(held, held + P.n_owned, Vec3::Zero());
+  }
   if (ctx.field_factor == 0) return;
   const std::size_t n = P.size();
   Vec3* mom = nullptr;
@@ -322,30 +337,98 @@ void DipoleForces::compute(ForceContext& ctx) {
     mom = m_.data();
   }
   moments(ctx, mom);
+  ++evaluations_;
+  evaluate(ctx, mom, held);
+}
+
+void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
+  auto& P = ctx.p;
+  const std::size_t n = P.size(), no = P.n_owned;
+  // one cache line per slot for the pair loop (its partners are read in list order)
+  slot_.resize(n); // grows with the ghosts of a rebuild only
+  for (std::size_t i = 0; i < n; ++i) {
+    Slot& s = slot_[i];
+    for (int a = 0; a < 3; ++a) s.x[a] = P.x[i][a], s.m[a] = mom[i][a];
+    s.radius = P.radius[i], s.on = on_[i] ? 1.0 : 0.0;
+  }
+  const Slot* S = slot_.data();
+  const double cut2 = cutoff_ * cutoff_, k = 3.0 * kMu0 / (4.0 * std::numbers::pi);
   const auto& pairs = ctx.lists.near;
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
   const std::size_t np = pairs.size();
   // Pairs are sorted by their first particle: its force sums in a register over its run
-  // (the same sums in the same order on every rank count, as the contacts).
+  // (the same sums in the same order on every rank count, as the contacts). Each run goes in
+  // blocks: gather the partners (padded to whole vectors with lanes that do not act), the pair
+  // forces of pair_force() in a loop without branches (it vectorizes; a lane out of range or
+  // without a moment gets 0), the overlapping pairs again at contact distance (few: the
+  // contacts), then the sums in list order. Every pair's force is computed the same way on any
+  // rank count (a vector lane, or the scalar overlap pass).
+  constexpr std::size_t kB = 32, kLanes = 4;
+  alignas(64) double rx[kB], ry[kB], rz[kB], mx[kB], my[kB], mz[kB], rc[kB], on[kB];
+  alignas(64) double fx[kB], fy[kB], fz[kB], ov[kB];
   for (std::size_t q = 0; q < np;) {
     const std::uint32_t i = I[q];
+    std::size_t q1 = q;
+    while (q1 < np && I[q1] == i) ++q1;
     if (!on_[i]) { // a particle without a moment: none of its pairs acts
-      while (q < np && I[q] == i) ++q;
+      q = q1;
       continue;
     }
-    const Vec3 mi = mom[i];
+    const Slot& si = S[i];
+    const double xi = si.x[0], yi = si.x[1], zi = si.x[2];
+    const double mix = si.m[0], miy = si.m[1], miz = si.m[2], ri = si.radius;
+    const Vec3 mi(mix, miy, miz);
     Vec3 fi = Vec3::Zero();
-    for (; q < np && I[q] == i; ++q) {
-      const std::uint32_t j = J[q];
-      Vec3 r;
-      if (!interacting(P, i, j, r)) continue;
-      const Vec3 fij = pair_force(mi, mom[j], r);
-      fi += fij;
-      P.f[j] -= fij;
+    for (; q < q1; q += kB) {
+      const std::size_t nb = std::min(kB, q1 - q), nv = (nb + kLanes - 1) / kLanes * kLanes;
+      for (std::size_t b = 0; b < nb; ++b) {
+        const Slot& sj = S[J[q + b]];
+        rx[b] = xi - sj.x[0], ry[b] = yi - sj.x[1], rz[b] = zi - sj.x[2];
+        mx[b] = sj.m[0], my[b] = sj.m[1], mz[b] = sj.m[2];
+        rc[b] = ri + sj.radius, on[b] = sj.on;
+      }
+      for (std::size_t b = nb; b < nv; ++b) // padding: a lane that does not act
+        rx[b] = 1, ry[b] = rz[b] = mx[b] = my[b] = mz[b] = 0, rc[b] = 1, on[b] = 0;
+#pragma GCC ivdep
+      for (std::size_t b = 0; b < nv; ++b) {
+        const double c = rc[b], d2 = rx[b] * rx[b] + ry[b] * ry[b] + rz[b] * rz[b];
+        const bool act = (on[b] != 0) & (d2 < cut2 * c * c) & (d2 != 0) & (d2 >= c * c);
+        ov[b] = (on[b] != 0) & (d2 < c * c) & (d2 != 0);
+        const double inv2 = 1.0 / d2, inv5 = inv2 * inv2 * std::sqrt(inv2); // every lane
+        const double a = mix * rx[b] + miy * ry[b] + miz * rz[b];
+        const double bb = mx[b] * rx[b] + my[b] * ry[b] + mz[b] * rz[b];
+        const double g = mix * mx[b] + miy * my[b] + miz * mz[b] - 5.0 * a * bb * inv2;
+        const double ki = act ? k * inv5 : 0.0;
+        fx[b] = act ? ki * (a * mx[b] + bb * mix + g * rx[b]) : 0.0;
+        fy[b] = act ? ki * (a * my[b] + bb * miy + g * ry[b]) : 0.0;
+        fz[b] = act ? ki * (a * mz[b] + bb * miz + g * rz[b]) : 0.0;
+      }
+      for (std::size_t b = 0; b < nb; ++b) // overlapping: as if touching
+        if (ov[b] != 0) {
+          const Vec3 r(rx[b], ry[b], rz[b]);
+          const Vec3 f = pair_force(mi, Vec3(mx[b], my[b], mz[b]), r * (rc[b] / r.norm()));
+          fx[b] = f[0], fy[b] = f[1], fz[b] = f[2];
+        }
+      for (std::size_t b = 0; b < nb; ++b) {
+        const Vec3 fij(fx[b], fy[b], fz[b]);
+        const std::uint32_t j = J[q + b];
+        fi += fij;
+        if (!held)
+          P.f[j] -= fij;
+        else if (j < no)
+          held[j] -= fij;
+      }
     }
-    P.f[i] += fi;
+    q = q1;
+    if (!held)
+      P.f[i] += fi;
+    else if (i < no)
+      held[i] += fi;
   }
+  // held: the sums reach f as on the steps in between (the same additions, bit for bit)
+  if (held)
+    for (std::size_t i = 0; i < no; ++i) P.f[i] += held[i];
 }
 
 } // namespace px::dem

@@ -35,14 +35,28 @@ std::vector<std::int64_t> split_layers(std::span<const double> w, int parts, int
 
 std::string Load::describe() const {
   return fmt::format("load: particles per rank {}..{} (mean {:.0f}), cells {}..{} (mean {:.0f}); "
-                     "cost = particles + {:.3g} x cells: max/mean {:.3f}, {:.3f} on balanced "
-                     "ranges",
+                     "cost = particles x (1 + {:.3g} x pairs / 2) + {:.3g} x cells: max/mean "
+                     "{:.3f}, {:.3f} on balanced ranges",
                      particles_min, particles_max, particles_mean, cells_min, cells_max, cells_mean,
-                     cell_cost, imbalance, predicted);
+                     pair_cost, cell_cost, imbalance, predicted);
 }
 
-Load assess_load(const grid::Decomposition& dec, std::span<const Vec3> x, double cell_cost,
+void pair_weights(std::span<const std::uint32_t> i, std::span<const std::uint32_t> j,
+                  std::size_t n_owned, double pair_cost, std::vector<double>& w) {
+  w.assign(n_owned, 1.0);
+  const double h = 0.5 * pair_cost;
+  for (std::size_t q = 0; q < i.size(); ++q) {
+    if (i[q] < n_owned) w[i[q]] += h;
+    if (j[q] < n_owned) w[j[q]] += h;
+  }
+}
+
+Load assess_load(const grid::Decomposition& dec, std::span<const Vec3> x,
+                 std::span<const double> weight, double cell_cost, double pair_cost,
                  double min_width, int min_cells) {
+  if (!weight.empty() && weight.size() != x.size())
+    throw std::invalid_argument("assess_load: one weight per particle, or none");
+  auto wt = [&](std::size_t i) { return weight.empty() ? 1.0 : weight[i]; };
   MPI_Comm comm = dec.comm();
   const int P = dec.size();
   const auto& procs = dec.procs();
@@ -57,13 +71,13 @@ Load assess_load(const grid::Decomposition& dec, std::span<const Vec3> x, double
   std::array<std::vector<double>, 3> marg;
   for (int a = 0; a < 3; ++a)
     if (procs[a] > 1) marg[a].assign(std::size_t(n[a]), 0.0);
-  for (const Vec3& p : x)
+  for (std::size_t i = 0; i < x.size(); ++i)
     for (int a = 0; a < 3; ++a)
-      if (procs[a] > 1) marg[a][std::size_t(cell_of(p, a))] += 1;
+      if (procs[a] > 1) marg[a][std::size_t(cell_of(x[i], a))] += wt(i);
   for (int a = 0; a < 3; ++a)
     if (procs[a] > 1) MPI_Allreduce(MPI_IN_PLACE, marg[a].data(), n[a], MPI_DOUBLE, MPI_SUM, comm);
   Load L;
-  L.cell_cost = cell_cost;
+  L.cell_cost = cell_cost, L.pair_cost = pair_cost;
   // the balanced ranges: each split axis on its marginal cost
   for (int a = 0; a < 3; ++a) {
     const auto& r = dec.ranges()[a];
@@ -82,8 +96,10 @@ Load assess_load(const grid::Decomposition& dec, std::span<const Vec3> x, double
   const std::int64_t own = std::int64_t(x.size());
   std::int64_t cells = 1;
   for (int a = 0; a < 3; ++a) cells *= dec.ranges()[a][std::size_t(dec.coord()[a])];
-  std::vector<std::int64_t> pc(std::size_t(2 * P), 0); // particles per rank now, then predicted
-  pc[std::size_t(dec.rank())] = own;
+  // per rank: particles now, their weight now, then the weight on the balanced ranges
+  std::vector<double> pc(std::size_t(3 * P), 0.0);
+  pc[std::size_t(dec.rank())] = double(own);
+  for (std::size_t i = 0; i < x.size(); ++i) pc[std::size_t(P + dec.rank())] += wt(i);
   std::array<std::vector<int>, 3> part_of;
   for (int a = 0; a < 3; ++a) {
     part_of[a].resize(std::size_t(n[a]));
@@ -94,32 +110,33 @@ Load assess_load(const grid::Decomposition& dec, std::span<const Vec3> x, double
       part_of[a][std::size_t(k)] = c;
     }
   }
-  for (const Vec3& p : x) {
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const Vec3& p = x[i];
     const int r = part_of[0][std::size_t(cell_of(p, 0))] +
                   procs[0] * (part_of[1][std::size_t(cell_of(p, 1))] +
                               procs[1] * part_of[2][std::size_t(cell_of(p, 2))]);
-    ++pc[std::size_t(P + r)];
+    pc[std::size_t(2 * P + r)] += wt(i);
   }
-  MPI_Allreduce(MPI_IN_PLACE, pc.data(), 2 * P, MPI_INT64_T, MPI_SUM, comm);
+  MPI_Allreduce(MPI_IN_PLACE, pc.data(), 3 * P, MPI_DOUBLE, MPI_SUM, comm);
   std::vector<std::int64_t> cc(std::size_t(P), 0);
   cc[std::size_t(dec.rank())] = cells;
   MPI_Allreduce(MPI_IN_PLACE, cc.data(), P, MPI_INT64_T, MPI_SUM, comm);
   double now_max = 0, now_sum = 0, new_max = 0, new_sum = 0;
   L.particles_min = L.cells_min = INT64_MAX;
   for (int r = 0; r < P; ++r) {
-    const std::int64_t p_now = pc[std::size_t(r)];
+    const auto p_now = std::int64_t(pc[std::size_t(r)]);
     L.particles_min = std::min(L.particles_min, p_now),
     L.particles_max = std::max(L.particles_max, p_now);
     L.cells_min = std::min(L.cells_min, cc[std::size_t(r)]),
     L.cells_max = std::max(L.cells_max, cc[std::size_t(r)]);
     L.particles_mean += double(p_now) / P, L.cells_mean += double(cc[std::size_t(r)]) / P;
-    const double c_now = double(p_now) + cell_cost * double(cc[std::size_t(r)]);
+    const double c_now = pc[std::size_t(P + r)] + cell_cost * double(cc[std::size_t(r)]);
     now_max = std::max(now_max, c_now), now_sum += c_now;
     const int ix = r % procs[0], iy = (r / procs[0]) % procs[1], iz = r / (procs[0] * procs[1]);
     const double cells_new = double(L.ranges[0][std::size_t(ix)]) *
                              double(L.ranges[1][std::size_t(iy)]) *
                              double(L.ranges[2][std::size_t(iz)]);
-    const double c_new = double(pc[std::size_t(P + r)]) + cell_cost * cells_new;
+    const double c_new = pc[std::size_t(2 * P + r)] + cell_cost * cells_new;
     new_max = std::max(new_max, c_new), new_sum += c_new;
   }
   L.imbalance = now_sum > 0 ? now_max * P / now_sum : 1.0;

@@ -226,25 +226,42 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
   const config::Balance& bal = c_.balance;
   bool balance_due = false;
   double particle_steps_owned = 0; // sum over steps of the owned particles (this rank)
-  // the load of the particles and cells now: cell cost = (fluid seconds per cell-step) over
-  // (particle seconds per particle-step), both summed over the ranks since this run() began
+  double pair_steps = 0;           // sum over steps of the contact-list pairs (this rank)
+  const double contacts0 = engine_ ? engine_->timers().get(Phase::Contacts) : 0.0;
+  std::vector<double> weights; // per owned particle at a check, scratch
+  // The load of the particles and cells now, in units of a particle step without its contacts
+  // (alpha = (particle seconds - contact seconds) per particle-step): pair cost = contact
+  // seconds per pair-step / alpha, cell cost = (fluid seconds per cell-step) / alpha, all summed
+  // over the ranks since this run() began (or 1 / balance_weight for the cells).
   auto balance = [&](std::int64_t steps_done) -> Load {
     const auto& P = engine_->particles();
-    double cell_cost = 0; // a DEM run's cells cost nothing
-    if (coupled_ && bal.weight > 0) {
-      cell_cost = 1.0 / bal.weight;
-    } else if (coupled_) {
-      double cells = 1;
-      for (int a = 0; a < 3; ++a) cells *= double(dec.ranges()[a][std::size_t(dec.coord()[a])]);
+    double cells = 1;
+    for (int a = 0; a < 3; ++a) cells *= double(dec.ranges()[a][std::size_t(dec.coord()[a])]);
+    double fluid_seconds = 0;
+    if (coupled_) {
       const auto& ct = coupled_->timers();
-      double loc[4] = {particle_seconds, particle_steps_owned,
-                       ct.get(Phase::Voidage) + ct.get(Phase::Fluid), double(steps_done) * cells},
-             g[4];
-      MPI_Allreduce(loc, g, 4, MPI_DOUBLE, MPI_SUM, comm_);
-      cell_cost = g[0] > 0 && g[1] > 0 && g[3] > 0 ? (g[2] / g[3]) / (g[0] / g[1]) : 0.0;
+      fluid_seconds = ct.get(Phase::Voidage) + ct.get(Phase::Fluid);
     }
-    return assess_load(dec, std::span<const Vec3>(P.x.data(), P.n_owned), cell_cost,
-                       engine_->ghost_cutoff(), fluid_ ? 2 : 1);
+    const double contact_seconds = engine_->timers().get(Phase::Contacts) - contacts0;
+    double loc[6] = {particle_seconds - contact_seconds,
+                     particle_steps_owned,
+                     fluid_seconds,
+                     double(steps_done) * cells,
+                     contact_seconds,
+                     pair_steps},
+           g[6];
+    MPI_Allreduce(loc, g, 6, MPI_DOUBLE, MPI_SUM, comm_);
+    const double alpha = g[0] > 0 && g[1] > 0 ? g[0] / g[1] : 0.0;
+    double cell_cost = 0; // a DEM run's cells cost nothing
+    if (coupled_ && bal.weight > 0)
+      cell_cost = 1.0 / bal.weight;
+    else if (coupled_)
+      cell_cost = alpha > 0 && g[3] > 0 ? (g[2] / g[3]) / alpha : 0.0;
+    const double pair_cost = alpha > 0 && g[5] > 0 ? (g[4] / g[5]) / alpha : 0.0;
+    const auto& pairs = engine_->lists().contacts;
+    pair_weights(pairs.i, pairs.j, P.n_owned, pair_cost, weights);
+    return assess_load(dec, std::span<const Vec3>(P.x.data(), P.n_owned), weights, cell_cost,
+                       pair_cost, engine_->ghost_cutoff(), fluid_ ? 2 : 1);
   };
 
   while (q < n && !stop) {
@@ -253,7 +270,10 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
       const double a = MPI_Wtime();
       engine_->step();
       particle_seconds += MPI_Wtime() - a;
-      if (bal.enabled) particle_steps_owned += double(engine_->particles().n_owned);
+      if (bal.enabled) {
+        particle_steps_owned += double(engine_->particles().n_owned);
+        pair_steps += double(engine_->lists().contacts.size());
+      }
     }
     const bool fluid_now = fluid_ && q % fluid_every == 0;
     fluid::StepReport rep;

@@ -129,7 +129,7 @@ TEST(Balance, RangesEqualizeTheParticles) {
   const auto& e = *d.engine();
   const auto L = px::run::assess_load(
       e.decomposition(), std::span<const px::Vec3>(e.particles().x.data(), e.particles().n_owned),
-      0.0, e.ghost_cutoff(), 1);
+      {}, 0.0, 0.0, e.ghost_cutoff(), 1);
   EXPECT_NEAR(L.imbalance, 2.0, 1e-12); // every particle on the lower rank
   EXPECT_LT(L.predicted, 1.1);
   c.ranges = L.ranges;
@@ -139,6 +139,88 @@ TEST(Balance, RangesEqualizeTheParticles) {
   std::int64_t most = 0;
   MPI_Allreduce(&mine, &most, 1, MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD);
   EXPECT_NEAR(double(most) * pxtest::world_size() / 1000.0, L.predicted, 1e-12);
+}
+
+// Each pair of the contact list weighs half to each owned member, whichever of the two is first
+// and whether the other is a ghost (slots >= n_owned): 1 + pair_cost pairs_i / 2.
+TEST(Balance, PairWeightsCountHalfAPairToEachOwnedMember) {
+  const std::vector<std::uint32_t> i{0, 0, 1, 2, 3}, j{1, 3, 3, 4, 4}; // slots 3, 4: ghosts
+  std::vector<double> w;
+  px::run::pair_weights(i, j, 3, 2.0, w);
+  EXPECT_EQ(w, (std::vector<double>{3.0, 3.0, 2.0}));
+  px::run::pair_weights({}, {}, 2, 2.0, w);
+  EXPECT_EQ(w, (std::vector<double>{1.0, 1.0}));
+}
+
+// A packed layer (800 spheres at spacing 1.05 d, 5 mm: every sphere in the contact list of its
+// neighbours) under a loose one (300 at 2.5 d from 11 mm up: no pairs) in a column split along z: weighted by its pairs, the
+// packed layer counts for more, so the cut moves down against the count-only split. A particle's
+// weight does not depend on the layout (a pair counts half to each member on whichever rank owns
+// it), so the per-rank weight sums measured on the new ranges, from their own lists, equal the
+// prediction to round-off (1e-12), as the particle counts in RangesEqualizeTheParticles.
+TEST(Balance, ContactWeightedRangesArePredictedExactly) {
+  if (pxtest::world_size() < 2) GTEST_SKIP() << "one rank: nothing to balance";
+  const std::string dir = pxtest::scratch_dir("balance-pairs");
+  auto c = pxtest::load(fmt::format(R"(
+[run]
+dt = 4e-6
+steps = 10
+[domain]
+size = [0.02, 0.01, 0.04]
+cells = [5, 2, 40] # layers of 1 mm: the packed layer is 5 of them
+[parallel]
+ranks = [1, 1, 0]
+[[particles]]
+name = "glass"
+density = 2500.0
+diameter = 1.0e-3
+[contact.particle]
+kn = 1000.0
+restitution = 0.9
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = 800
+region_lo = [0.0, 0.0, 0.0]
+region_hi = [0.02, 0.01, 0.01]
+spacing = 1.05
+[[placement]]
+method = "lattice"
+count = 300
+region_lo = [0.0, 0.0, 0.011]
+region_hi = [0.02, 0.01, 0.04]
+spacing = 2.5
+[output]
+directory = "{}"
+checkpoint_at_end = false
+)",
+                                    dir));
+  const double pair_cost = 3.0;
+  auto weights = [&](const px::dem::Engine& e) {
+    std::vector<double> w;
+    px::run::pair_weights(e.lists().contacts.i, e.lists().contacts.j, e.particles().n_owned,
+                          pair_cost, w);
+    return w;
+  };
+  px::run::Driver d(MPI_COMM_WORLD, c, true);
+  d.start();
+  const auto& e = *d.engine();
+  const std::span<const px::Vec3> x(e.particles().x.data(), e.particles().n_owned);
+  const auto w = weights(e);
+  const auto counted = px::run::assess_load(e.decomposition(), x, {}, 0.0, 0.0, e.ghost_cutoff(), 1);
+  const auto L = px::run::assess_load(e.decomposition(), x, w, 0.0, pair_cost, e.ghost_cutoff(), 1);
+  const auto layers = [](const px::run::Load& l) { return l.ranges[2][0]; };
+  PRINT0("lower rank's layers: %lld counted, %lld weighted (predicted max/mean %.4f)\n",
+         (long long)layers(counted), (long long)layers(L), L.predicted);
+  EXPECT_LT(layers(L), layers(counted));
+  c.ranges = L.ranges;
+  px::run::Driver d2(MPI_COMM_WORLD, c, true);
+  d2.start();
+  double mine = 0, most = 0, sum = 0;
+  for (double v : weights(*d2.engine())) mine += v;
+  MPI_Allreduce(&mine, &most, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  MPI_Allreduce(&mine, &sum, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  EXPECT_NEAR(most * pxtest::world_size() / sum, L.predicted, 1e-12);
 }
 
 // A coupled run (the liquid example, split along z: its bed fills the lower slab) rebalanced at

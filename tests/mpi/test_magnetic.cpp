@@ -138,7 +138,14 @@ TEST(MagneticKernel, ProfileOfALineIsTheGradientField) {
 // close to 1.1 d) is second order: error ~ (dt/T)^2 ~ 1e-6 of the distance closed; tolerance
 // 1e-4 of it. Only the near list and ghosts that reach 3 d carry this force (no contact until
 // 1.1 d).
-TEST(Magnetic, TwoDipolesPulledTogetherFollowTheirODE) {
+namespace {
+struct PairRun {
+  double worst;  ///< max |s - ODE| / (s0 - s_end)
+  double lag_vs; ///< (K - 1) dt / 2 max|s'| / (s0 - s_end): the held forces' lag bound
+  int every;     ///< the resolved update_every
+  std::int64_t evaluations;
+};
+PairRun dipole_pair_against_ode(const std::string& update_every) {
   const std::string dir = pxtest::scratch_dir("magnetic-pair");
   const double B = 0.05, chi = 1.0, chi_eff = chi / (1 + chi / 3);
   const double V = kPi / 6 * kD * kD * kD, mass = 2500.0 * V;
@@ -163,7 +170,7 @@ TEST(Magnetic, TwoDipolesPulledTogetherFollowTheirODE) {
     }
   }
   const double T = ts.back(), dt = T / 2000;
-  ASSERT_GT(ts.size(), 100000u) << "the reference needs a finer step than its duration";
+  EXPECT_GT(ts.size(), 100000u) << "the reference needs a finer step than its duration";
   auto reference = [&](double t) { // linear between the RK4 samples (1e-8 s apart)
     const std::size_t q = std::min(ts.size() - 2, std::size_t(t / 1e-8));
     const double w = (t - ts[q]) / (ts[q + 1] - ts[q]);
@@ -175,11 +182,12 @@ TEST(Magnetic, TwoDipolesPulledTogetherFollowTheirODE) {
                                     fmt::format(R"(
 [magnetic]
 dipoles = true
+update_every = {}
 [[magnetic.source]]
 kind = "uniform"
 B = [{}, 0.0, 0.0]
 )",
-                                                B),
+                                                update_every, B),
                                     chi, dir));
   px::dem::Engine e(MPI_COMM_WORLD, c, true);
   e.setup();
@@ -191,14 +199,42 @@ B = [{}, 0.0, 0.0]
         pxtest::state_of(e, 1, MPI_COMM_WORLD).x[0] - pxtest::state_of(e, 0, MPI_COMM_WORLD).x[0];
     worst = std::max(worst, std::abs(s - reference((n + 1) * dt)) / (s0 - s_end));
   }
-  PRINT0("two induced dipoles across %d rank(s): max |s - ODE| / (s0 - s_end) = %.3g over %d "
-         "steps\n",
-         world_size(), worst, n);
-  EXPECT_LT(worst, 1e-4);
+  const int K = c.magnetic.update_every;
+  // the largest closing speed, at s_end: s'^2 / 2 = A / 3 (1 / s_end^3 - 1 / s0^3)
+  const double vmax = std::sqrt(2 * A / 3 * (1 / std::pow(s_end, 3) - 1 / std::pow(s0, 3)));
+  PRINT0("two induced dipoles across %d rank(s), update_every = %d: max |s - ODE| / (s0 - s_end) "
+         "= %.3g over %d steps\n",
+         world_size(), K, worst, n);
   EXPECT_EQ(e.stats().contacts, 0.0);
   if (world_size() == 2) {
     EXPECT_EQ(e.particles().n_owned, 1u) << "rank " << world_rank();
   }
+  auto* model = e.models().find<DipoleForces>();
+  return {worst, 0.5 * (K - 1) * dt * vmax / (s0 - s_end), K,
+          model ? model->evaluations() : -1};
+}
+} // namespace
+
+TEST(Magnetic, TwoDipolesPulledTogetherFollowTheirODE) {
+  const PairRun r = dipole_pair_against_ode("1");
+  EXPECT_LT(r.worst, 1e-4);
+  EXPECT_EQ(r.evaluations, 1991); // set-up and every step
+}
+
+// The same pair with the forces held over K steps (magnetic.update_every = "auto": here the
+// steps within t_c / 5 of kn = 100, K = 5): a zero-order hold delays the force by (K - 1) dt / 2
+// on average, so the trajectory trails the ODE's by about that lag times the closing speed,
+// which peaks at s_end (the r^-4 force is steepest there). Tolerance: twice that lag bound (the
+// hold's error is first order in K dt); the measured error must also exceed the every-step one
+// (the hold is really on) and the model must have been evaluated only every K-th step.
+TEST(Magnetic, HeldDipoleForcesTrailTheODEByTheirLag) {
+  const PairRun r = dipole_pair_against_ode("\"auto\"");
+  ASSERT_GT(r.every, 1) << "this dt should let the auto rule hold the forces";
+  PRINT0("held over %d steps: error %.3g against the lag bound %.3g\n", r.every, r.worst,
+         r.lag_vs);
+  EXPECT_LT(r.worst, 2 * r.lag_vs);
+  EXPECT_GT(r.worst, 1e-4);
+  EXPECT_EQ(r.evaluations, 1 + 1990 / r.every);
 }
 
 // One sphere in B_z = B0 + G z (gradient source), from rest at z0 with no gravity: z'' = k
@@ -271,24 +307,32 @@ kind = "uniform"
 B = [0.0, 0.0, 0.1]
 )",
                                           0.5, dir));
-  const auto dip = load(magnetic_case(1e-6, R"(
+  auto dipoles = [](int every) {
+    return fmt::format(R"(
 [magnetic]
 dipoles = true
 cutoff = 2.5
+update_every = {}
 [[magnetic.source]]
 kind = "uniform"
 B = [0.0, 0.0, 0.1]
 )",
-                                      0.5, dir));
+                       every);
+  };
+  const auto dip = load(magnetic_case(1e-6, dipoles(1), 0.5, dir));
+  const auto held = load(magnetic_case(1e-6, dipoles(4), 0.5, dir));
   EXPECT_EQ(px::dem::build_force_models(plain).names(), "gravity, contacts, walls");
   EXPECT_EQ(px::dem::build_force_models(uniform).names(), "gravity, contacts, walls");
   const auto m = px::dem::build_force_models(dip);
   EXPECT_EQ(m.names(), "gravity, contacts, walls, dipoles");
   EXPECT_DOUBLE_EQ(m.reach(), 1.5 * kD);
   EXPECT_FALSE(px::dem::build_force_models(plain).needs_near());
-  px::dem::Engine a(MPI_COMM_WORLD, plain, true), b(MPI_COMM_WORLD, dip, true);
-  a.setup(), b.setup();
+  px::dem::Engine a(MPI_COMM_WORLD, plain, true), b(MPI_COMM_WORLD, dip, true),
+      h(MPI_COMM_WORLD, held, true);
+  a.setup(), b.setup(), h.setup();
   EXPECT_EQ(a.particles().bytes_per_particle(), b.particles().bytes_per_particle());
+  // held dipole forces: one vector per particle (mag_f), nothing else
+  EXPECT_EQ(h.particles().bytes_per_particle(), a.particles().bytes_per_particle() + 24);
 }
 
 // Bad [magnetic] input is refused before any step, naming the key.

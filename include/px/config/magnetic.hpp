@@ -12,6 +12,11 @@
 namespace px::config {
 
 inline constexpr double kMu0 = 1.25663706212e-6; ///< vacuum permeability [T m/A] (CODATA 2018)
+/// magnetic.update_every = "auto": the dipole forces are held for at most this fraction of the
+/// contact time (docs/verification.md, "Held dipole forces", measures the error it brings) ...
+inline constexpr double kDipoleHoldFraction = 0.2;
+/// ... and at most this many steps
+inline constexpr int kMaxAutoDipoleHold = 10;
 
 /// One external field source. Sources add: B = sum of their fields, (B.grad)B from the sum.
 enum class FieldSourceKind {
@@ -55,6 +60,12 @@ struct Magnetic {
   /// Mutual induction: each moment from the external field plus its neighbours' dipole fields
   /// (within the cutoff), this many fixed-point iterations per force evaluation (0: off)
   int mutual_iterations = 0;
+  /// The dipole forces are evaluated every this many steps and held in between (a multiple
+  /// time step: they vary with the particles' separations, far slower than the contacts that
+  /// set dt). `update_every = "auto"` (resolved with the case's dt and contact time t_c): the
+  /// steps within kDipoleHoldFraction t_c, at most kMaxAutoDipoleHold; 1: every step.
+  int update_every = 1;
+  bool update_auto = true; ///< update_every was "auto" (or absent)
   /// Coils: node spacing of the grid their field and its gradient are cached on [m] (0: the
   /// exact loop field at every particle and step; default: the smallest coil radius / 32)
   double coil_cache_spacing = 0;

@@ -87,6 +87,9 @@ struct ForceContext {
   /// The ghost exchange, for a model whose per-particle state changes within an evaluation
   /// (forward_field(p, name) refreshes one field of the ghosts; collective).
   parallel::ParticleExchange* exchange = nullptr;
+  /// The time level of this evaluation's forces (t = step dt): the step the engine is taking
+  /// plus one, or the current step at set-up (a model held over several steps keys on it).
+  std::int64_t step = 0;
 };
 
 class ForceModel {
@@ -131,6 +134,11 @@ public:
   template <class M> M* find() {
     for (auto& m : models_)
       if (auto* x = dynamic_cast<M*>(m.get())) return x;
+    return nullptr;
+  }
+  template <class M> const M* find() const {
+    for (const auto& m : models_)
+      if (const auto* x = dynamic_cast<const M*>(m.get())) return x;
     return nullptr;
   }
 

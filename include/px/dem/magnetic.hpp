@@ -116,6 +116,9 @@ private:
 /// cutoff (r_i + r_j), over the longer-range pair list (physics.md §5.4, with r clamped to
 /// r_i + r_j at overlap). Each particle's moment is V chi_eff B(x)/mu0 from the external field
 /// at its centre (a ghost's from its own position); no torque on isotropic spheres.
+/// With magnetic.update_every = K > 1 the forces are evaluated at the steps that are multiples
+/// of K and held in between (the owned particles' sums in the field mag_f, which migrates and
+/// is checkpointed, so a restart continues bit for bit).
 class DipoleForces final : public ForceModel {
 public:
   DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field);
@@ -125,7 +128,10 @@ public:
   double reach() const override { return reach_; }
   void compute(ForceContext& ctx) override;
   /// With mutual induction: the moments (mag_m), refreshed on the ghosts every iteration.
+  /// Held over K > 1 steps: the owned particles' dipole forces (mag_f).
   void declare_fields(ParticleStore& p) const override;
+  /// Evaluations (not held steps) since construction, on this rank.
+  std::int64_t evaluations() const { return evaluations_; }
   /// With mutual induction: the largest relative change of a moment in the last iteration of
   /// the last evaluation (over all ranks) [-].
   double last_change() const { return last_change_; }
@@ -162,8 +168,18 @@ private:
     if (d2 < rc * rc) r *= rc / std::sqrt(d2); // overlap: as if touching
     return true;
   }
+  /// What the pair loop reads of a slot, packed in one cache line: the position, the moment,
+  /// the radius and whether it is susceptible (1 or 0).
+  struct alignas(64) Slot {
+    double x[3], m[3], radius, on;
+  };
+  std::vector<Slot> slot_; ///< every slot (owned and ghost), filled per evaluation, scratch
   int iterations_;
+  int every_; ///< evaluate at the steps that are multiples of this, hold in between
+  std::int64_t evaluations_ = 0;
   double last_change_ = 0;
+  /// The pair sums into f (and, held, into the owned particles' mag_f).
+  void evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held);
   std::vector<Vec3> m_;           ///< moments of all slots (owned and ghost), scratch
   std::vector<char> on_;          ///< whether the slot's type is susceptible, scratch
   std::vector<double> coef_;      ///< V chi_eff / mu0 of each slot, scratch (mutual)
