@@ -267,6 +267,10 @@ set_tests_properties(validate_evaluators PROPERTIES TIMEOUT 60 LABELS "validatio
 add_test(NAME signal_evaluators
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_signals.py)
 set_tests_properties(signal_evaluators PROPERTIES TIMEOUT 60 LABELS "validation")
+# the Ch. 7 gravity-scene evaluator (jobs/gravity_scenes.py)
+add_test(NAME gravity_scene_evaluator
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_gravity_scenes.py)
+set_tests_properties(gravity_scene_evaluator PROPERTIES TIMEOUT 60 LABELS "validation")
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)
