@@ -215,21 +215,20 @@ std::string describe_magnetic(const Case& c) {
                            "trilinear between nodes\n",
                            m.coil_cache_spacing)
              : "           coil field evaluated exactly at every particle (no cache)\n";
-  o += fmt::format("           magnetophoretic force {}; induced point dipoles {}\n",
-                   m.has_force() ? "on" : "none (no gradient)",
-                   m.dipoles
-                       ? fmt::format(
-                             "on, cut off at {} (r_i + r_j){}, {}", m.cutoff,
-                             m.mutual_iterations > 0
-                                 ? fmt::format(", mutual induction ({} iterations)",
-                                               m.mutual_iterations)
-                                 : std::string(),
-                             m.update_every == 1
-                                 ? std::string("evaluated every step")
-                                 : fmt::format("evaluated every {} steps and held in between{}",
-                                               m.update_every,
-                                               m.update_auto ? " (auto: within t_c / 5)" : ""))
-                       : "off");
+  o += fmt::format(
+      "           magnetophoretic force {}; induced point dipoles {}\n",
+      m.has_force() ? "on" : "none (no gradient)",
+      m.dipoles
+          ? fmt::format("on, cut off at {} (r_i + r_j){}, {}", m.cutoff,
+                        m.mutual_iterations > 0
+                            ? fmt::format(", mutual induction ({} iterations)", m.mutual_iterations)
+                            : std::string(),
+                        m.update_every == 1
+                            ? std::string("evaluated every step")
+                            : fmt::format("evaluated every {} steps and held in between{}",
+                                          m.update_every,
+                                          m.update_auto ? " (auto: within t_c / 5)" : ""))
+          : "off");
   if (m.chain_drag.enabled) {
     const auto& cd = m.chain_drag;
     o += fmt::format("           chain drag reduction: drag x clamp(1 - {} S^{}, {}, 1), S = "

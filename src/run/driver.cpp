@@ -243,12 +243,8 @@ Outcome Driver::run(const std::function<bool(const StepEvent&)>& observer, std::
       fluid_seconds = ct.get(Phase::Voidage) + ct.get(Phase::Fluid);
     }
     const double contact_seconds = engine_->timers().get(Phase::Contacts) - contacts0;
-    double loc[6] = {particle_seconds - contact_seconds,
-                     particle_steps_owned,
-                     fluid_seconds,
-                     double(steps_done) * cells,
-                     contact_seconds,
-                     pair_steps},
+    double loc[6] = {particle_seconds - contact_seconds, particle_steps_owned, fluid_seconds,
+                     double(steps_done) * cells,         contact_seconds,      pair_steps},
            g[6];
     MPI_Allreduce(loc, g, 6, MPI_DOUBLE, MPI_SUM, comm_);
     const double alpha = g[0] > 0 && g[1] > 0 ? g[0] / g[1] : 0.0;

@@ -153,11 +153,12 @@ TEST(Balance, PairWeightsCountHalfAPairToEachOwnedMember) {
 }
 
 // A packed layer (800 spheres at spacing 1.05 d, 5 mm: every sphere in the contact list of its
-// neighbours) under a loose one (300 at 2.5 d from 11 mm up: no pairs) in a column split along z: weighted by its pairs, the
-// packed layer counts for more, so the cut moves down against the count-only split. A particle's
-// weight does not depend on the layout (a pair counts half to each member on whichever rank owns
-// it), so the per-rank weight sums measured on the new ranges, from their own lists, equal the
-// prediction to round-off (1e-12), as the particle counts in RangesEqualizeTheParticles.
+// neighbours) under a loose one (300 at 2.5 d from 11 mm up: no pairs) in a column split along z:
+// weighted by its pairs, the packed layer counts for more, so the cut moves down against the
+// count-only split. A particle's weight does not depend on the layout (a pair counts half to each
+// member on whichever rank owns it), so the per-rank weight sums measured on the new ranges, from
+// their own lists, equal the prediction to round-off (1e-12), as the particle counts in
+// RangesEqualizeTheParticles.
 TEST(Balance, ContactWeightedRangesArePredictedExactly) {
   if (pxtest::world_size() < 2) GTEST_SKIP() << "one rank: nothing to balance";
   const std::string dir = pxtest::scratch_dir("balance-pairs");
@@ -207,7 +208,8 @@ checkpoint_at_end = false
   const auto& e = *d.engine();
   const std::span<const px::Vec3> x(e.particles().x.data(), e.particles().n_owned);
   const auto w = weights(e);
-  const auto counted = px::run::assess_load(e.decomposition(), x, {}, 0.0, 0.0, e.ghost_cutoff(), 1);
+  const auto counted =
+      px::run::assess_load(e.decomposition(), x, {}, 0.0, 0.0, e.ghost_cutoff(), 1);
   const auto L = px::run::assess_load(e.decomposition(), x, w, 0.0, pair_cost, e.ghost_cutoff(), 1);
   const auto layers = [](const px::run::Load& l) { return l.ranges[2][0]; };
   PRINT0("lower rank's layers: %lld counted, %lld weighted (predicted max/mean %.4f)\n",

@@ -210,8 +210,7 @@ B = [{}, 0.0, 0.0]
     EXPECT_EQ(e.particles().n_owned, 1u) << "rank " << world_rank();
   }
   auto* model = e.models().find<DipoleForces>();
-  return {worst, 0.5 * (K - 1) * dt * vmax / (s0 - s_end), K,
-          model ? model->evaluations() : -1};
+  return {worst, 0.5 * (K - 1) * dt * vmax / (s0 - s_end), K, model ? model->evaluations() : -1};
 }
 } // namespace
 
@@ -230,8 +229,7 @@ TEST(Magnetic, TwoDipolesPulledTogetherFollowTheirODE) {
 TEST(Magnetic, HeldDipoleForcesTrailTheODEByTheirLag) {
   const PairRun r = dipole_pair_against_ode("\"auto\"");
   ASSERT_GT(r.every, 1) << "this dt should let the auto rule hold the forces";
-  PRINT0("held over %d steps: error %.3g against the lag bound %.3g\n", r.every, r.worst,
-         r.lag_vs);
+  PRINT0("held over %d steps: error %.3g against the lag bound %.3g\n", r.every, r.worst, r.lag_vs);
   EXPECT_LT(r.worst, 2 * r.lag_vs);
   EXPECT_GT(r.worst, 1e-4);
   EXPECT_EQ(r.evaluations, 1 + 1990 / r.every);

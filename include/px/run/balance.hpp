@@ -4,11 +4,11 @@
 /// + cell_cost x cells,  in units of the cost of a particle step without its contacts
 /// (pairs_i: the particle's contact-list pairs; pair_cost: the cost of a pair over that of a
 /// particle, cell_cost: of a fluid cell, both measured from the run's timers, or cell_cost = 1 /
-/// the case's balance_weight). A bubbling bed fills the lower column, so even slabs along z idle the upper
-/// ranks; the balancer moves the ownership ranges of every split axis so that each slab holds an
-/// equal share of that axis' marginal cost, and the run continues on them from a checkpoint
-/// (run_case in driver.hpp). The split is of whole cell layers, so fluid and particles keep one
-/// partition.
+/// the case's balance_weight). A bubbling bed fills the lower column, so even slabs along z idle
+/// the upper ranks; the balancer moves the ownership ranges of every split axis so that each slab
+/// holds an equal share of that axis' marginal cost, and the run continues on them from a
+/// checkpoint (run_case in driver.hpp). The split is of whole cell layers, so fluid and particles
+/// keep one partition.
 #include "px/grid/decomposition.hpp"
 
 #include <array>
