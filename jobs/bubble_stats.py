@@ -9,7 +9,12 @@ D'Agostino-Pearson K^2 normality test of the diameters (P = exp(-K^2 / 2), K^2 c
 with 2 degrees of freedom; the thesis does not name its test).
 
     jobs/bubble_stats.py OUT [--view 2d|3d] [--skip 1.0] [--bin 0.5] [--plot hist.png] [--json F]
-                         [--case CASE.toml [--umf U_MF]]
+                         [--min-d 1.0] [--case CASE.toml [--umf U_MF]]
+
+--min-d leaves out bubbles smaller than that d_eq [cm] (voids of a cell or two, which a camera
+would not count as bubbles). The rise velocity is given twice: the mean of the sample-to-sample
+differences of the centroids (mean_rise), and the mean over tracks of three samples or more of
+the least-squares slope of the centroid height over time (track_rise).
 
 With --case, also the correlations at the bubbles' mean height h above the plate:
   Darton, La Nauze, Davidson & Harrison (1977): d_b = 0.54 (U - U_mf)^0.4 (h + 4 sqrt(A0))^0.8
@@ -32,19 +37,32 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from validate import minimum_fluidization, wen_yu_umf  # noqa: E402  (the project's U_mf)
 
 
-def read_bubbles(out, view, skip):
+def read_bubbles(out, view, skip, min_d=0.0):
     """The d_eq [m], heights z [m] and valid rise velocities [m/s] of the view's bubbles after
-    `skip` [s]."""
-    d, z, rise = [], [], []
+    `skip` [s] with d_eq >= min_d [m], and their tracks {track: [(t, z), ...]}."""
+    d, z, rise, tracks = [], [], [], {}
     with open(os.path.join(out, "bubbles.csv"), newline="") as f:
         for row in csv.DictReader(f):
-            if row["view"] != view or float(row["time"]) < skip:
+            if row["view"] != view or float(row["time"]) < skip or float(row["d_eq"]) < min_d:
                 continue
             d.append(float(row["d_eq"]))
             z.append(float(row["z"]))
             if row["rise_velocity"] != "nan":
                 rise.append(float(row["rise_velocity"]))
-    return np.array(d), np.array(z), np.array(rise)
+            tracks.setdefault(row["track"], []).append((float(row["time"]), float(row["z"])))
+    return np.array(d), np.array(z), np.array(rise), tracks
+
+
+def track_rise(tracks, min_samples=3):
+    """Per track of at least min_samples samples, the least-squares slope of its centroid height
+    over time [m/s] (less noisy than the sample-to-sample differences, which include the stall
+    of an erupting bubble's lower part): the slopes."""
+    out = []
+    for pts in tracks.values():
+        if len(pts) >= min_samples:
+            t, zz = np.array(pts).T
+            out.append(float(np.polyfit(t - t.mean(), zz, 1)[0]))
+    return np.array(out)
 
 
 def gaussian_fit(x, y):
@@ -146,8 +164,9 @@ def case_inputs(path):
             "law": c.get("coupling", {}).get("drag", "di-felice")}
 
 
-def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None, eps_mf=0.42):
-    d, z, rise = read_bubbles(out, view, skip)
+def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None, eps_mf=0.42, min_d=0.0):
+    d, z, rise, tracks = read_bubbles(out, view, skip, min_d)
+    slopes = track_rise(tracks)
     if len(d) < 3:
         raise SystemExit(f"bubble_stats: {len(d)} bubbles in view {view} after {skip} s: too few")
     dcm = 100 * d
@@ -158,7 +177,9 @@ def analyse(out, view="2d", skip=0.0, bin_cm=0.5, case=None, umf=None, eps_mf=0.
     res = {"view": view, "bubbles": int(len(d)), "mean_cm": float(dcm.mean()),
            "std_cm": float(dcm.std()), "fit_a": a, "fit_mu_cm": mu, "fit_sigma_cm": sigma,
            "fit_r2": r2, "normality_p": normality_p(dcm),
-           "mean_rise_m_s": float(rise.mean()) if len(rise) else math.nan}
+           "mean_rise_m_s": float(rise.mean()) if len(rise) else math.nan,
+           "tracks_fitted": int(len(slopes)),
+           "track_rise_m_s": float(slopes.mean()) if len(slopes) else math.nan}
     if case:
         ci = case_inputs(case)
         props = (ci["d"], ci["rho_p"], ci["rho_f"], ci["mu"])
@@ -184,9 +205,11 @@ def main():
     ap.add_argument("--umf", type=float, help="minimum fluidization velocity [m/s] (default: "
                     "the case's drag law at --eps-mf)")
     ap.add_argument("--eps-mf", type=float, default=0.42, help="packed voidage for the law's U_mf")
+    ap.add_argument("--min-d", type=float, default=0.0,
+                    help="leave out bubbles of d_eq below this [cm] (e.g. voids of a cell or two)")
     a = ap.parse_args()
     res, (centres, counts, edges) = analyse(a.out, a.view, a.skip, a.bin, a.case, a.umf,
-                                            a.eps_mf)
+                                            a.eps_mf, a.min_d / 100)
     for k, v in res.items():
         print(f"{k} = {v}")
     if a.json:

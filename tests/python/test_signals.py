@@ -90,6 +90,31 @@ class BubbleStats(unittest.TestCase):
         self.assertAlmostEqual(res["fit_mu_cm"], 3.0, delta=0.15)
         self.assertAlmostEqual(res["mean_rise_m_s"], 0.5)
 
+    def test_track_rise_and_the_size_cut(self):
+        # one track rising at 0.3 m/s over 6 samples 0.01 s apart with +-1 mm of centroid noise:
+        # the least-squares slope is 0.3 + sum((t - tm) n) / sum((t - tm)^2) = 0.3 - 2e-5 /
+        # 1.75e-3 = 0.2885714 m/s (by hand); a 2-sample track (too short to fit) and a small
+        # void that min_d leaves out
+        with tempfile.TemporaryDirectory() as out:
+            with open(os.path.join(out, "bubbles.csv"), "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow("step,time,view,track,cells,size,d_eq,x,y,z,width,height,"
+                           "rise_velocity".split(","))
+                noise = [0.001, -0.001, 0.0, 0.0, 0.001, -0.001]
+                for i in range(6):
+                    t = 0.1 + 0.01 * i
+                    w.writerow([i, t, "2d", "a", 50, 1e-3, 0.03, 0, 0, 0.02 + 0.3 * (t - 0.1) +
+                                noise[i], 0, 0, "nan"])
+                w.writerow([0, 0.1, "2d", "b", 50, 1e-3, 0.03, 0, 0, 0.05, 0, 0, "nan"])
+                w.writerow([1, 0.11, "2d", "b", 50, 1e-3, 0.03, 0, 0, 0.06, 0, 0, "1.0"])
+                for i in range(4):
+                    w.writerow([i, 0.1 + 0.01 * i, "2d", "c", 2, 1e-5, 0.004, 0, 0, 0.01, 0, 0,
+                                "0"])
+            res, _ = bs.analyse(out, "2d", min_d=0.01)
+        self.assertEqual(res["bubbles"], 8)  # the 4 small-void samples are left out
+        self.assertEqual(res["tracks_fitted"], 1)
+        self.assertAlmostEqual(res["track_rise_m_s"], 0.3 - 2e-5 / 1.75e-3, delta=1e-9)
+
 
 class Correlations(unittest.TestCase):
     def test_hand_values(self):
