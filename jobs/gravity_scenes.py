@@ -3,6 +3,11 @@
 measured per frame: cases/thesis/zero-g-magnetic.toml and cases/thesis/multi-g-magnetic.toml.
 
   gravity_scenes.py OUT --case CASE [--magnetic black] [--plot scenes.png]
+                    [--snapshots frames.png --at 1.45 2.45 ...]
+
+--snapshots draws the frames nearest the --at times as the thesis' figures do: the beads
+projected on the x-z plane, coloured by type (the same frames open in ParaView through
+OUT/<case>.xdmf, colour by "type").
 
 For every frame (OUT/frames/frame_*.h5, the time from the step and the case's dt) and particle
 type: the count, the mean height and the 90th percentile of the height (the bed top), the
@@ -77,6 +82,8 @@ def main():
     ap.add_argument("--case", required=True)
     ap.add_argument("--magnetic", default="black", help="name of the susceptible type")
     ap.add_argument("--plot", help="write the bed tops and the alignment over time to this PNG")
+    ap.add_argument("--snapshots", help="write the frames nearest --at, coloured by type, here")
+    ap.add_argument("--at", type=float, nargs="+", default=[], help="snapshot times [s]")
     a = ap.parse_args()
     with open(a.case, "rb") as f:
         case = tomllib.load(f)
@@ -187,7 +194,38 @@ def main():
         fig.tight_layout()
         fig.savefig(a.plot, dpi=120)
         print(f"wrote {a.plot}")
+    if a.snapshots:
+        draw_snapshots(a, case, names, dt)
     sys.exit(0 if ok else 1)
+
+
+def draw_snapshots(a, case, names, dt):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = frames(a.out)
+    steps = np.array([int(re.search(r"frame_(\d+)\.h5", p).group(1)) for p in files])
+    times = a.at or [steps[-1] * dt]
+    Lx, _, Lz = case["domain"]["size"]
+    fig, axes = plt.subplots(1, len(times), figsize=(1.9 * len(times) + 0.5, 4.2), sharey=True)
+    axes = np.atleast_1d(axes)
+    colours = ["#e0b000", "#303030", "tab:blue", "tab:red"]
+    for ax, t in zip(axes, times):
+        k = int(np.argmin(np.abs(steps * dt - t)))
+        f = read_frame(files[k])
+        for ty, name in enumerate(names):
+            sel = f["type"] == ty
+            ax.scatter(100 * f["position"][sel, 0], 100 * f["position"][sel, 2], s=1.5,
+                       c=colours[ty % len(colours)], label=name, linewidths=0)
+        ax.set_xlim(0, 100 * Lx), ax.set_ylim(0, 100 * Lz)
+        ax.set_aspect("equal")
+        ax.set_title(f"{steps[k] * dt:.2f} s", fontsize=8)
+        ax.set_xlabel("x [cm]", fontsize=8)
+    axes[0].set_ylabel("z [cm]")
+    axes[-1].legend(fontsize=7, markerscale=4, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(a.snapshots, dpi=120)
+    print(f"wrote {a.snapshots}")
 
 
 if __name__ == "__main__":
