@@ -357,6 +357,15 @@ TEST(Magnetic, BadInputNamesTheKey) {
           "1.0]\n",
           0.5, "", "dipoles");
   refused("[magnetic]\n", 0.5, "", "source");
+  // held dipole forces: without dipoles, out of range, a word other than "auto"
+  refused("[magnetic]\nupdate_every = 4\n[[magnetic.source]]\nkind = \"uniform\"\nB = [0.0, 0.0, "
+          "0.1]\n",
+          0.5, "", "update_every");
+  for (const char* bad : {"0", "\"fast\""})
+    refused(fmt::format("[magnetic]\ndipoles = true\nupdate_every = {}\n[[magnetic.source]]\nkind "
+                        "= \"uniform\"\nB = [0.0, 0.0, 0.1]\n",
+                        bad),
+            0.5, "", "update_every");
   refused("[magnetic]\n[[magnetic.source]]\nkind = \"profile\"\nz = [0.0, 0.0]\nBz = [0.1, 0.2]\n",
           0.5, "", "increase");
   refused("", 0.5,
