@@ -352,7 +352,7 @@ void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
     s.radius = P.radius[i], s.on = on_[i] ? 1.0 : 0.0;
   }
   const Slot* S = slot_.data();
-  const double cut2 = cutoff_ * cutoff_, k = 3.0 * kMu0 / (4.0 * std::numbers::pi);
+  const double cut2 = cutoff_ * cutoff_;
   const auto& pairs = ctx.lists.near;
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
@@ -360,8 +360,8 @@ void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
   // Pairs are sorted by their first particle: its force sums in a register over its run
   // (the same sums in the same order on every rank count, as the contacts). Each run goes in
   // blocks: gather the partners (padded to whole vectors with lanes that do not act), the pair
-  // forces of pair_force() in a loop without branches (it vectorizes; a lane out of range or
-  // without a moment gets 0), the overlapping pairs again at contact distance (few: the
+  // forces of pair_force() (inlined) in a loop without branches (it vectorizes; a lane out of
+  // range or without a moment gets 0), the overlapping pairs again at contact distance (few: the
   // contacts), then the sums in list order. Every pair's force is computed the same way on any
   // rank count (a vector lane, or the scalar overlap pass).
   constexpr std::size_t kB = 32, kLanes = 4;
@@ -395,14 +395,9 @@ void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
         const double c = rc[b], d2 = rx[b] * rx[b] + ry[b] * ry[b] + rz[b] * rz[b];
         const bool act = (on[b] != 0) & (d2 < cut2 * c * c) & (d2 != 0) & (d2 >= c * c);
         ov[b] = (on[b] != 0) & (d2 < c * c) & (d2 != 0);
-        const double inv2 = 1.0 / d2, inv5 = inv2 * inv2 * std::sqrt(inv2); // every lane
-        const double a = mix * rx[b] + miy * ry[b] + miz * rz[b];
-        const double bb = mx[b] * rx[b] + my[b] * ry[b] + mz[b] * rz[b];
-        const double g = mix * mx[b] + miy * my[b] + miz * mz[b] - 5.0 * a * bb * inv2;
-        const double ki = act ? k * inv5 : 0.0;
-        fx[b] = act ? ki * (a * mx[b] + bb * mix + g * rx[b]) : 0.0;
-        fy[b] = act ? ki * (a * my[b] + bb * miy + g * ry[b]) : 0.0;
-        fz[b] = act ? ki * (a * mz[b] + bb * miz + g * rz[b]) : 0.0;
+        double f0, f1, f2; // every lane, then the select
+        pair_force(mix, miy, miz, mx[b], my[b], mz[b], rx[b], ry[b], rz[b], f0, f1, f2);
+        fx[b] = act ? f0 : 0.0, fy[b] = act ? f1 : 0.0, fz[b] = act ? f2 : 0.0;
       }
       for (std::size_t b = 0; b < nb; ++b) // overlapping: as if touching
         if (ov[b] != 0) {

@@ -61,13 +61,17 @@ largest_differences(const std::map<std::int64_t, std::vector<double>>& a,
   return {dx, dv};
 }
 
-std::string settling_bed(const std::string& dir, bool balance) {
+/// A 2 x 1 x 4 cm box of 1 mm glass spheres split along z, `steps` steps; `more` adds to
+/// [parallel] (balance keys), `cells` to [domain], `placements` are its [[placement]] tables.
+std::string glass_column(const std::string& dir, int steps, const std::string& more,
+                         const std::string& cells, const std::string& placements) {
   return fmt::format(R"(
 [run]
 dt = 4e-6
-steps = 600
+steps = {}
 [domain]
 size = [0.02, 0.01, 0.04]
+{}
 [parallel]
 ranks = [1, 1, 0]
 {}
@@ -79,18 +83,23 @@ diameter = 1.0e-3
 kn = 1000.0
 restitution = 0.9
 friction = 0.3
-[[placement]]
+{}
+[output]
+directory = "{}"
+checkpoint_at_end = false
+)",
+                     steps, cells, more, placements, dir);
+}
+
+std::string settling_bed(const std::string& dir, bool balance) {
+  return glass_column(dir, 600, balance ? "balance = \"cost\"\nbalance_every = 200" : "", "",
+                      R"([[placement]]
 method = "lattice"
 count = 1000
 region_lo = [0.0, 0.0, 0.0]
 region_hi = [0.02, 0.01, 0.012]
 jitter = 0.3
-velocity_jitter = 0.05
-[output]
-directory = "{}"
-checkpoint_at_end = false
-)",
-                     balance ? "balance = \"cost\"\nbalance_every = 200" : "", dir);
+velocity_jitter = 0.05)");
 }
 } // namespace
 
@@ -162,24 +171,9 @@ TEST(Balance, PairWeightsCountHalfAPairToEachOwnedMember) {
 TEST(Balance, ContactWeightedRangesArePredictedExactly) {
   if (pxtest::world_size() < 2) GTEST_SKIP() << "one rank: nothing to balance";
   const std::string dir = pxtest::scratch_dir("balance-pairs");
-  auto c = pxtest::load(fmt::format(R"(
-[run]
-dt = 4e-6
-steps = 10
-[domain]
-size = [0.02, 0.01, 0.04]
-cells = [5, 2, 40] # layers of 1 mm: the packed layer is 5 of them
-[parallel]
-ranks = [1, 1, 0]
-[[particles]]
-name = "glass"
-density = 2500.0
-diameter = 1.0e-3
-[contact.particle]
-kn = 1000.0
-restitution = 0.9
-friction = 0.3
-[[placement]]
+  auto c = pxtest::load(glass_column(dir, 10, "",
+                                     "cells = [5, 2, 40] # layers of 1 mm: the packed layer is 5",
+                                     R"([[placement]]
 method = "lattice"
 count = 800
 region_lo = [0.0, 0.0, 0.0]
@@ -190,12 +184,7 @@ method = "lattice"
 count = 300
 region_lo = [0.0, 0.0, 0.011]
 region_hi = [0.02, 0.01, 0.04]
-spacing = 2.5
-[output]
-directory = "{}"
-checkpoint_at_end = false
-)",
-                                    dir));
+spacing = 2.5)"));
   const double pair_cost = 3.0;
   auto weights = [&](const px::dem::Engine& e) {
     std::vector<double> w;

@@ -132,9 +132,7 @@ public:
   auto end() const { return models_.end(); }
   /// The first model of a given class, or nullptr.
   template <class M> M* find() {
-    for (auto& m : models_)
-      if (auto* x = dynamic_cast<M*>(m.get())) return x;
-    return nullptr;
+    return const_cast<M*>(static_cast<const ForceModels*>(this)->find<M>());
   }
   template <class M> const M* find() const {
     for (const auto& m : models_)

@@ -142,10 +142,19 @@ public:
   /// 3 mu0 / (4 pi) [(mi.r) mj + (mj.r) mi + (mi.mj - 5 (mi.r)(mj.r) / r^2) r] / r^5 (the
   /// kernel's own formula, with r not normalized).
   static Vec3 pair_force(const Vec3& mi, const Vec3& mj, const Vec3& r) {
-    const double inv2 = 1.0 / r.squaredNorm(), inv5 = inv2 * inv2 * std::sqrt(inv2);
-    const double a = mi.dot(r), b = mj.dot(r);
-    return (3.0 * kMu0 / (4.0 * std::numbers::pi) * inv5) *
-           (a * mj + b * mi + (mi.dot(mj) - 5.0 * a * b * inv2) * r);
+    Vec3 f;
+    pair_force(mi[0], mi[1], mi[2], mj[0], mj[1], mj[2], r[0], r[1], r[2], f[0], f[1], f[2]);
+    return f;
+  }
+  /// The same on components, the form the vectorized pair loop inlines per lane.
+  static void pair_force(double mix, double miy, double miz, double mjx, double mjy, double mjz,
+                         double rx, double ry, double rz, double& fx, double& fy, double& fz) {
+    const double inv2 = 1.0 / (rx * rx + ry * ry + rz * rz), inv5 = inv2 * inv2 * std::sqrt(inv2);
+    const double a = mix * rx + miy * ry + miz * rz, b = mjx * rx + mjy * ry + mjz * rz;
+    const double g = mix * mjx + miy * mjy + miz * mjz - 5.0 * a * b * inv2;
+    const double k = 3.0 * kMu0 / (4.0 * std::numbers::pi) * inv5;
+    fx = k * (a * mjx + b * mix + g * rx), fy = k * (a * mjy + b * miy + g * ry),
+    fz = k * (a * mjz + b * miz + g * rz);
   }
   /// Interaction energy of the two dipoles [J]: -mu0/(4 pi r^3) [3 (mi.r^)(mj.r^) - mi.mj].
   static double pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r);
