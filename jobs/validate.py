@@ -155,6 +155,11 @@ def metric(name, ours, ref, tol, unit="", note=""):
             "unit": unit, "note": note, "pass": abs(err) <= tol}
 
 
+def pct(e):
+    """An error in percent for the tables: two decimals, or two digits below 0.01 %."""
+    return f"{e:+.2f}" if e == 0 or abs(e) >= 0.01 else f"{e:+.1e}"
+
+
 def material(c):
     """Particle diameter and density, fluid density and viscosity, and drag law of a case."""
     p = c["particles"][0]
@@ -492,12 +497,110 @@ def eval_dynamic(c, out):
                    f"1 s: {100 * drift_end:+.1f} % of the change")], series
 
 
+MU0 = 4e-7 * math.pi  # the code's mu0 (px::config::kMu0) [T m / A]
+
+
+def magnetic_material(c):
+    """Diameter, density and effective susceptibility chi / (1 + chi/3) of a case's one type."""
+    t = c["particles"][0]
+    chi = t["susceptibility"]
+    return t["diameter"], t["density"], chi / (1 + chi / 3)
+
+
+def placement_rows(c):
+    """The x, y, z rows of the case's CSV placement file (cases/verification/...)."""
+    path = os.path.join(ROOT, "cases", "verification", c["placement"][0]["path"])
+    with open(path) as f:
+        return [[float(v) for v in line.split(",")[:3]] for line in f if line.strip()]
+
+
+def eval_magnetophoresis(c, out):
+    """7a: one sphere from rest in B_z = B0 + G z against z + B0/G = (z0 + B0/G) cosh(sqrt(k) t),
+    k = chi_eff G^2 / (mu0 rho): its travel (top_m - r) and speed (from the kinetic energy)."""
+    d, rho_p, chi = magnetic_material(c)
+    src = c["magnetic"]["source"][0]
+    B0, G = src["B"][2], src["gradient"][2]
+    k = chi * G * G / (MU0 * rho_p)
+    m = rho_p * math.pi / 6 * d ** 3
+    z0 = placement_rows(c)[0][2]
+    rows = read_csv(os.path.join(out, "diagnostics.csv"))
+    a = z0 + B0 / G
+    t = [r["time_s"] for r in rows]
+    z = [r["top_m"] - d / 2 for r in rows]
+    v = [math.sqrt(2 * r["ke_trans_J"] / m) for r in rows]
+    z_ref = [a * math.cosh(math.sqrt(k) * ti) - B0 / G for ti in t]
+    v_ref = [a * math.sqrt(k) * math.sinh(math.sqrt(k) * ti) for ti in t]
+    worst = max(abs(zi - zr) for zi, zr in zip(z, z_ref)) / (z_ref[-1] - z0)
+    # 1e-3 %: velocity Verlet on a linear force errs by about (sqrt(k) dt)^2 / 12 = 4e-8 per unit
+    # sqrt(k) t; top_m has 10 significant digits (2.5e-10 of the travel)
+    return [metric("travel at the end", z[-1] - z0, z_ref[-1] - z0, 1e-3, "m",
+                   f"largest deviation over the run {worst:.2g} of the travel; "
+                   f"sqrt(k) = {math.sqrt(k):.4g} 1/s"),
+            metric("speed at the end", v[-1], v_ref[-1], 1e-3, "m/s",
+                   "from the kinetic energy of diagnostics.csv")], \
+        {"t": t, "z": z, "z_ref": z_ref}
+
+
+def dipole_pair_ode(A, s0, t_end, h):
+    """s'' = -A / s^4 from rest at s0, RK4 at step h to t_end: [(t, s, s')]."""
+    f = lambda s: -A / s ** 4
+    s, v, t, out = s0, 0.0, 0.0, [(0.0, s0, 0.0)]
+    while t < t_end - 1e-15:
+        hh = min(h, t_end - t)
+        k1s, k1v = v, f(s)
+        k2s, k2v = v + hh / 2 * k1v, f(s + hh / 2 * k1s)
+        k3s, k3v = v + hh / 2 * k2v, f(s + hh / 2 * k2s)
+        k4s, k4v = v + hh * k3v, f(s + hh * k3s)
+        s += hh / 6 * (k1s + 2 * k2s + 2 * k3s + k4s)
+        v += hh / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        t += hh
+        out.append((t, s, v))
+    return out
+
+
+def eval_two_dipoles(c, out):
+    """7b: two induced dipoles pulled together along the field against their ODE s'' = -A/s^4,
+    A = 12 mu0 M^2 / (4 pi m), M = V chi_eff B / mu0: the closing speed (kinetic energy) and the
+    final separation (final_particles.csv)."""
+    d, rho_p, chi = magnetic_material(c)
+    B = math.sqrt(sum(b * b for b in c["magnetic"]["source"][0]["B"]))
+    V = math.pi / 6 * d ** 3
+    m, M = rho_p * V, V * chi * B / MU0
+    A = 12 * MU0 * M * M / (4 * math.pi * m)
+    p = placement_rows(c)
+    s0 = math.dist(p[0], p[1])
+    rows = read_csv(os.path.join(out, "diagnostics.csv"))
+    dt = c["run"]["dt"]
+    ref = dipole_pair_ode(A, s0, rows[-1]["time_s"], dt / 50)
+    t_ref = [r[0] for r in ref]
+
+    def at(t):  # the ODE's state at a sample time (the RK4 grid holds every step's time)
+        i = min(range(len(t_ref)), key=lambda k: abs(t_ref[k] - t))
+        return ref[i]
+    t = [r["time_s"] for r in rows]
+    v = [2 * math.sqrt(r["ke_trans_J"] / m) for r in rows]  # KE = m s'^2 / 4
+    v_ref = [-at(ti)[2] for ti in t]
+    with open(os.path.join(out, "final_particles.csv")) as f:
+        fin = [[float(x) for x in line.split(",")[2:5]] for line in list(f)[1:]]
+    s_end = math.dist(fin[0], fin[1])
+    # 1e-2 %: velocity Verlet's error is (omega dt)^2 / 12 = 3e-6 at the end, where the pull is
+    # steepest (omega^2 = 4 A / s^5 at 1.1 d); the RK4 reference at dt/50 is exact to 1e-12
+    return [metric("closing speed at the end", v[-1], v_ref[-1], 1e-2, "m/s",
+                   f"from {s0 / d:.2f} d to {s_end / d:.3f} d in {t[-1] * 1e3:.2f} ms, "
+                   "update_every = 1"),
+            metric("separation at the end", s_end, at(t[-1])[1], 1e-2, "m",
+                   "final_particles.csv")], \
+        {"t": t, "v": v, "v_ref": v_ref}
+
+
 CASES = {
     "6a": ("cases/verification/settling-sphere.toml", eval_settling),
     "6b": ("cases/verification/homogeneous-bed.toml", eval_bed),
     "6c": ("cases/verification/minimum-fluidization.toml", eval_umf),
     "6d": ("cases/thesis/expansion-20050701-quarter.toml", eval_expansion),
     "6e": ("cases/thesis/dynamic-20050701-quarter.toml", eval_dynamic),
+    "7a": ("cases/verification/magnetophoresis.toml", eval_magnetophoresis),
+    "7b": ("cases/verification/two-dipoles.toml", eval_two_dipoles),
 }
 
 
@@ -532,7 +635,7 @@ def cmd_run(a):
     for m in metrics:
         ok &= m["pass"]
         print(f"{'PASS' if m['pass'] else 'FAIL'} {a.case} {m['name']}: ours {m['ours']:.6g}, "
-              f"reference {m['reference']:.6g} {m['unit']}, error {m['error_pct']:+.2f} % "
+              f"reference {m['reference']:.6g} {m['unit']}, error {pct(m['error_pct'])} % "
               f"(tolerance {m['tolerance_pct']} %)")
     print(f"{a.case}: {info.get('particle_steps', 0)} particle-steps, wall {info['wall_s']:.1f} s "
           f"on {a.np} rank(s)")
@@ -546,6 +649,8 @@ CASE_TITLES = {
     "6c": "6c. Minimum fluidization velocity from a pressure-drop sweep",
     "6d": "6d. Steady expansion of the thesis' bed against Richardson-Zaki",
     "6e": "6e. Dynamic bed compression and expansion: the bed surface velocity",
+    "7a": "7a. Magnetophoresis of one sphere in a constant gradient",
+    "7b": "7b. Two induced dipoles pulled together along the field",
 }
 
 
@@ -572,6 +677,15 @@ def plot(rec, png):
         ax.axvline(s["umf_ref"], color="r", ls=":", label="U_mf of the law (profile)")
         ax.axvline(s["umf_wen_yu"], color="g", ls=":", label="Wen & Yu (1966)")
         ax.set_xlabel("superficial velocity U [m/s]"), ax.set_ylabel("pressure drop / weight [-]")
+    elif rec["case"] == "7a":
+        ax.plot([x * 1e3 for x in s["t"]], [x * 1e3 for x in s["z"]], "o", ms=3, label="px-hpc")
+        ax.plot([x * 1e3 for x in s["t"]], [x * 1e3 for x in s["z_ref"]], "k-", lw=1,
+                label="(z0 + B0/G) cosh(sqrt(k) t) - B0/G")
+        ax.set_xlabel("t [ms]"), ax.set_ylabel("height z [mm]")
+    elif rec["case"] == "7b":
+        ax.plot([x * 1e3 for x in s["t"]], s["v"], "o", ms=3, label="px-hpc")
+        ax.plot([x * 1e3 for x in s["t"]], s["v_ref"], "k-", lw=1, label="ODE s'' = -A / s^4 (RK4)")
+        ax.set_xlabel("t [ms]"), ax.set_ylabel("closing speed [m/s]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -802,8 +916,9 @@ def cmd_report(a):
     os.makedirs(imgdir, exist_ok=True)
     out = ["# Validation", "",
            "Generated by `jobs/validate.py report RESULTS` from the records",
-           "that `jobs/validate.py run CASE` writes (CTest runs 6a-6c at 2 ranks as",
-           "`validation_6a` .. `validation_6c`; the records are then in `build/validation/`).",
+           "that `jobs/validate.py run CASE` writes (CTest runs 6a-6c, 7a and 7b at 2 ranks as",
+           "`validation_6a` .. `validation_7b`; the records are then in `build/validation/`;",
+           "`report --update` replaces only the sections it has records for).",
            "References are computed in `jobs/validate.py` from the published formulas; the",
            "tolerances are justified there and in the case files. Do not edit by hand: the",
            "discussion of each case is in docs/validation-notes.md.", ""]
@@ -816,7 +931,7 @@ def cmd_report(a):
                 "|---|---|---|---|---|---|"]
         for m in r["metrics"]:
             out.append(f"| {m['name']} | {m['reference']:.5g} {m['unit']} | {m['ours']:.5g} "
-                       f"{m['unit']} | {m['error_pct']:+.2f} % | {m['tolerance_pct']} % | "
+                       f"{m['unit']} | {pct(m['error_pct'])} % | {m['tolerance_pct']} % | "
                        f"{'pass' if m['pass'] else '**fail**'} |")
         out.append("")
         for m in r["metrics"]:
@@ -829,9 +944,39 @@ def cmd_report(a):
         out += ["", f"![{r['case']}](validation/{r['case']}.png)", ""]
     out += expansion_section(a.results, imgdir)
     out += dynamic_section(a.results, imgdir)
+    if a.update and os.path.exists(a.doc):
+        out = merged(open(a.doc).read().split("\n"), out)
     with open(a.doc, "w") as f:
         f.write("\n".join(out))
     print(f"wrote {a.doc} and {len(recs)} plot(s) in {imgdir}")
+
+
+def sections(lines):
+    """The preamble (up to the first "## " heading) and the [heading, lines] of each section."""
+    pre, secs = [], []
+    for line in lines:
+        if line.startswith("## "):
+            secs.append([line, [line]])
+        elif secs:
+            secs[-1][1].append(line)
+        else:
+            pre.append(line)
+    return pre, secs
+
+
+def merged(old, new):
+    """report --update: the old document with each section of `new` in place of the old section
+    of the same heading (or appended), so cases without records here keep their last report."""
+    _, old_secs = sections(old)
+    pre, new_secs = sections(new)
+    fresh = dict((h, body) for h, body in new_secs)
+    out = list(pre)
+    for h, body in old_secs:
+        out += fresh.pop(h, body)
+    for h, body in new_secs:
+        if h in fresh:
+            out += body
+    return out
 
 
 def main():
@@ -856,6 +1001,9 @@ def main():
     rp = sub.add_parser("report")
     rp.add_argument("results", help="folder with one subfolder per case (CASE/result.json)")
     rp.add_argument("--doc", default=os.path.join(ROOT, "docs", "validation.md"))
+    rp.add_argument("--update", action="store_true",
+                    help="replace only the sections that RESULTS has records for (and add new "
+                    "ones) in the existing --doc; the others keep their last report")
     a = ap.parse_args()
     if a.cmd == "run":
         cmd_run(a)

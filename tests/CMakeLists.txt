@@ -235,11 +235,12 @@ px_cli_test(top_exit_needs_open_top "domain.top_exit.*applies to an open top onl
 # ---- two-way coupled solver: conservation, stiff and extreme cases (issue 4) ------------------
 px_mpi_test(px_coupled_tests SOURCES mpi/test_coupled.cpp RANKS 1 2 TIMEOUT 600 SHARDS 5
             LABEL coupling)
-# validation cases 6a-6c of issue 4 at 2 ranks: jobs/validate.py runs px-hpc on the case file and
+# validation cases 6a-6c of issue 4 and 7a-7b of issue 18 (magnetic closed forms, about 1 s each)
+# at 2 ranks: jobs/validate.py runs px-hpc on the case file and
 # fails when an error exceeds its tolerance (docs/validation.md); the records land in the build.
 # 6b and 6c take 85-100 s each on 2 cores: they are the long tier (label "long", registered with
 # -DPX_LONG_TESTS=ON; jobs/long_tests.sh builds and runs that tier).
-set(PX_VALIDATIONS 6a)
+set(PX_VALIDATIONS 6a 7a 7b)
 if(PX_LONG_TESTS)
   list(APPEND PX_VALIDATIONS 6b 6c)
 endif()

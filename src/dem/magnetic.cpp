@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 #include <mpi.h>
 #include <numbers>
+#include <type_traits>
 
 namespace px::dem {
 
@@ -164,15 +165,26 @@ void MagneticField::Profile::eval(double zz, double& b, double& dbdz) const {
 }
 
 void MagneticField::field_and_gradient(const Vec3& x, Vec3& b, Mat3& g) const {
+  sources(x, b, &g);
+}
+
+void MagneticField::sources(const Vec3& x, Vec3& b, Mat3* gp) const {
+  Mat3 scratch;
+  Mat3& g = gp ? *gp : scratch;
   b = b0_ + g_.cwiseProduct(x);
-  g = g_.asDiagonal();
+  if (gp) g = g_.asDiagonal();
   for (const auto& p : profiles_) {
     double bz, dbdz;
     p.eval(x[2], bz, dbdz);
-    b[2] += bz, g(2, 2) += dbdz;
+    b[2] += bz;
+    if (gp) g(2, 2) += dbdz;
   }
   if (coils_.empty()) return;
   if (!cached_) {
+    if (!gp) { // B alone: one exact loop field per coil, no differences
+      for (const auto& c : coils_) b += c.field(x);
+      return;
+    }
     Vec3 bc;
     Mat3 gc;
     coils_exact(x, bc, gc);
@@ -189,24 +201,44 @@ void MagneticField::field_and_gradient(const Vec3& x, Vec3& b, Mat3& g) const {
     w[a] = u - c0[a];
   }
   double v[12] = {0};
+  const int nq = gp ? 12 : 3; // B alone: the first 3 values of a node
   for (int dk = 0; dk < 2; ++dk)
     for (int dj = 0; dj < 2; ++dj)
       for (int di = 0; di < 2; ++di) {
         const double wt = (di ? w[0] : 1 - w[0]) * (dj ? w[1] : 1 - w[1]) * (dk ? w[2] : 1 - w[2]);
         const double* node =
             &cache_[12 * ((std::size_t(c0[2] + dk) * n_[1] + (c0[1] + dj)) * n_[0] + (c0[0] + di))];
-        for (int q = 0; q < 12; ++q) v[q] += wt * node[q];
+        for (int q = 0; q < nq; ++q) v[q] += wt * node[q];
       }
   for (int r = 0; r < 3; ++r) {
     b[r] += v[r];
-    for (int c = 0; c < 3; ++c) g(r, c) += v[3 + 3 * r + c];
+    if (gp)
+      for (int c = 0; c < 3; ++c) g(r, c) += v[3 + 3 * r + c];
   }
+}
+
+bool MagneticField::common_direction(Vec3& e) const {
+  if (!coils_.empty()) return false;
+  int axis = profiles_.empty() ? -1 : 2; // a profile is B_z(z)
+  for (int a = 0; a < 3; ++a) {
+    if (g_[a] == 0) continue;
+    if (axis >= 0 && axis != a) return false; // B_x grows along x and B_z along z, say
+    axis = a;
+  }
+  if (axis < 0) { // a uniform field alone
+    if (b0_.squaredNorm() == 0) return false;
+    e = b0_.normalized();
+    return true;
+  }
+  for (int a = 0; a < 3; ++a)
+    if (a != axis && b0_[a] != 0) return false;
+  e = Vec3::Unit(axis);
+  return true;
 }
 
 Vec3 MagneticField::field(const Vec3& x, double f) const {
   Vec3 b;
-  Mat3 g;
-  field_and_gradient(x, b, g);
+  sources(x, b, nullptr);
   return f * b;
 }
 
@@ -238,7 +270,9 @@ void Magnetophoresis::compute(ForceContext& ctx) {
 DipoleForces::DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field)
     : field_(std::move(field)), chi_(c), cutoff_(c.magnetic.cutoff),
       reach_((c.magnetic.cutoff - 1.0) * c.largest_diameter()),
-      iterations_(c.magnetic.mutual_iterations), every_(c.magnetic.update_every) {}
+      iterations_(c.magnetic.mutual_iterations), every_(c.magnetic.update_every) {
+  parallel_ = iterations_ == 0 && field_->common_direction(e_);
+}
 
 double DipoleForces::pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r) {
   const double r2 = r.squaredNorm(), rn = std::sqrt(r2);
@@ -342,17 +376,30 @@ void DipoleForces::compute(ForceContext& ctx) {
 }
 
 void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
+  if (parallel_)
+    pair_sums(ctx, mom, held, pslot_);
+  else
+    pair_sums(ctx, mom, held, slot_);
+}
+
+template <class S>
+void DipoleForces::pair_sums(ForceContext& ctx, const Vec3* mom, Vec3* held,
+                             std::vector<S>& slots) {
+  constexpr bool kPar = std::is_same_v<S, ParallelSlot>;
   auto& P = ctx.p;
   const std::size_t n = P.size(), no = P.n_owned;
-  // one cache line per slot for the pair loop (its partners are read in list order)
-  slot_.resize(n); // grows with the ghosts of a rebuild only
+  slots.resize(n); // grows with the ghosts of a rebuild only
   for (std::size_t i = 0; i < n; ++i) {
-    Slot& s = slot_[i];
-    for (int a = 0; a < 3; ++a) s.x[a] = P.x[i][a], s.m[a] = mom[i][a];
-    s.radius = P.radius[i], s.on = on_[i] ? 1.0 : 0.0;
+    S& s = slots[i];
+    for (int a = 0; a < 3; ++a) s.x[a] = P.x[i][a];
+    if constexpr (kPar)
+      s.mu = mom[i].dot(e_);
+    else
+      for (int a = 0; a < 3; ++a) s.m[a] = mom[i][a];
+    s.radius = P.radius[i];
   }
-  const Slot* S = slot_.data();
-  const double cut2 = cutoff_ * cutoff_;
+  const S* Sl = slots.data();
+  const double cut2 = cutoff_ * cutoff_, ex = e_[0], ey = e_[1], ez = e_[2];
   const auto& pairs = ctx.lists.near;
   const std::uint32_t* I = pairs.i.data();
   const std::uint32_t* J = pairs.j.data();
@@ -360,13 +407,14 @@ void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
   // Pairs are sorted by their first particle: its force sums in a register over its run
   // (the same sums in the same order on every rank count, as the contacts). Each run goes in
   // blocks: gather the partners (padded to whole vectors with lanes that do not act), the pair
-  // forces of pair_force() (inlined) in a loop without branches (it vectorizes; a lane out of
-  // range or without a moment gets 0), the overlapping pairs again at contact distance (few: the
-  // contacts), then the sums in list order. Every pair's force is computed the same way on any
-  // rank count (a vector lane, or the scalar overlap pass).
-  constexpr std::size_t kB = 32, kLanes = 4;
-  alignas(64) double rx[kB], ry[kB], rz[kB], mx[kB], my[kB], mz[kB], rc[kB], on[kB];
-  alignas(64) double fx[kB], fy[kB], fz[kB], ov[kB];
+  // forces of pair_terms() (inlined) in a loop without branches (it vectorizes; a lane out of
+  // range gets 0, a partner without a moment gives 0 by itself), then the sums in list order.
+  // An overlapping pair feels the force at contact distance c: the same bracket with the factor
+  // 1/(|r| c^4) for 1/|r|^5, both from one division 1/(|r|^2 c^2). Every pair's force is
+  // computed the same way on any rank count.
+  constexpr std::size_t kB = 32, kLanes = 8;
+  alignas(64) double rx[kB], ry[kB], rz[kB], mx[kB], my[kB], mz[kB], rc[kB];
+  alignas(64) double fx[kB], fy[kB], fz[kB];
   for (std::size_t q = 0; q < np;) {
     const std::uint32_t i = I[q];
     std::size_t q1 = q;
@@ -375,36 +423,41 @@ void DipoleForces::evaluate(ForceContext& ctx, const Vec3* mom, Vec3* held) {
       q = q1;
       continue;
     }
-    const Slot& si = S[i];
-    const double xi = si.x[0], yi = si.x[1], zi = si.x[2];
-    const double mix = si.m[0], miy = si.m[1], miz = si.m[2], ri = si.radius;
-    const Vec3 mi(mix, miy, miz);
+    const S& si = Sl[i];
+    const double xi = si.x[0], yi = si.x[1], zi = si.x[2], ri = si.radius;
+    double mix = 0, miy = 0, miz = 0;
+    if constexpr (kPar)
+      mix = si.mu;
+    else
+      mix = si.m[0], miy = si.m[1], miz = si.m[2];
     Vec3 fi = Vec3::Zero();
     for (; q < q1; q += kB) {
       const std::size_t nb = std::min(kB, q1 - q), nv = (nb + kLanes - 1) / kLanes * kLanes;
       for (std::size_t b = 0; b < nb; ++b) {
-        const Slot& sj = S[J[q + b]];
+        const S& sj = Sl[J[q + b]];
         rx[b] = xi - sj.x[0], ry[b] = yi - sj.x[1], rz[b] = zi - sj.x[2];
-        mx[b] = sj.m[0], my[b] = sj.m[1], mz[b] = sj.m[2];
-        rc[b] = ri + sj.radius, on[b] = sj.on;
+        if constexpr (kPar)
+          mx[b] = sj.mu;
+        else
+          mx[b] = sj.m[0], my[b] = sj.m[1], mz[b] = sj.m[2];
+        rc[b] = ri + sj.radius;
       }
       for (std::size_t b = nb; b < nv; ++b) // padding: a lane that does not act
-        rx[b] = 1, ry[b] = rz[b] = mx[b] = my[b] = mz[b] = 0, rc[b] = 1, on[b] = 0;
+        rx[b] = ry[b] = rz[b] = mx[b] = my[b] = mz[b] = 0, rc[b] = 1;
 #pragma GCC ivdep
       for (std::size_t b = 0; b < nv; ++b) {
-        const double c = rc[b], d2 = rx[b] * rx[b] + ry[b] * ry[b] + rz[b] * rz[b];
-        const bool act = (on[b] != 0) & (d2 < cut2 * c * c) & (d2 != 0) & (d2 >= c * c);
-        ov[b] = (on[b] != 0) & (d2 < c * c) & (d2 != 0);
+        const double c2 = rc[b] * rc[b], d2 = rx[b] * rx[b] + ry[b] * ry[b] + rz[b] * rz[b];
+        const bool act = (d2 < cut2 * c2) & (d2 != 0);
+        const double w = 1.0 / (d2 * c2), inv2 = w * c2, inv1 = std::sqrt(inv2);
+        const double u = d2 < c2 ? w * d2 : inv2; // 1/c^2 at overlap, else 1/|r|^2
+        const double k = kPairConstant * inv1 * u * u;
         double f0, f1, f2; // every lane, then the select
-        pair_force(mix, miy, miz, mx[b], my[b], mz[b], rx[b], ry[b], rz[b], f0, f1, f2);
+        if constexpr (kPar)
+          parallel_pair_terms(mix * mx[b], ex, ey, ez, rx[b], ry[b], rz[b], inv2, k, f0, f1, f2);
+        else
+          pair_terms(mix, miy, miz, mx[b], my[b], mz[b], rx[b], ry[b], rz[b], inv2, k, f0, f1, f2);
         fx[b] = act ? f0 : 0.0, fy[b] = act ? f1 : 0.0, fz[b] = act ? f2 : 0.0;
       }
-      for (std::size_t b = 0; b < nb; ++b) // overlapping: as if touching
-        if (ov[b] != 0) {
-          const Vec3 r(rx[b], ry[b], rz[b]);
-          const Vec3 f = pair_force(mi, Vec3(mx[b], my[b], mz[b]), r * (rc[b] / r.norm()));
-          fx[b] = f[0], fy[b] = f[1], fz[b] = f[2];
-        }
       for (std::size_t b = 0; b < nb; ++b) {
         const Vec3 fij(fx[b], fy[b], fz[b]);
         const std::uint32_t j = J[q + b];

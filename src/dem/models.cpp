@@ -76,6 +76,8 @@ void PairContacts::run(ForceContext& ctx) {
   DashpotMemo memo;
   // Pairs are sorted by their first particle: accumulate its force and torque in registers
   // over the run of pairs that share it (same sums in the same order on every rank count).
+  // The partners' data are scattered in memory (bins apart): prefetched a few pairs ahead.
+  constexpr std::size_t kAhead = 6;
   for (std::size_t k = 0; k < np;) {
     const std::uint32_t i = I[k];
     const Vec3 xi = P.x[i], vi = P.v[i], wi = P.w[i], dvi = DV[kPredict ? i : 0];
@@ -83,6 +85,13 @@ void PairContacts::run(ForceContext& ctx) {
     Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
     for (; k < np && I[k] == i; ++k) {
       const std::uint32_t j = J[k];
+      if (k + kAhead < np) { // the partner kAhead pairs on: its lines arrive while this one runs
+        const std::uint32_t jn = J[k + kAhead];
+        __builtin_prefetch(&P.x[jn]), __builtin_prefetch(&P.v[jn]), __builtin_prefetch(&P.w[jn]);
+        __builtin_prefetch(&P.radius[jn]), __builtin_prefetch(&P.f[jn], 1);
+        __builtin_prefetch(&P.t[jn], 1);
+        if constexpr (kPredict) __builtin_prefetch(&DV[jn]);
+      }
       const LawCoeffs& L = nt == 1 ? laws_.pair[0] : laws_.of(P.type[i], P.type[j]);
       const double rj = P.radius[j];
       double istar = 0; // I* = Ii Ij / (Ii + Ij)

@@ -60,6 +60,46 @@ path = "{}/p.csv"
                      dt, kD, chi, dir, mag, more);
 }
 
+/// `count` spheres of 1 mm (2500 kg/m^3, susceptibility chi) on a jittered lattice of `spacing`
+/// diameters filling a box without gravity (slabs along x at 2 ranks), with the [magnetic] keys
+/// `mag` and a uniform source of the keys `source`.
+std::string lattice_case(double dt, const Vec3& box, double chi, int count, double spacing,
+                         double jitter, const std::string& mag, const std::string& source) {
+  return fmt::format(R"(
+[run]
+dt = {}
+steps = 1
+gravity = [0.0, 0.0, 0.0]
+[domain]
+size = [{}, {}, {}]
+[parallel]
+ranks = [0, 1, 1]
+[[particles]]
+name = "ferrite"
+density = 2500.0
+diameter = 1e-3
+susceptibility = {}
+[contact.particle]
+kn = 1000.0
+restitution = 0.3
+friction = 0.3
+[[placement]]
+method = "lattice"
+count = {}
+region_lo = [0.0, 0.0, 0.0]
+region_hi = [{}, {}, {}]
+spacing = {}
+jitter = {}
+[magnetic]
+{}
+[[magnetic.source]]
+kind = "uniform"
+{}
+)",
+                     dt, box[0], box[1], box[2], chi, count, box[0], box[1], box[2], spacing,
+                     jitter, mag, source);
+}
+
 void write_particles(const std::string& dir, const std::vector<Vec3>& x) {
   if (world_rank() == 0) {
     std::ofstream f(dir + "/p.csv");
@@ -105,6 +145,69 @@ TEST(MagneticKernel, DipolePairForceOverTheAngle) {
     EXPECT_NEAR(f[a], -g, 1e-7 * f.norm()) << a;
   }
   EXPECT_LT((DipoleForces::pair_force(mj, mi, -x) + f).norm(), 1e-14 * f.norm());
+}
+
+// The pair loop's two forms against pair_force() (1e-14 of the force: the same operations up to
+// their order): for parallel moments mu_i e, mu_j e the short form over random directions and
+// distances, and the factor 1/(|r| c^4) that gives an overlapping pair the force at contact
+// distance c along r (the bracket scales as s, the force as 1/s^4). And which fields have one
+// direction everywhere, so that the loop may take the short form.
+TEST(MagneticKernel, PairLoopFormsAgainstThePairForce) {
+  const double C = DipoleForces::kPairConstant;
+  std::uint64_t state = 12345;
+  auto uni = [&] { // a small LCG: deterministic numbers in [-1, 1)
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) / double(1ull << 52) - 1.0;
+  };
+  for (int k = 0; k < 200; ++k) {
+    const Vec3 e = Vec3(uni(), uni(), uni()).normalized();
+    const double mui = 1e-5 * uni(), muj = 1e-5 * uni();
+    const Vec3 r = 1e-3 * Vec3(uni(), uni(), uni());
+    const double inv2 = 1 / r.squaredNorm(), k5 = C * inv2 * inv2 * std::sqrt(inv2);
+    const Vec3 f = DipoleForces::pair_force(mui * e, muj * e, r);
+    Vec3 g;
+    DipoleForces::parallel_pair_terms(mui * muj, e[0], e[1], e[2], r[0], r[1], r[2], inv2, k5, g[0],
+                                      g[1], g[2]);
+    EXPECT_LT((g - f).norm(), 1e-14 * f.norm()) << k;
+    const double c = 1.3 * r.norm(); // overlapping by 30 %: the force at distance c along r
+    const Vec3 fc = DipoleForces::pair_force(mui * e, 0.7 * muj * e, r * (c / r.norm()));
+    Vec3 h;
+    DipoleForces::pair_terms(mui * e[0], mui * e[1], mui * e[2], 0.7 * muj * e[0], 0.7 * muj * e[1],
+                             0.7 * muj * e[2], r[0], r[1], r[2], inv2,
+                             C / (r.norm() * std::pow(c, 4)), h[0], h[1], h[2]);
+    EXPECT_LT((h - fc).norm(), 1e-14 * fc.norm()) << k;
+  }
+  auto direction = [](std::vector<px::config::FieldSource> src, Vec3& e) {
+    px::config::Magnetic m;
+    m.sources = std::move(src);
+    return px::dem::MagneticField(m).common_direction(e);
+  };
+  auto source = [](px::config::FieldSourceKind kind, const Vec3& b0, const Vec3& g) {
+    px::config::FieldSource s;
+    s.kind = kind, s.b0 = b0, s.gradient = g;
+    return s;
+  };
+  using K = px::config::FieldSourceKind;
+  Vec3 e;
+  EXPECT_TRUE(direction({source(K::Uniform, Vec3(0.03, -0.02, 0.08), Vec3::Zero())}, e));
+  EXPECT_LT((e - Vec3(0.03, -0.02, 0.08).normalized()).norm(), 1e-15);
+  EXPECT_TRUE(direction({source(K::Gradient, Vec3(0, 0, 0.05), Vec3(0, 0, -2))}, e));
+  EXPECT_EQ(e, Vec3(0, 0, 1));
+  EXPECT_TRUE(direction({source(K::Gradient, Vec3(0.05, 0, 0), Vec3(1, 0, 0)),
+                         source(K::Force, Vec3::Zero(), Vec3::Zero())},
+                        e));
+  EXPECT_EQ(e, Vec3(1, 0, 0));
+  EXPECT_FALSE(direction({source(K::Gradient, Vec3(0, 0, 0.05), Vec3(1, 0, 0))}, e));
+  EXPECT_FALSE(direction({source(K::Gradient, Vec3(0, 0, 0.05), Vec3(1, 0, 2))}, e));
+  px::config::FieldSource prof;
+  prof.kind = K::Profile, prof.z = {0.0, 0.01}, prof.bz = {0.1, 0.05};
+  EXPECT_TRUE(direction({prof, source(K::Uniform, Vec3(0, 0, 0.01), Vec3::Zero())}, e));
+  EXPECT_EQ(e, Vec3(0, 0, 1));
+  EXPECT_FALSE(direction({prof, source(K::Uniform, Vec3(0.01, 0, 0), Vec3::Zero())}, e));
+  px::config::FieldSource loop;
+  loop.kind = K::Coil, loop.radius = 0.01, loop.turns = 1, loop.current = 1;
+  EXPECT_FALSE(direction({loop}, e));
+  EXPECT_FALSE(direction({}, e));
 }
 
 // A tabulated profile through linear data is the gradient source itself (the Hermite spline
@@ -393,38 +496,8 @@ TEST(Magnetic, BadInputNamesTheKey) {
 TEST(Magnetic, ChainsAlignWithAUniformField) {
   const std::string dir = pxtest::scratch_dir("magnetic-chains");
   auto text = [&](bool dipoles) {
-    return fmt::format(R"(
-[run]
-dt = 4e-6
-steps = 1
-gravity = [0.0, 0.0, 0.0]
-[domain]
-size = [0.014, 0.014, 0.014]
-[parallel]
-ranks = [0, 1, 1]
-[[particles]]
-name = "ferrite"
-density = 2500.0
-diameter = 1e-3
-susceptibility = 1.0
-[contact.particle]
-kn = 1000.0
-restitution = 0.3
-friction = 0.3
-[[placement]]
-method = "lattice"
-count = 300
-region_lo = [0.0, 0.0, 0.0]
-region_hi = [0.014, 0.014, 0.014]
-spacing = 2.0
-jitter = 0.5
-[magnetic]
-dipoles = {}
-[[magnetic.source]]
-kind = "uniform"
-B = [0.0, 0.0, 0.1]
-)",
-                       dipoles);
+    return lattice_case(4e-6, Vec3(0.014, 0.014, 0.014), 1.0, 300, 2.0, 0.5,
+                        fmt::format("dipoles = {}", dipoles), "B = [0.0, 0.0, 0.1]");
   };
   auto alignment = [](const px::dem::Engine& e, double& pairs) {
     const auto& p = e.particles();
@@ -456,6 +529,55 @@ B = [0.0, 0.0, 0.1]
   still.setup();
   for (int n = 0; n < 500; ++n) still.step();
   EXPECT_EQ(still.stats().contacts, 0.0);
+}
+
+// The pair loop's parallel-moment form (a uniform field in a direction off the axes) against
+// its general form on the same bed: a coil without current adds nothing to the field but makes
+// the model take the general form. A dense jittered lattice (about 60 dipole partners each,
+// overlapping and separate pairs), one step from rest on 1 or 2 ranks: the dipole part of each
+// velocity (the run with dipoles minus the one without) agrees between the two forms to 1e-12
+// of the largest (the forms differ in round-off, 1e-16 of a pair force, summed over 60 pairs;
+// measured 7e-16).
+TEST(Magnetic, ParallelMomentFormAgreesWithTheGeneralForm) {
+  auto text = [&](bool dipoles, bool coil) {
+    return lattice_case(1e-6, Vec3(0.008, 0.006, 0.006), 0.8, 250, 1.0, 0.3,
+                        dipoles ? "dipoles = true\ncutoff = 3.0\nupdate_every = 1" : "",
+                        std::string("B = [0.03, -0.02, 0.08]") + (coil ? R"(
+[[magnetic.source]]
+kind = "coil"
+centre = [0.004, 0.003, -0.02]
+radius = 0.01
+current = 0.0)"
+                                                                       : ""));
+  };
+  auto velocities = [](const px::config::Case& c, bool& parallel) {
+    px::dem::Engine e(MPI_COMM_WORLD, c, true);
+    e.setup();
+    e.step();
+    const auto* m = e.models().find<DipoleForces>();
+    parallel = m && m->parallel_moments();
+    std::vector<Vec3> v(e.particles().v.begin(), e.particles().v.begin() + e.particles().n_owned);
+    return v;
+  };
+  const auto par = load(text(true, false)), gen = load(text(true, true)),
+             none = load(text(false, false));
+  bool p0 = false, p1 = true, p2 = true;
+  const auto vp = velocities(par, p0), vg = velocities(gen, p1), v0 = velocities(none, p2);
+  EXPECT_TRUE(p0);
+  EXPECT_FALSE(p1);
+  ASSERT_EQ(vp.size(), vg.size());
+  ASSERT_EQ(vp.size(), v0.size());
+  double loc[2] = {0, 0}, g[2];
+  for (std::size_t i = 0; i < vp.size(); ++i) {
+    loc[0] = std::max(loc[0], (vp[i] - v0[i]).norm());
+    loc[1] = std::max(loc[1], (vp[i] - vg[i]).norm());
+  }
+  MPI_Allreduce(loc, g, 2, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  PRINT0("parallel against general dipole form on %d rank(s): largest dipole velocity %.3g m/s, "
+         "largest difference %.3g of it\n",
+         world_size(), g[0], g[1] / g[0]);
+  EXPECT_GT(g[0], 0.0);
+  EXPECT_LT(g[1], 1e-12 * g[0]);
 }
 
 namespace {

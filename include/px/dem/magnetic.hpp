@@ -2,8 +2,9 @@
 /// \file Magnetic force models (physics.md §5): the external field of the [magnetic] sources,
 /// the magnetophoretic force F = V chi_eff (B.grad)B / mu0 on every susceptible particle, and
 /// the force between induced point dipoles m = V chi_eff B / mu0 within a cutoff. Built only
-/// when the case has a [magnetic] section; they declare no per-particle field (a particle's
-/// moment follows from its radius, its type and the field at its centre).
+/// when the case has a [magnetic] section. A particle's moment follows from its radius, its
+/// susceptibility and the field at its centre; per-particle fields only for held forces (mag_f)
+/// and mutual induction (mag_m).
 #include "px/config/case.hpp"
 #include "px/dem/force_model.hpp"
 
@@ -42,6 +43,9 @@ public:
   Vec3 b_grad_b(const Vec3& x, double f) const;
   /// B and J = dB/dx of the sources at factor 1.
   void field_and_gradient(const Vec3& x, Vec3& b, Mat3& g) const;
+  /// Whether B(x) is parallel to one unit vector e at every x (no coils; the gradient, the
+  /// profiles and the uniform part along one axis, or a uniform field alone), and e if so.
+  bool common_direction(Vec3& e) const;
 
 private:
   /// An axial profile as a cubic Hermite spline through the points (tangents: finite
@@ -59,6 +63,8 @@ private:
     Vec3 field(const Vec3& x) const;
     double size() const { return rectangle ? 0.5 * std::min(sx, sy) : radius; }
   };
+  /// B at x, and J = dB/dx into *g unless g is null (B alone reads a quarter of the cache).
+  void sources(const Vec3& x, Vec3& b, Mat3* g) const;
   /// The coils' B and J, exact (J by central differences of step 1e-5 of the radius).
   void coils_exact(const Vec3& x, Vec3& b, Mat3& g) const;
   Vec3 b0_{0, 0, 0}, g_{0, 0, 0}, k_{0, 0, 0};
@@ -118,7 +124,9 @@ private:
 /// at its centre (a ghost's from its own position); no torque on isotropic spheres.
 /// With magnetic.update_every = K > 1 the forces are evaluated at the steps that are multiples
 /// of K and held in between (the owned particles' sums in the field mag_f, which migrates and
-/// is checkpointed, so a restart continues bit for bit).
+/// is checkpointed, so a restart continues bit for bit). Where the field has one direction e
+/// everywhere and there is no mutual induction, every moment is mu_i e and the pair loop takes
+/// the short parallel-moment form (parallel_pair_terms), the same force to round-off.
 class DipoleForces final : public ForceModel {
 public:
   DipoleForces(const config::Case& c, std::shared_ptr<const MagneticField> field);
@@ -130,6 +138,8 @@ public:
   /// With mutual induction: the moments (mag_m), refreshed on the ghosts every iteration.
   /// Held over K > 1 steps: the owned particles' dipole forces (mag_f).
   void declare_fields(ParticleStore& p) const override;
+  /// Whether the pair loop takes the parallel-moment form (parallel_pair_terms).
+  bool parallel_moments() const { return parallel_; }
   /// Evaluations (not held steps) since construction, on this rank.
   std::int64_t evaluations() const { return evaluations_; }
   /// With mutual induction: the largest relative change of a moment in the last iteration of
@@ -146,15 +156,37 @@ public:
     pair_force(mi[0], mi[1], mi[2], mj[0], mj[1], mj[2], r[0], r[1], r[2], f[0], f[1], f[2]);
     return f;
   }
-  /// The same on components, the form the vectorized pair loop inlines per lane.
+  /// The same on components.
   static void pair_force(double mix, double miy, double miz, double mjx, double mjy, double mjz,
                          double rx, double ry, double rz, double& fx, double& fy, double& fz) {
-    const double inv2 = 1.0 / (rx * rx + ry * ry + rz * rz), inv5 = inv2 * inv2 * std::sqrt(inv2);
+    const double inv2 = 1.0 / (rx * rx + ry * ry + rz * rz);
+    pair_terms(mix, miy, miz, mjx, mjy, mjz, rx, ry, rz, inv2,
+               kPairConstant * inv2 * inv2 * std::sqrt(inv2), fx, fy, fz);
+  }
+  /// 3 mu0 / (4 pi) [T m / A]: the constant of the pair force.
+  static constexpr double kPairConstant = 3.0 * kMu0 / (4.0 * std::numbers::pi);
+  /// The pair force as k [(mi.r) mj + (mj.r) mi + (mi.mj - 5 (mi.r)(mj.r) inv2) r] for
+  /// inv2 = 1/|r|^2, the one formula of pair_force() and of the pair loop's lanes: with
+  /// k = kPairConstant / |r|^5 it is the force at r; with k = kPairConstant / (|r| c^4) it is
+  /// the force at distance c along r (the bracket scales as s, so F(s r) = F(r) / s^4), what an
+  /// overlapping pair feels at contact distance c.
+  static void pair_terms(double mix, double miy, double miz, double mjx, double mjy, double mjz,
+                         double rx, double ry, double rz, double inv2, double k, double& fx,
+                         double& fy, double& fz) {
     const double a = mix * rx + miy * ry + miz * rz, b = mjx * rx + mjy * ry + mjz * rz;
     const double g = mix * mjx + miy * mjy + miz * mjz - 5.0 * a * b * inv2;
-    const double k = 3.0 * kMu0 / (4.0 * std::numbers::pi) * inv5;
     fx = k * (a * mjx + b * mix + g * rx), fy = k * (a * mjy + b * miy + g * ry),
     fz = k * (a * mjz + b * miz + g * rz);
+  }
+  /// pair_terms() for parallel moments mi = mu_i e, mj = mu_j e (e a unit vector) with
+  /// mm = mu_i mu_j: k mm [2 s e + (1 - 5 s^2 inv2) r], s = e.r (the same force, fewer operations
+  /// and a smaller gather: what the pair loop runs when the field has one direction everywhere).
+  static void parallel_pair_terms(double mm, double ex, double ey, double ez, double rx, double ry,
+                                  double rz, double inv2, double k, double& fx, double& fy,
+                                  double& fz) {
+    const double s = ex * rx + ey * ry + ez * rz, km = k * mm;
+    const double g = km * (1.0 - 5.0 * s * s * inv2), h = 2.0 * km * s;
+    fx = h * ex + g * rx, fy = h * ey + g * ry, fz = h * ez + g * rz;
   }
   /// Interaction energy of the two dipoles [J]: -mu0/(4 pi r^3) [3 (mi.r^)(mj.r^) - mi.mj].
   static double pair_energy(const Vec3& mi, const Vec3& mj, const Vec3& r);
@@ -177,12 +209,25 @@ private:
     if (d2 < rc * rc) r *= rc / std::sqrt(d2); // overlap: as if touching
     return true;
   }
-  /// What the pair loop reads of a slot, packed in one cache line: the position, the moment,
-  /// the radius and whether it is susceptible (1 or 0).
+  /// What the pair loop reads of a slot, packed in one cache line: the position, the moment
+  /// and the radius (a particle without a moment has m = 0, so its pairs' forces are 0).
   struct alignas(64) Slot {
-    double x[3], m[3], radius, on;
+    double x[3], m[3], radius, pad;
   };
-  std::vector<Slot> slot_; ///< every slot (owned and ghost), filled per evaluation, scratch
+  /// The same with parallel moments: the position, the moment along e_ and the radius.
+  struct ParallelSlot {
+    double x[3], mu, radius;
+  };
+  /// The pair sums into f (and, held, into the owned particles' mag_f), for any moments (S =
+  /// Slot) or parallel ones (S = ParallelSlot).
+  template <class S>
+  void pair_sums(ForceContext& ctx, const Vec3* mom, Vec3* held, std::vector<S>& slots);
+  std::vector<Slot> slot_;          ///< every slot (owned and ghost), per evaluation, scratch
+  std::vector<ParallelSlot> pslot_; ///< the same with parallel moments, scratch
+  /// Whether every moment is parallel to e_ (the field has one direction everywhere and there is
+  /// no mutual induction): MagneticField::common_direction.
+  bool parallel_ = false;
+  Vec3 e_{0, 0, 1};
   int iterations_;
   int every_; ///< evaluate at the steps that are multiples of this, hold in between
   std::int64_t evaluations_ = 0;
