@@ -268,6 +268,10 @@ set_tests_properties(validate_evaluators PROPERTIES TIMEOUT 60 LABELS "validatio
 add_test(NAME signal_evaluators
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_signals.py)
 set_tests_properties(signal_evaluators PROPERTIES TIMEOUT 60 LABELS "validation")
+# the U_mf evaluator of a gas bed's inlet ramp (jobs/gas_umf.py)
+add_test(NAME umf_evaluator
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_gas_umf.py)
+set_tests_properties(umf_evaluator PROPERTIES TIMEOUT 60 LABELS "validation")
 # the Ch. 7 gravity-scene evaluator (jobs/gravity_scenes.py)
 add_test(NAME gravity_scene_evaluator
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_gravity_scenes.py)
