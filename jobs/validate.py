@@ -572,11 +572,9 @@ def eval_two_dipoles(c, out):
     rows = read_csv(os.path.join(out, "diagnostics.csv"))
     dt = c["run"]["dt"]
     ref = dipole_pair_ode(A, s0, rows[-1]["time_s"], dt / 50)
-    t_ref = [r[0] for r in ref]
 
-    def at(t):  # the ODE's state at a sample time (the RK4 grid holds every step's time)
-        i = min(range(len(t_ref)), key=lambda k: abs(t_ref[k] - t))
-        return ref[i]
+    def at(t):  # the ODE's state at a sample time: a multiple of dt, every 50th RK4 point
+        return ref[min(len(ref) - 1, round(t / (dt / 50)))]
     t = [r["time_s"] for r in rows]
     v = [2 * math.sqrt(r["ke_trans_J"] / m) for r in rows]  # KE = m s'^2 / 4
     v_ref = [-at(ti)[2] for ti in t]
