@@ -1,6 +1,7 @@
 #include "px/dem/engine.hpp"
 
 #include "px/core/error.hpp"
+#include "px/core/memory.hpp"
 #include "px/dem/placement.hpp"
 #include "px/dem/relaxation.hpp"
 
@@ -110,6 +111,13 @@ void Engine::collect_history() {
   const std::size_t no = p_.n_owned;
   const int me = dec_->rank();
   old_pairs_.clear(), old_walls_.clear();
+  { // exact sizes (and room for a few arrivals): this copy of the springs is the largest
+    // buffer of a rebuild, alive while the new lists are built
+    std::size_t nc = 0, nw = 0;
+    for (const Vec3& sh : lists_.contacts.shear) nc += sh.squaredNorm() != 0;
+    for (const Vec3& sh : lists_.walls.shear) nw += sh.squaredNorm() != 0;
+    old_pairs_.reserve(nc + nc / 32 + 16), old_walls_.reserve(nw + nw / 32 + 16);
+  }
   hist_.offset.assign(no + 1, 0);
   auto migrant = [&](std::uint32_t a) { return a < no && dest_[a] != me; };
   for (int pass = 0; pass < 2; ++pass) { // 0: count rows, 1: fill them
@@ -147,19 +155,22 @@ void Engine::absorb_arrivals(std::size_t first) {
   // Rows that arrived with migrated particles join the compact lists (a pair this rank already
   // had, e.g. with the arriving particle as a ghost, appears twice with the same value); then
   // both tables are sorted for restore_history()'s lookups.
+  std::size_t rows = 0, rows_w = 0;
+  for (std::size_t a = first; a < p_.n_owned; ++a)
+    for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q)
+      ++(hist_.partner[q] < 0 ? rows_w : rows);
+  old_pairs_.reserve(old_pairs_.size() + rows), old_walls_.reserve(old_walls_.size() + rows_w);
   for (std::size_t a = first; a < p_.n_owned; ++a)
     for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q) {
       const std::int64_t other = hist_.partner[q];
       if (other < 0)
         old_walls_.push_back({p_.id[a], int(-other - 1), hist_.shear[q]});
       else if (p_.id[a] < other) // the arriving particle was the local member of this entry
-        old_pairs_.push_back({p_.id[a], other, hist_.shear[q], 1});
+        old_pairs_.push_back(OldPair::make(p_.id[a], other, hist_.shear[q], 1));
       else
-        old_pairs_.push_back({other, p_.id[a], hist_.shear[q], 2});
+        old_pairs_.push_back(OldPair::make(other, p_.id[a], hist_.shear[q], 2));
     }
-  auto pl = [](const OldPair& x, const OldPair& y) {
-    return x.a != y.a ? x.a < y.a : x.b != y.b ? x.b < y.b : x.side < y.side;
-  };
+  auto pl = [](const OldPair& x, const OldPair& y) { return x.a != y.a ? x.a < y.a : x.bs < y.bs; };
   std::sort(old_pairs_.begin(), old_pairs_.end(), pl);
   auto wl = [](const OldWall& x, const OldWall& y) {
     return x.id != y.id ? x.id < y.id : x.w < y.w;
@@ -183,11 +194,11 @@ void Engine::restore_history() {
       auto r =
           std::lower_bound(old_pairs_.begin(), old_pairs_.end(), std::make_pair(a, b),
                            [](const OldPair& x, const std::pair<std::int64_t, std::int64_t>& y) {
-                             return x.a != y.first ? x.a < y.first : x.b < y.second;
+                             return x.a != y.first ? x.a < y.first : x.b() < y.second;
                            });
-      const std::uint8_t side = (flip ? j : i) < no ? 1 : 2;
-      for (; r != old_pairs_.end() && r->a == a && r->b == b; ++r)
-        if (r->side == 0 || r->side == side) {
+      const int side = (flip ? j : i) < no ? 1 : 2;
+      for (; r != old_pairs_.end() && r->a == a && r->b() == b; ++r)
+        if (r->side() == 0 || r->side() == side) {
           lists_.contacts.shear[k] = flip ? Vec3(-r->s) : r->s;
           break;
         }
@@ -259,6 +270,10 @@ void Engine::rebuild() {
   }
   build_walls();
   restore_history();
+  // the carried springs and the migrants' rows are needed during the rebuild only (about 110 B
+  // per particle in a settled bed)
+  release(old_pairs_), release(old_walls_);
+  release(hist_.offset), release(hist_.partner), release(hist_.shear);
   for (std::size_t a = 0; a < p_.n_owned; ++a) p_.x0[a] = p_.x[a];
   ++counters_.rebuilds;
 }

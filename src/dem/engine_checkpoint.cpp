@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <fmt/format.h>
+#include <type_traits>
 
 namespace px::dem {
 
@@ -45,29 +46,53 @@ void Engine::save(io::CheckpointWriter& w) const {
   w.block("dem/ghost_channel_count", counts);
   w.block("dem/ghost_send", idx);
   w.block("dem/ghost_id", p_.id.data() + n, p_.n_ghost);
-  // contact history keyed by ids (any layout): touching springs, as collect_history sees them
-  std::vector<std::int64_t> ca, cb, wid;
-  std::vector<std::uint8_t> cside;
-  std::vector<std::int32_t> ww;
-  std::vector<Vec3> cs, ws;
-  for (std::size_t k = 0; k < lists_.contacts.size(); ++k) {
-    if (lists_.contacts.shear[k].squaredNorm() == 0) continue;
+  // contact history keyed by ids (any layout): touching springs, as collect_history sees them.
+  // One column at a time, each of its exact size: a checkpoint of a large bed then adds the
+  // largest column (the springs, 24 B per touching pair) to the peak memory, not all seven
+  // with the slack of growing vectors (about 140 B per particle in a settled bed).
+  std::size_t nc = 0, nw = 0;
+  for (const Vec3& sh : lists_.contacts.shear) nc += sh.squaredNorm() != 0;
+  for (const Vec3& sh : lists_.walls.shear) nw += sh.squaredNorm() != 0;
+  auto column = [&w](const char* name, std::size_t count, auto value, auto each) {
+    using T = decltype(value(std::size_t(0)));
+    std::vector<T> col;
+    col.reserve(count);
+    each([&](std::size_t k) { col.push_back(value(k)); });
+    if constexpr (std::is_same_v<T, Vec3>)
+      w.block(name, flat(col), col.size(), 3);
+    else
+      w.block(name, col);
+  };
+  auto touching_pairs = [this](auto&& f) {
+    for (std::size_t k = 0; k < lists_.contacts.size(); ++k)
+      if (lists_.contacts.shear[k].squaredNorm() != 0) f(k);
+  };
+  auto touching_walls = [this](auto&& f) {
+    for (std::size_t k = 0; k < lists_.walls.size(); ++k)
+      if (lists_.walls.shear[k].squaredNorm() != 0) f(k);
+  };
+  auto entry = [this, n](std::size_t k) {
     const auto i = lists_.contacts.i[k], j = lists_.contacts.j[k];
-    const OldPair e = OldPair::of(p_.id[i], p_.id[j], lists_.contacts.shear[k], i < n, j < n);
-    ca.push_back(e.a), cb.push_back(e.b), cs.push_back(e.s), cside.push_back(e.side);
-  }
-  for (std::size_t k = 0; k < lists_.walls.size(); ++k) {
-    if (lists_.walls.shear[k].squaredNorm() == 0) continue;
-    wid.push_back(p_.id[lists_.walls.i[k]]), ww.push_back(lists_.walls.wall[k]),
-        ws.push_back(lists_.walls.shear[k]);
-  }
-  w.block("dem/contact_a", ca);
-  w.block("dem/contact_b", cb);
-  w.block("dem/contact_side", cside);
-  w.block("dem/contact_shear", flat(cs), cs.size(), 3);
-  w.block("dem/wall_contact_id", wid);
-  w.block("dem/wall_contact_wall", ww);
-  w.block("dem/wall_contact_shear", flat(ws), ws.size(), 3);
+    return OldPair::of(p_.id[i], p_.id[j], lists_.contacts.shear[k], i < n, j < n);
+  };
+  column(
+      "dem/contact_a", nc, [&](std::size_t k) { return entry(k).a; }, touching_pairs);
+  column(
+      "dem/contact_b", nc, [&](std::size_t k) { return entry(k).b(); }, touching_pairs);
+  column(
+      "dem/contact_side", nc, [&](std::size_t k) { return std::uint8_t(entry(k).side()); },
+      touching_pairs);
+  column(
+      "dem/contact_shear", nc, [&](std::size_t k) { return entry(k).s; }, touching_pairs);
+  column(
+      "dem/wall_contact_id", nw, [&](std::size_t k) { return p_.id[lists_.walls.i[k]]; },
+      touching_walls);
+  column(
+      "dem/wall_contact_wall", nw,
+      [&](std::size_t k) { return std::int32_t(lists_.walls.wall[k]); }, touching_walls);
+  column(
+      "dem/wall_contact_shear", nw, [&](std::size_t k) { return Vec3(lists_.walls.shear[k]); },
+      touching_walls);
   const std::int64_t cnt[8] = {counters_.rebuilds,
                                counters_.migrations,
                                counters_.cross_contacts,
@@ -235,7 +260,7 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
       for (std::int64_t q = 0; q < m; ++q)
         if (mine(a[q]) || mine(b[q]))
           old_pairs_.push_back(
-              {a[q], b[q], Vec3(buf[3 * q], buf[3 * q + 1], buf[3 * q + 2]), side[q]});
+              OldPair::make(a[q], b[q], Vec3(buf[3 * q], buf[3 * q + 1], buf[3 * q + 2]), side[q]));
     });
     chunks("dem/wall_contact_id", [&](std::int64_t s, std::int64_t m) {
       r.read("dem/wall_contact_id", s, m, 1, a);

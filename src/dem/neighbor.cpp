@@ -62,7 +62,10 @@ void NeighborGrid::collect(const ParticleStore& p, double bin, double extra) {
       ++k;
     }
   }
+  // room for the last build's count and 1/16 more: a pushed-back vector would hold up to twice
+  // the keys, and both copies while it grows (the largest scratch of a rebuild)
   keys_.clear();
+  if (last_pairs_) keys_.reserve(last_pairs_ + last_pairs_ / 16 + 64);
   // Half stencil, z up (physics.md §8.2): (+1,0,0), (-1,+1,0), (0,+1,0), (+1,+1,0) and the nine
   // (dx, dy, +1). Together with the pairs inside a bin every pair of bins is visited once.
   static const int st[13][3] = {{1, 0, 0},  {-1, 1, 0}, {0, 1, 0},  {1, 1, 0}, {-1, -1, 1},
@@ -97,15 +100,15 @@ void NeighborGrid::collect(const ParticleStore& p, double bin, double extra) {
   // 1- and N-rank runs add the same numbers in the same order (identical to the last bit, not just
   // to round-off).
   std::sort(keys_.begin(), keys_.end());
+  last_pairs_ = keys_.size();
 }
 
-void NeighborGrid::trim_keys() {
-  const std::size_t np = keys_.size();
-  if (keys_.capacity() > np + np / 4 + 64) { // keep the scratch near its use as well
-    std::vector<std::uint64_t> w;
-    w.reserve(np + np / 20 + 64);
-    keys_.swap(w);
-  }
+void NeighborGrid::release_scratch() {
+  // Bins, orders and pair keys are needed during a build only: between rebuilds they would
+  // hold about 50 B per particle (the keys alone 8 B per listed pair), and with a longer-range
+  // list (dipoles: about 60 pairs per particle) some 500 B.
+  release(start_), release(items_), release(cell_of_), release(fill_);
+  release(order_), release(rank_), release(ghost_), release(keys_);
 }
 
 void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairList& out) {
@@ -118,7 +121,7 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairL
     out.sqrt_meff[k] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
     out.shear[k].setZero();
   }
-  trim_keys();
+  release_scratch();
 }
 
 void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairIndex& out) {
@@ -127,7 +130,7 @@ void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairI
   fit(out.i, np), fit(out.j, np);
   for (std::size_t k = 0; k < np; ++k)
     out.i[k] = order_[keys_[k] >> 32], out.j[k] = order_[keys_[k] & 0xffffffffu];
-  trim_keys();
+  release_scratch();
 }
 
 void contact_subset(const ParticleStore& p, const PairIndex& near, double skin, PairList& out) {

@@ -1,4 +1,5 @@
 #include "px/dem/particles.hpp"
+#include "px/core/memory.hpp"
 
 #include <algorithm>
 #include <cstring>
@@ -303,6 +304,9 @@ void ParticleStore::permute_owned(const std::vector<std::uint32_t>& perm) {
       for (std::size_t k = 0; k < n; ++k) tmp[k] = a[perm[k]];
       std::copy(tmp.begin(), tmp.end(), a.begin());
     });
+  // the scratch of each type (up to 24 B per particle) is needed only here, at a rebuild
+  release(scratch<std::int64_t>()), release(scratch<std::int32_t>());
+  release(scratch<double>()), release(scratch<Vec3>());
 }
 
 } // namespace px::dem

@@ -146,7 +146,6 @@ BedSummary BedDiagnostics::evaluate(const dem::ParticleStore& p) {
 
   // 1. Each owned particle goes to the column of its centre; a stray (centre in a column of a
   //    lateral neighbour block) is sent there as (column, z + r, z).
-  mine_.clear();
   std::vector<std::vector<Stray>> out(neighbours_.size());
   long long vol = 0;
   std::int64_t nstray = 0;
@@ -155,10 +154,7 @@ BedSummary BedDiagnostics::evaluate(const dem::ParticleStore& p) {
     const int ix = int(col % nx), iy = int(col / nx);
     const double r = p.radius[i], z = p.x[i][2];
     vol += std::llround(sphere_volume(r) / vunit_);
-    if (ix >= c0_[0] && ix < c1_[0] && iy >= c0_[1] && iy < c1_[1]) {
-      mine_.push_back({std::int64_t((ix - c0_[0]) + bx * (iy - c0_[1])), z + r, z});
-      continue;
-    }
+    if (ix >= c0_[0] && ix < c1_[0] && iy >= c0_[1] && iy < c1_[1]) continue; // in for_mine
     const int dest = dec_.rank_at(dec_.coord_of_cell(0, ix), dec_.coord_of_cell(1, iy), co[2]);
     const auto it = std::find(neighbours_.begin(), neighbours_.end(), dest);
     if (it == neighbours_.end()) { // impossible under the rebuild rule (half skin < block)
@@ -173,19 +169,29 @@ BedSummary BedDiagnostics::evaluate(const dem::ParticleStore& p) {
   }
   std::vector<Stray> in;
   exchange_strays(out, in);
-  for (const Stray& s : in) {
-    const int ix = int(s.column % nx), iy = int(s.column / nx);
-    mine_.push_back({std::int64_t((ix - c0_[0]) + bx * (iy - c0_[1])), s.top, s.z});
-  }
+  // The entries of this block's columns, (local column, z + r, z): the owned particles whose
+  // centre lies here, then the strays that arrived. Visited twice from the store instead of
+  // copied (a copy would hold 24 B per particle for the whole run).
+  auto for_mine = [&](auto&& f) {
+    for (std::size_t i = 0; i < p.n_owned; ++i) {
+      const long col = column_of(p.x[i]);
+      const int ix = int(col % nx), iy = int(col / nx);
+      if (ix >= c0_[0] && ix < c1_[0] && iy >= c0_[1] && iy < c1_[1])
+        f(std::size_t((ix - c0_[0]) + bx * (iy - c0_[1])), p.x[i][2] + p.radius[i], p.x[i][2]);
+    }
+    for (const Stray& s : in) {
+      const int ix = int(s.column % nx), iy = int(s.column / nx);
+      f(std::size_t((ix - c0_[0]) + bx * (iy - c0_[1])), s.top, s.z);
+    }
+  };
 
   // 2. Coarse counts per column and cell layer, of z + r (first half) and of the centre z
   //    (second half, for TOPCELL), summed over the ranks of the column.
   coarse_.assign(2 * ncl * nz, 0);
-  for (const Stray& s : mine_) {
-    const std::size_t c = std::size_t(s.column);
-    ++coarse_[c * nz + clamp_index(s.top / hz, nz)];
-    ++coarse_[(ncl + c) * nz + clamp_index(s.z / hz, nz)];
-  }
+  for_mine([&](std::size_t c, double top, double z) {
+    ++coarse_[c * nz + clamp_index(top / hz, nz)];
+    ++coarse_[(ncl + c) * nz + clamp_index(z / hz, nz)];
+  });
   int csize = 1, crank = 0;
   MPI_Comm_size(col_comm_, &csize);
   MPI_Comm_rank(col_comm_, &crank);
@@ -230,12 +236,10 @@ BedSummary BedDiagnostics::evaluate(const dem::ParticleStore& p) {
   //    spread, the j-th at lo + w (j - 1/2) / f (j = m - cum): H_col lies inside the bin, in
   //    error by less than one bin width w, and by w / 2 at most for a bin with one value.
   fine_.assign(ncl * std::size_t(nfine_), 0);
-  for (const Stray& s : mine_) {
-    const std::size_t c = std::size_t(s.column);
-    const int k = clamp_index(s.top / hz, nz);
-    if (k != layer[c]) continue;
-    ++fine_[c * nfine_ + clamp_index((s.top - k * hz) / w_, nfine_)];
-  }
+  for_mine([&](std::size_t c, double top, double) {
+    const int k = clamp_index(top / hz, nz);
+    if (k == layer[c]) ++fine_[c * nfine_ + clamp_index((top - k * hz) / w_, nfine_)];
+  });
   if (csize > 1)
     MPI_Reduce(crank == 0 ? MPI_IN_PLACE : fine_.data(), fine_.data(), int(fine_.size()),
                MPI_INT64_T, MPI_SUM, 0, col_comm_);

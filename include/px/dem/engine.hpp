@@ -156,15 +156,21 @@ private:
   HistoryRows hist_; ///< contact rows of migrating particles (during a rebuild only)
   /// Touching contacts of the last lists, keyed by ids, carried over a rebuild.
   struct OldPair {
-    std::int64_t a, b; ///< ids, a < b
-    Vec3 s;            ///< the spring of the pair listed a -> b (listed b -> a it is -s)
-    std::uint8_t side; ///< local member(s) when it was computed: 0 both, 1 a, 2 b
+    std::int64_t a;  ///< the smaller id
+    std::int64_t bs; ///< 4 b + side (ids are far below 2^61): (a, bs) sorts as (a, b, side)
+    Vec3 s;          ///< the spring of the pair listed a -> b (listed b -> a it is -s)
+    std::int64_t b() const { return bs >> 2; }
+    /// local member(s) when it was computed: 0 both, 1 a, 2 b
+    int side() const { return int(bs & 3); }
+    static OldPair make(std::int64_t a, std::int64_t b, const Vec3& s, int side) {
+      return {a, b * 4 + (side & 3), s}; // 40 B: a separate side byte would pad it to 48
+    }
     /// The entry of list pair (i, j) with spring s (the lists put either member first).
     static OldPair of(std::int64_t id_i, std::int64_t id_j, const Vec3& s, bool i_local,
                       bool j_local) {
-      const std::uint8_t side = i_local && j_local ? 0 : i_local ? 1 : 2;
-      if (id_i < id_j) return {id_i, id_j, s, side};
-      return {id_j, id_i, -s, std::uint8_t(side == 0 ? 0 : 3 - side)};
+      const int side = i_local && j_local ? 0 : i_local ? 1 : 2;
+      if (id_i < id_j) return make(id_i, id_j, s, side);
+      return make(id_j, id_i, -s, side == 0 ? 0 : 3 - side);
     }
   };
   struct OldWall {

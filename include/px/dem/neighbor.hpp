@@ -7,6 +7,7 @@
 /// a pair that two ranks both compute (one particle a ghost) is evaluated with identical
 /// arithmetic on both.
 #include "px/config/case.hpp"
+#include "px/core/memory.hpp"
 #include "px/dem/particles.hpp"
 
 #include <cstdint>
@@ -88,13 +89,14 @@ private:
   void bin_particles(const ParticleStore& p, std::size_t count, double bin);
   /// The canonical pair keys into keys_ (sorted).
   void collect(const ParticleStore& p, double bin, double extra);
-  void trim_keys();
+  void release_scratch(); ///< frees the bins, orders and keys after a build
   Vec3 lo_;
   double inv_bin_ = 1;
   int nb_[3] = {1, 1, 1};
   std::vector<std::uint32_t> start_, items_, cell_of_, fill_;
   std::vector<std::uint32_t> order_, rank_, ghost_; ///< slots in canonical order, and inverse
   std::vector<std::uint64_t> keys_;                 ///< (rank of first, rank of second)
+  std::size_t last_pairs_ = 0; ///< pairs of the last build (the keys' reservation)
 };
 
 } // namespace px::dem

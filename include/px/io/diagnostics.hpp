@@ -101,7 +101,6 @@ private:
   std::vector<int> neighbours_; ///< distinct ranks of the lateral neighbour blocks, same cz
   // scratch, kept between calls
   std::vector<std::int64_t> coarse_, fine_;
-  std::vector<Stray> mine_;
 };
 
 /// Pressure at the case's probes (config::Output::probes), evaluated by the rank owning each
