@@ -15,8 +15,9 @@
 namespace px::dem {
 
 namespace {
-/// Memory of one particle in the run (docs/performance.md: 713 bytes per particle measured at 1
-/// rank on the dem-bed scene, store + pair list + bins), rounded up.
+/// Memory of one particle in the run (docs/performance.md, "Memory": 565-605 bytes per particle
+/// of peak RSS at 1 rank on the dem-bed scene, 713-843 before the rebuild's scratch was freed),
+/// with a margin for denser packings and models with per-particle fields.
 constexpr double kBytesPerParticle = 750;
 
 double normal(std::uint64_t seed, std::uint64_t id, std::uint64_t draw) {
