@@ -12,7 +12,7 @@ sum_k h [150 mu (1 - eps_k)^2 U / (eps_k^3 d^2) + 1.75 rho (1 - eps_k) U^2 / (ep
 lattice's voidage over the bed height.
 
   packed_bed.py [--exe build/px-hpc] [--np 1] [--out /tmp/packed_bed] [--u 0.02 0.3 0.9]
-                [--walls periodic walled] [--set key=value ...]
+                [--walls periodic walled] [--bed-cells 8] [--profile] [--set key=value ...]
 --u gives inlet velocities as fractions of the Ergun U_mf of the lattice.
 """
 import argparse
@@ -40,12 +40,11 @@ def u_mf():
     return V.bisect(lambda u: ergun_gradient(EPS0, u) - w, 0.0, 1.0)
 
 
-def case_text(U, walled, extra):
-    n, nz, nbed = 4, 16, 8          # cells of 2 d; the bed fills the lowest 8 layers
+def case_text(U, walled, extra, nbed=8, t_end=0.3):
+    n, nz = 4, 2 * nbed             # cells of 2 d; the bed fills the lowest nbed layers
     h = 2 * D
     L, H = n * h, nz * h
     count = (2 * n) ** 2 * 2 * nbed
-    t_end = 0.3
     return f"""
 [run]
 dt = 3.6e-5
@@ -92,6 +91,30 @@ diagnostics_every = 100
 """, H, nbed * h, t_end
 
 
+def profile(out, U, nbed):
+    """The pressure drop face by face (cell centre to cell centre, minus rho g h) against
+    Ergun at the bed's voidage, from the last frame's lateral means: interior faces, the last
+    bed cell and the first clear ones."""
+    import glob
+    import h5py
+    fr = sorted(glob.glob(os.path.join(out, "frames", "*.h5")))[-1]
+    with h5py.File(fr, "r") as f:
+        p = f["fluid/pressure"][:].astype(float).mean(axis=(1, 2))
+        e = f["fluid/voidage"][:].astype(float).mean(axis=(1, 2))
+    h = 2 * D
+    cell = ergun_gradient(e[0], U) * h  # one bed cell's Ergun drop
+    total = 0.0
+    for k in range(len(p) - 1):
+        dp = p[k] - p[k + 1] - RHO * V.G * h
+        want = cell if k < nbed - 1 else (cell / 2 if k == nbed - 1 else 0.0)
+        total += dp - want
+        if nbed - 4 <= k <= nbed + 1:
+            print(f"    face {k}/{k + 1}: {dp:.5g} Pa, Ergun {want:.5g} Pa, "
+                  f"{100 * (dp - want) / cell:+.2f} % of a bed cell's Ergun")
+    print(f"    sum over all faces: {total:+.4g} Pa = {100 * total / cell:+.2f} % of a bed cell's "
+          f"Ergun = {100 * total / (nbed * cell):+.2f} % of the bed's")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--exe", default=os.path.join(V.ROOT, "build", "px-hpc"))
@@ -102,6 +125,13 @@ def main():
     ap.add_argument("--walls", nargs="+", default=["periodic", "walled"])
     ap.add_argument("--coupling", default="", help="extra lines for [coupling]")
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--end-time", type=float, default=0.3,
+                    help="run length [s]; the pressure drop is the mean over its second half")
+    ap.add_argument("--bed-cells", type=int, default=8,
+                    help="bed height in cells of 2 d (the column is twice as high)")
+    ap.add_argument("--profile", action="store_true",
+                    help="write a frame at the end and print the pressure drop face by face "
+                         "against Ergun around the bed's top")
     a = ap.parse_args()
     umf = u_mf()
     print(f"Ergun U_mf at eps = {EPS0:.4f}: {umf:.5f} m/s")
@@ -111,13 +141,16 @@ def main():
     for sides in a.walls:
         for f in a.u:
             U = f * umf
-            text, H, hbed, t_end = case_text(U, sides == "walled", a.coupling.replace("\\n", "\n"))
+            text, H, hbed, t_end = case_text(U, sides == "walled", a.coupling.replace("\\n", "\n"),
+                                             a.bed_cells, a.end_time)
             out = os.path.join(a.out, f"{sides}_u{f:g}")
             os.makedirs(out, exist_ok=True)
             path = os.path.join(out, "case.toml")
             with open(path, "w") as fh:
                 fh.write(text)
-            info = V.run_case(a.exe, path, a.np, out, a.set, a.mpiexec)
+            # one frame at 95 % of the run (steady by then)
+            sets = a.set + ([f"output.frames_every={int(0.95 * t_end / 3.6e-5)}"] if a.profile else [])
+            info = V.run_case(a.exe, path, a.np, out, sets, a.mpiexec)
             fl = V.read_csv(os.path.join(out, "fluid_diagnostics.csv"))
             tail = [r for r in fl if r["time"] >= 0.5 * t_end]
             dp = statistics.mean(r["pressure_drop"] - RHO * V.G * H for r in tail)
@@ -130,6 +163,8 @@ def main():
             print(f"| {sides} | {f:g} | {RHO * U * D / MU:.3g} | {dp:.4g} | {ref:.4g} | "
                   f"{100 * (dp / ref - 1):+.2f} % | {ref0:.4g} | {100 * (dp / ref0 - 1):+.2f} % | "
                   f"{info['wall_s']:.0f} |", flush=True)
+            if a.profile:
+                profile(out, U, a.bed_cells)
     return 0
 
 

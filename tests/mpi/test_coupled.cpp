@@ -459,7 +459,8 @@ sampling = "{2}"
 // (periodic) and 4.3 % (walled) too little (this run: -4.69 %). coupling.sampling = "cell" gives
 // each particle the voidage of its deposit cells and the superficial velocity (continuous at the
 // bed's edge) over it: measured -1.09 % and -0.78 % here (-0.99 % and -0.69 % over 0.3 s in
-// jobs/packed_bed.py; +0.08 % in creeping flow, -1.23 % at 0.9 U_mf), against the 3 %. The
+// jobs/packed_bed.py; -0.80 % in creeping flow, -1.23 % at 0.9 U_mf: all of it at the bed's top
+// cell, the same Pa for a bed twice as deep, docs/verification.md), against the 3 %. The
 // pressure drop is the inlet pressure less the outlet's and the water's weight, mean over the last
 // half of the 0.2 s run (steady after 0.05 s).
 TEST(Coupled, PackedBedMatchesErgunOverTheSimulatedVoidage) {
