@@ -251,17 +251,28 @@ void Engine::restore_portable(const io::CheckpointReader& r) {
     };
     std::vector<std::int64_t> a, b;
     std::vector<std::uint8_t> side;
+    std::string bad; // the first malformed entry this rank kept
     std::vector<std::int32_t> wall;
     chunks("dem/contact_a", [&](std::int64_t s, std::int64_t m) {
       r.read("dem/contact_a", s, m, 1, a);
       r.read("dem/contact_b", s, m, 1, b);
       r.read("dem/contact_side", s, m, 1, side);
       r.read("dem/contact_shear", s, m, 3, buf);
-      for (std::int64_t q = 0; q < m; ++q)
-        if (mine(a[q]) || mine(b[q]))
-          old_pairs_.push_back(
-              OldPair::make(a[q], b[q], Vec3(buf[3 * q], buf[3 * q + 1], buf[3 * q + 2]), side[q]));
+      for (std::int64_t q = 0; q < m; ++q) {
+        if (!mine(a[q]) && !mine(b[q])) continue;
+        if (!(a[q] >= 0 && a[q] <= b[q] && b[q] < OldPair::kIdLimit && side[q] <= 2)) {
+          if (bad.empty())
+            bad =
+                fmt::format("restart file {}: contact history entry {} names the particle ids "
+                            "{} and {} with side {} (allowed: 0 <= a <= b < 2^61, side 0, 1 or 2)",
+                            r.path(), s + q, a[q], b[q], int(side[q]));
+          continue;
+        }
+        old_pairs_.push_back(
+            OldPair::make(a[q], b[q], Vec3(buf[3 * q], buf[3 * q + 1], buf[3 * q + 2]), side[q]));
+      }
     });
+    if (const std::string e = first_error(comm_, bad); !e.empty()) throw InputError(e);
     chunks("dem/wall_contact_id", [&](std::int64_t s, std::int64_t m) {
       r.read("dem/wall_contact_id", s, m, 1, a);
       r.read("dem/wall_contact_wall", s, m, 1, wall);

@@ -157,8 +157,9 @@ private:
   /// Touching contacts of the last lists, keyed by ids, carried over a rebuild.
   struct OldPair {
     std::int64_t a;  ///< the smaller id
-    std::int64_t bs; ///< 4 b + side (ids are far below 2^61): (a, bs) sorts as (a, b, side)
+    std::int64_t bs; ///< 4 b + side (ids lie below kIdLimit): (a, bs) sorts as (a, b, side)
     Vec3 s;          ///< the spring of the pair listed a -> b (listed b -> a it is -s)
+    static constexpr std::int64_t kIdLimit = std::int64_t(1) << 61;
     std::int64_t b() const { return bs >> 2; }
     /// local member(s) when it was computed: 0 both, 1 a, 2 b
     int side() const { return int(bs & 3); }
