@@ -74,6 +74,12 @@ TEST(Parallel, MatchesSerialOver200StepsAndLongRun) {
     EXPECT_GE(k.cross_contacts, 100);
     EXPECT_GT(k.cross_sliding, 0);
   }
+  // Between rebuilds nothing of a rebuild's scratch stays allocated (issue 17's memory per
+  // particle): the carried springs, the migrants' rows, the bins, keys and sort scratch were
+  // used over these rebuilds (springs carried, particles migrated) and are freed again.
+  EXPECT_GE(k.rebuilds, 10);
+  EXPECT_EQ(par.rebuild_scratch_bytes(), 0u);
+  EXPECT_EQ(ser.rebuild_scratch_bytes(), 0u);
 }
 
 TEST(Parallel, RerunIsBitwiseIdentical) {

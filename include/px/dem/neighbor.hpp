@@ -84,6 +84,13 @@ public:
   /// canonical pair order this makes results independent of the rank count; with the spatial
   /// key it also keeps neighbours close in memory however mixed the bed has become.
   void canonical_order(const ParticleStore& p, std::vector<std::uint32_t>& perm);
+  /// Bytes held by the bins, orders and pair keys (0 between builds: a build frees them).
+  std::size_t scratch_bytes() const {
+    std::size_t b =
+        4 * (start_.capacity() + items_.capacity() + cell_of_.capacity() + fill_.capacity() +
+             order_.capacity() + rank_.capacity() + ghost_.capacity());
+    return b + 8 * keys_.capacity();
+  }
 
 private:
   void bin_particles(const ParticleStore& p, std::size_t count, double bin);

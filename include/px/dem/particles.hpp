@@ -182,6 +182,11 @@ public:
   void copy(std::size_t from, std::size_t to);
   /// Reorder owned particles: new slot k holds old particle perm[k].
   void permute_owned(const std::vector<std::uint32_t>& perm);
+  /// Bytes held by the permutation scratch (0 between rebuilds: permute_owned frees it).
+  std::size_t scratch_bytes() const {
+    return extra_i64_.front().capacity() * 8 + extra_i32_.front().capacity() * 4 +
+           extra_d_.front().capacity() * 8 + extra_v_.front().capacity() * sizeof(Vec3);
+  }
 
 private:
   void add_to_table(FieldSpec spec, FieldType type, void* data);
