@@ -12,7 +12,8 @@ sum_k h [150 mu (1 - eps_k)^2 U / (eps_k^3 d^2) + 1.75 rho (1 - eps_k) U^2 / (ep
 lattice's voidage over the bed height.
 
   packed_bed.py [--exe build/px-hpc] [--np 1] [--out /tmp/packed_bed] [--u 0.02 0.3 0.9]
-                [--walls periodic walled] [--bed-cells 8] [--profile] [--set key=value ...]
+                [--walls periodic walled] [--bed-cells 8] [--end-time 0.3] [--profile]
+                [--set key=value ...]
 --u gives inlet velocities as fractions of the Ergun U_mf of the lattice.
 """
 import argparse
