@@ -111,13 +111,10 @@ void Engine::collect_history() {
   const std::size_t no = p_.n_owned;
   const int me = dec_->rank();
   old_pairs_.clear(), old_walls_.clear();
-  { // exact sizes (and room for a few arrivals): this copy of the springs is the largest
-    // buffer of a rebuild, alive while the new lists are built
-    std::size_t nc = 0, nw = 0;
-    for (const Vec3& sh : lists_.contacts.shear) nc += sh.squaredNorm() != 0;
-    for (const Vec3& sh : lists_.walls.shear) nw += sh.squaredNorm() != 0;
-    old_pairs_.reserve(nc + nc / 32 + 16), old_walls_.reserve(nw + nw / 32 + 16);
-  }
+  // exact sizes (and room for a few arrivals): this copy of the springs is the largest buffer
+  // of a rebuild, alive while the new lists are built
+  const std::size_t nc = lists_.contacts.sprung(), nw = lists_.walls.sprung();
+  old_pairs_.reserve(nc + nc / 32 + 16), old_walls_.reserve(nw + nw / 32 + 16);
   hist_.offset.assign(no + 1, 0);
   auto migrant = [&](std::uint32_t a) { return a < no && dest_[a] != me; };
   for (int pass = 0; pass < 2; ++pass) { // 0: count rows, 1: fill them
@@ -155,11 +152,9 @@ void Engine::absorb_arrivals(std::size_t first) {
   // Rows that arrived with migrated particles join the compact lists (a pair this rank already
   // had, e.g. with the arriving particle as a ghost, appears twice with the same value); then
   // both tables are sorted for restore_history()'s lookups.
-  std::size_t rows = 0, rows_w = 0;
-  for (std::size_t a = first; a < p_.n_owned; ++a)
-    for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q)
-      ++(hist_.partner[q] < 0 ? rows_w : rows);
-  old_pairs_.reserve(old_pairs_.size() + rows), old_walls_.reserve(old_walls_.size() + rows_w);
+  // at most this many rows arrive for either table: no doubling beyond collect_history's room
+  const auto rows = std::size_t(hist_.offset[p_.n_owned] - hist_.offset[first]);
+  old_pairs_.reserve(old_pairs_.size() + rows), old_walls_.reserve(old_walls_.size() + rows);
   for (std::size_t a = first; a < p_.n_owned; ++a)
     for (auto q = hist_.offset[a]; q < hist_.offset[a + 1]; ++q) {
       const std::int64_t other = hist_.partner[q];

@@ -50,9 +50,7 @@ void Engine::save(io::CheckpointWriter& w) const {
   // One column at a time, each of its exact size: a checkpoint of a large bed then adds the
   // largest column (the springs, 24 B per touching pair) to the peak memory, not all seven
   // with the slack of growing vectors (about 140 B per particle in a settled bed).
-  std::size_t nc = 0, nw = 0;
-  for (const Vec3& sh : lists_.contacts.shear) nc += sh.squaredNorm() != 0;
-  for (const Vec3& sh : lists_.walls.shear) nw += sh.squaredNorm() != 0;
+  const std::size_t nc = lists_.contacts.sprung(), nw = lists_.walls.sprung();
   auto column = [&w](const char* name, std::size_t count, auto value, auto each) {
     using T = decltype(value(std::size_t(0)));
     std::vector<T> col;

@@ -1,6 +1,7 @@
 #include "px/fluid/coo.hpp"
 
 #include "px/core/error.hpp"
+#include "px/core/memory.hpp"
 
 #include <fmt/format.h>
 #include <stdexcept>
@@ -25,7 +26,7 @@ void CooAssembly::finish(Mat A) {
     // the first assembly fixes the pattern; PETSc keeps its own copy, so the indices go
     PX_CHECK_PETSC(MatSetPreallocationCOOLocal(A, PetscCount(n_), i_.data(), j_.data()));
     count_ = n_;
-    std::vector<PetscInt>().swap(i_), std::vector<PetscInt>().swap(j_);
+    release(i_), release(j_);
     ready_ = true;
   } else if (n_ != count_) {
     throw std::logic_error(

@@ -65,9 +65,9 @@ public:
   /// rows, the search's bins and keys, the sort's scratch): 0 between rebuilds, so they do not
   /// add to the peak memory of the steps, checkpoints and diagnostics (docs/performance.md).
   std::size_t rebuild_scratch_bytes() const {
-    return old_pairs_.capacity() * sizeof(OldPair) + old_walls_.capacity() * sizeof(OldWall) +
-           hist_.offset.capacity() * 8 + hist_.partner.capacity() * 8 +
-           hist_.shear.capacity() * sizeof(Vec3) + grid_.scratch_bytes() + p_.scratch_bytes();
+    return capacity_bytes(old_pairs_) + capacity_bytes(old_walls_) + capacity_bytes(hist_.offset) +
+           capacity_bytes(hist_.partner) + capacity_bytes(hist_.shear) + grid_.scratch_bytes() +
+           p_.scratch_bytes();
   }
   /// The ghost cutoff: d_max + longest model reach + skin [m] (valid after setup/restore).
   double ghost_cutoff() const { return ghost_cutoff_; }

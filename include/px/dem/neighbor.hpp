@@ -15,12 +15,21 @@
 
 namespace px::dem {
 
+/// Entries of a list whose tangential spring is set (a spring is zeroed when its pair parts).
+inline std::size_t sprung_count(const std::vector<Vec3>& shear) {
+  std::size_t n = 0;
+  for (const Vec3& s : shear) n += s.squaredNorm() != 0;
+  return n;
+}
+
 struct PairList {
   std::vector<std::uint32_t> i, j; ///< particle slots, i before j in the canonical order
   std::vector<Vec3> shear;         ///< tangential spring per pair [m]
   std::vector<double> sqrt_meff;   ///< sqrt(m_i m_j / (m_i + m_j)), for the dashpots [kg^0.5]
   std::size_t size() const { return i.size(); }
   void clear() { i.clear(), j.clear(), shear.clear(), sqrt_meff.clear(); }
+  /// Pairs with a tangential spring (touching: the ones a rebuild or a checkpoint carries).
+  std::size_t sprung() const { return sprung_count(shear); }
 };
 
 /// Pair candidates of the longer-range models (no per-pair state): the same canonical order
@@ -43,6 +52,7 @@ struct WallList {
   std::vector<double> sqrt_m; ///< sqrt(m_i): the wall's m* is m_i [kg^0.5]
   std::size_t size() const { return i.size(); }
   void clear() { i.clear(), wall.clear(), shear.clear(), sqrt_m.clear(); }
+  std::size_t sprung() const { return sprung_count(shear); } ///< as PairList::sprung
 };
 
 /// The Morton key (z order, 21 bits per axis) of the search bin of edge 1 / inv_edge that holds
@@ -86,10 +96,10 @@ public:
   void canonical_order(const ParticleStore& p, std::vector<std::uint32_t>& perm);
   /// Bytes held by the bins, orders and pair keys (0 between builds: a build frees them).
   std::size_t scratch_bytes() const {
-    std::size_t b =
-        4 * (start_.capacity() + items_.capacity() + cell_of_.capacity() + fill_.capacity() +
-             order_.capacity() + rank_.capacity() + ghost_.capacity());
-    return b + 8 * keys_.capacity();
+    std::size_t b = capacity_bytes(keys_);
+    for (const auto* v : {&start_, &items_, &cell_of_, &fill_, &order_, &rank_, &ghost_})
+      b += capacity_bytes(*v);
+    return b;
   }
 
 private:

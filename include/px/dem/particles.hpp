@@ -11,6 +11,7 @@
 /// declare_drag_state() below, or add_field()), and a model that is not enabled declares nothing
 /// and allocates nothing. Hot loops use the named arrays directly (p.x[i]); the table is walked
 /// once per operation and field, never per particle and field in a virtual call.
+#include "px/core/memory.hpp"
 #include "px/core/vec.hpp"
 
 #include <cstdint>
@@ -184,8 +185,8 @@ public:
   void permute_owned(const std::vector<std::uint32_t>& perm);
   /// Bytes held by the permutation scratch (0 between rebuilds: permute_owned frees it).
   std::size_t scratch_bytes() const {
-    return extra_i64_.front().capacity() * 8 + extra_i32_.front().capacity() * 4 +
-           extra_d_.front().capacity() * 8 + extra_v_.front().capacity() * sizeof(Vec3);
+    return capacity_bytes(extra_i64_.front()) + capacity_bytes(extra_i32_.front()) +
+           capacity_bytes(extra_d_.front()) + capacity_bytes(extra_v_.front());
   }
 
 private:
