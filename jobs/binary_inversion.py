@@ -44,11 +44,19 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def species(case):
-    """(name, d, rho_p, chi_eff) per type; the first susceptible type is the magnetic one."""
+    """(name, d, rho_p, chi_eff) per type: the diameter, or the mean of a uniform size
+    distribution; one density and one susceptibility per type."""
     out = []
     for p in case["particles"]:
+        if "diameter" in p:
+            d = p["diameter"]
+        elif p.get("size_distribution") == "uniform":
+            d = 0.5 * (p["d_min"] + p["d_max"])
+        else:
+            raise SystemExit(f"particles '{p['name']}': the criterion needs a diameter or a "
+                             "uniform size distribution")
         chi = p.get("susceptibility", 0.0)
-        out.append((p["name"], p["diameter"], p["density"], chi / (1 + chi / 3)))
+        out.append((p["name"], d, p["density"], chi / (1 + chi / 3)))
     return out
 
 
@@ -89,40 +97,34 @@ def criterion(case):
             "bulk_other": eo * rho + (1 - eo) * o[2], "bulk_mag": em * rho + (1 - em) * m[2]}
 
 
-def mean_heights(path, t_from, ntypes):
-    """Mean height of each type over the rows with time >= t_from, and the rows' count."""
-    sums = [0.0] * ntypes
-    counts = [0.0] * ntypes
-    times = set()
-    with open(path) as f:
-        for r in csv.DictReader(f):
-            t = float(r["time"])
-            if t < t_from:
-                continue
-            times.add(t)
-            n, z = float(r["count_total"]), float(r["z_centre"])
-            for k in range(ntypes):
-                c = n * float(r[f"fraction_type{k}"])
-                sums[k] += c * z
-                counts[k] += c
-    return [s / c if c > 0 else float("nan") for s, c in zip(sums, counts)], len(times)
-
-
-def history(path, ntypes, mag):
-    """(time, segregation) per diagnostics row."""
+def layer_sums(path, ntypes):
+    """Per diagnostics time: (sum of count x layer height, count) of each type, from the
+    number fractions of profiles.csv."""
     rows = {}
     with open(path) as f:
         for r in csv.DictReader(f):
-            t = float(r["time"])
-            acc = rows.setdefault(t, [[0.0] * ntypes, [0.0] * ntypes])
+            acc = rows.setdefault(float(r["time"]), [[0.0] * ntypes, [0.0] * ntypes])
             n, z = float(r["count_total"]), float(r["z_centre"])
             for k in range(ntypes):
                 c = n * float(r[f"fraction_type{k}"])
                 acc[0][k] += c * z
                 acc[1][k] += c
+    return rows
+
+
+def mean_heights(path, t_from, ntypes):
+    """Mean height of each type over the rows with time >= t_from, and the rows' count."""
+    rows = {t: v for t, v in layer_sums(path, ntypes).items() if t >= t_from}
+    sums = [sum(v[0][k] for v in rows.values()) for k in range(ntypes)]
+    counts = [sum(v[1][k] for v in rows.values()) for k in range(ntypes)]
+    return [s / c if c > 0 else float("nan") for s, c in zip(sums, counts)], len(rows)
+
+
+def history(path, ntypes, mag):
+    """(time, segregation) per diagnostics row."""
     out = []
-    for t in sorted(rows):
-        zs = [s / c for s, c in zip(*rows[t])]
+    for t, (sums, counts) in sorted(layer_sums(path, ntypes).items()):
+        zs = [s / c for s, c in zip(sums, counts)]
         zo = zs[1 - mag]
         out.append((t, 2 * (zs[mag] - zo) / (zs[mag] + zo)))
     return out
