@@ -31,15 +31,14 @@ f >= 2 not below with s < 0, or the zero crossing is not bracketed.
 import argparse
 import concurrent.futures as cf
 import csv
-import math
 import os
 import sys
 import tomllib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from validate import G, apply_sets, homogeneous_voidage, run_case  # noqa: E402
+from validate import (G, MU0, apply_sets, bisect, effective_susceptibility,  # noqa: E402
+                      homogeneous_voidage, run_case)
 
-MU0 = 4e-7 * math.pi
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -55,8 +54,8 @@ def species(case):
         else:
             raise SystemExit(f"particles '{p['name']}': the criterion needs a diameter or a "
                              "uniform size distribution")
-        chi = p.get("susceptibility", 0.0)
-        out.append((p["name"], d, p["density"], chi / (1 + chi / 3)))
+        out.append((p["name"], d, p["density"],
+                    effective_susceptibility(p.get("susceptibility", 0.0))))
     return out
 
 
@@ -83,14 +82,9 @@ def criterion(case):
     if gm >= go:
         raise SystemExit(f"the {m[0]} bed is the denser one without a pull ({gm:.1f} against "
                          f"{go:.1f} Pa/m): it is below already, and a pull down inverts nothing")
-    lo, hi = 0.0, 100.0 * (o[2] - rho) * G
-    for _ in range(200):
-        f = 0.5 * (lo + hi)
-        if supported_gradient(law, U, m[1], m[2], rho, mu, f)[1] > go:
-            hi = f
-        else:
-            lo = f
-    fm = 0.5 * (lo + hi)
+    # the gradient the susceptible bed supports grows with the pull on it
+    fm = bisect(lambda f: supported_gradient(law, U, m[1], m[2], rho, mu, f)[1] - go,
+                0.0, 100.0 * (o[2] - rho) * G)
     e_at = supported_gradient(law, U, m[1], m[2], rho, mu, fm)[0]
     return {"K": fm * MU0 / m[3], "fm": fm, "U": U, "law": law, "mag": m, "other": o,
             "eps_other": eo, "grad_other": go, "eps_mag": em, "grad_mag": gm, "eps_mag_at_K": e_at,

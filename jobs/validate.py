@@ -500,11 +500,15 @@ def eval_dynamic(c, out):
 MU0 = 4e-7 * math.pi  # the code's mu0 (px::config::kMu0) [T m / A]
 
 
+def effective_susceptibility(chi):
+    """chi_eff = chi / (1 + chi/3) of a sphere (physics.md §5.2)."""
+    return chi / (1 + chi / 3)
+
+
 def magnetic_material(c):
-    """Diameter, density and effective susceptibility chi / (1 + chi/3) of a case's one type."""
+    """Diameter, density and effective susceptibility of a case's one type."""
     t = c["particles"][0]
-    chi = t["susceptibility"]
-    return t["diameter"], t["density"], chi / (1 + chi / 3)
+    return t["diameter"], t["density"], effective_susceptibility(t["susceptibility"])
 
 
 def placement_rows(c):

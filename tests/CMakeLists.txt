@@ -280,6 +280,10 @@ set_tests_properties(gravity_scene_evaluator PROPERTIES TIMEOUT 60 LABELS "valid
 add_test(NAME binary_inversion_evaluator
          COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_binary_inversion.py)
 set_tests_properties(binary_inversion_evaluator PROPERTIES TIMEOUT 60 LABELS "validation")
+# joining the output folders of a run continued by a restart (jobs/join_outputs.py)
+add_test(NAME join_outputs
+         COMMAND ${PX_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_join_outputs.py)
+set_tests_properties(join_outputs PROPERTIES TIMEOUT 60 LABELS "validation")
 # --check validates a restart file against the case too
 px_cli_test(restart_check "restart file .*: file not found"
             ${PROJECT_SOURCE_DIR}/cases/examples/column.toml --check --restart ${CMAKE_BINARY_DIR}/none.h5)
