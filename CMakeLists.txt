@@ -92,10 +92,12 @@ px_layer(px_dem
           src/dem/engine_checkpoint.cpp src/dem/engine_output.cpp
           src/dem/field_io.cpp
   USES px_parallel px_storage px_config)
-# the dipole pair loop vectorizes only if sqrt need not set errno and the selects may evaluate
-# both sides (no floating-point traps are enabled; the results are the same IEEE operations)
-set_source_files_properties(src/dem/magnetic.cpp PROPERTIES COMPILE_OPTIONS
-                            "-fno-math-errno;-fno-trapping-math")
+# the dipole pair loop and the contact lanes (dem/contact_lanes.hpp) vectorize only if sqrt need
+# not set errno and the selects may evaluate both sides (no floating-point traps are enabled;
+# the results are the same IEEE operations)
+set(PX_LANE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+set_source_files_properties(src/dem/magnetic.cpp src/dem/models.cpp PROPERTIES COMPILE_OPTIONS
+                            "${PX_LANE_OPTIONS}")
 px_layer(px_fluid
   SOURCES src/fluid/access.cpp src/fluid/coo.cpp src/fluid/inlet.cpp src/fluid/solver.cpp src/fluid/checkpoint.cpp
   USES px_grid px_storage)

@@ -4,10 +4,14 @@ find_package(GTest REQUIRED)
 set(PX_TEST_ENV "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
 
 # ---- serial unit tests ---------------------------------------------------------------------
-add_executable(px_unit_tests unit/test_config.cpp unit/test_kernels.cpp unit/test_placement.cpp
+add_executable(px_unit_tests unit/test_config.cpp unit/test_kernels.cpp unit/test_contact_lanes.cpp
+               unit/test_placement.cpp
                unit/test_timeline.cpp unit/test_drag.cpp unit/test_series.cpp
                unit/mpi_main.cpp)
 target_link_libraries(px_unit_tests PRIVATE px GTest::gtest)
+# the lanes compiled as in src/dem/models.cpp
+set_source_files_properties(unit/test_contact_lanes.cpp PROPERTIES COMPILE_OPTIONS
+                            "${PX_LANE_OPTIONS}")
 target_compile_options(px_unit_tests PRIVATE ${PX_WARNINGS})
 target_compile_definitions(px_unit_tests PRIVATE PX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_test(NAME unit COMMAND px_unit_tests)

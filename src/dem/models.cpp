@@ -53,8 +53,133 @@ void Gravity::compute(ForceContext& ctx) {
 
 void PairContacts::compute(ForceContext& ctx) {
   dispatch(ctx, [&]<config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>() {
-    run<kLaw, kClip, kPredict, kRoll>(ctx);
+    // the linear law without rolling resistance (the common case) in vector lanes
+    if constexpr (kLaw == config::ContactKind::Linear && !kRoll) {
+      if (ntypes_ == 1)
+        run_lanes<kClip, kPredict, false>(ctx);
+      else
+        run_lanes<kClip, kPredict, true>(ctx);
+    } else {
+      run<kLaw, kClip, kPredict, kRoll>(ctx);
+    }
   });
+}
+
+namespace {
+/// pair_contact (linear law) for the rare pairs of the lanes, out of line: inlined, its
+/// registers would push the lane loop's accumulators onto the stack
+template <bool kClip, bool kPredict>
+[[gnu::noinline]] bool scalar_pair(const LawCoeffs& L, const ParticleStore& P, const Vec3* DV,
+                                   std::uint32_t i, std::uint32_t j, double sm, double dt,
+                                   double band, Vec3& shear, ContactOut& out) {
+  return pair_contact<kClip, kPredict>(L, P.x[i], P.x[j], P.v[i], P.v[j], DV[kPredict ? i : 0],
+                                       DV[kPredict ? j : 0], P.w[i], P.w[j], P.radius[i],
+                                       P.radius[j], sm, dt, band, shear, out);
+}
+} // namespace
+
+template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(ForceContext& ctx) {
+  const double dt = ctx.dt;
+  auto& P = ctx.p;
+  auto& pairs = ctx.lists.contacts;
+  const std::size_t no = P.n_owned, np = pairs.size();
+  const std::uint32_t* I = pairs.i.data();
+  const std::uint32_t* J = pairs.j.data();
+  const Vec3 zero = Vec3::Zero();
+  const Vec3* DV = kPredict ? P.dv_pred.data() : &zero; // half kicks (predicted dashpot)
+  const double band = ctx.sep_band;
+  const LawCoeffs& L0 = laws_.pair[0];
+  double worst = 0;
+  std::size_t worst_k = 0;
+  std::int64_t cross = 0, cross_slide = 0, slide = 0;
+  LaneBlock b; // on the stack: about 7 kB, in L1 for the whole loop
+  // Pairs are sorted by their first particle: its force and torque are summed over the run of
+  // pairs that share it and added when the run ends, the partners' as each pair is done (the
+  // order of the scalar loop run<>: the same sums on every rank count).
+  std::uint32_t cur = np > 0 ? I[0] : 0;
+  Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+  for (std::size_t k0 = 0; k0 < np; k0 += kLanes) {
+    const int nb = static_cast<int>(std::min<std::size_t>(kLanes, np - k0));
+    // gather: the block's pairs into the lanes (the partners' lines load in parallel; the
+    // next block's partners are prefetched)
+    for (int l = 0; l < nb; ++l) {
+      const std::size_t k = k0 + static_cast<std::size_t>(l);
+      const std::uint32_t i = I[k], j = J[k];
+      if (k + kLanes < np) {
+        const std::uint32_t jn = J[k + kLanes];
+        __builtin_prefetch(&P.x[jn]), __builtin_prefetch(&P.v[jn]), __builtin_prefetch(&P.w[jn]);
+        __builtin_prefetch(&P.radius[jn]);
+        if constexpr (kPredict) __builtin_prefetch(&DV[jn]);
+      }
+      const double ri = P.radius[i], rj = P.radius[j];
+      const Vec3 d = P.x[j] - P.x[i], vr = P.v[i] - P.v[j];
+      const Vec3 om = ri * P.w[i] + rj * P.w[j];
+      b.dx[l] = d[0], b.dy[l] = d[1], b.dz[l] = d[2];
+      b.vx[l] = vr[0], b.vy[l] = vr[1], b.vz[l] = vr[2];
+      b.ox[l] = om[0], b.oy[l] = om[1], b.oz[l] = om[2];
+      if constexpr (kPredict) {
+        const Vec3 dv = DV[i] - DV[j];
+        b.ex[l] = dv[0], b.ey[l] = dv[1], b.ez[l] = dv[2];
+      }
+      b.ri[l] = ri, b.rj[l] = rj, b.sm[l] = pairs.sqrt_meff[k];
+      const Vec3& s = pairs.shear[k];
+      b.sx[l] = s[0], b.sy[l] = s[1], b.sz[l] = s[2];
+      if constexpr (kMixed) {
+        const LawCoeffs& L = laws_.of(P.type[i], P.type[j]);
+        b.kn[l] = L.kn, b.cn[l] = L.cn, b.kt[l] = L.kt, b.ikt[l] = L.inv_kt, b.ct[l] = L.ct;
+        b.mu[l] = L.mu;
+      }
+    }
+    for (int l = nb; l < kLanes; ++l) b.pad(l);
+    linear_lanes<kClip, kPredict, kMixed>(b, L0, dt);
+    // scatter, in pair order
+    for (int l = 0; l < nb; ++l) {
+      const std::size_t k = k0 + static_cast<std::size_t>(l);
+      const std::uint32_t i = I[k], j = J[k];
+      if (i != cur) {
+        P.f[cur] += fi, P.t[cur] += ti;
+        fi.setZero(), ti.setZero();
+        cur = i;
+      }
+      Vec3& shear = pairs.shear[k];
+      const double ri = b.ri[l], rj = b.rj[l];
+      if (b.state[l] == 2) [[unlikely]] { // a case the lanes leave to the scalar kernel
+        ContactOut out;
+        const LawCoeffs& L = kMixed ? laws_.of(P.type[i], P.type[j]) : L0;
+        if (!scalar_pair<kClip, kPredict>(L, P, DV, i, j, pairs.sqrt_meff[k], dt, band, shear, out))
+          continue;
+        fi += out.f;
+        ti += ri * out.nxft;
+        P.f[j] -= out.f;
+        P.t[j] += rj * out.nxft;
+        if (out.overlap > worst * 2.0 * std::min(ri, rj))
+          worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
+        slide += out.sliding;
+        if ((i >= no || j >= no) && out.overlap > 0) ++cross, cross_slide += out.sliding;
+        continue;
+      }
+      // touching, or apart with a zero force (added without a branch)
+      const Vec3 f(b.fx[l], b.fy[l], b.fz[l]);
+      fi += f;
+      ti += Vec3(b.tix[l], b.tiy[l], b.tiz[l]);
+      P.f[j] -= f;
+      P.t[j] += Vec3(b.tjx[l], b.tjy[l], b.tjz[l]);
+      shear = Vec3(b.sx[l], b.sy[l], b.sz[l]);
+      // overlap / smaller diameter, tested without a division in the common case
+      if (b.overlap[l] > worst * 2.0 * std::min(ri, rj)) [[unlikely]]
+        worst = b.overlap[l] / (2.0 * std::min(ri, rj)), worst_k = k;
+      const std::int64_t sl = b.sliding[l], cr = (i >= no) | (j >= no);
+      slide += sl, cross += cr & (b.state[l] == 1), cross_slide += cr & sl;
+    }
+  }
+  if (np > 0) P.f[cur] += fi, P.t[cur] += ti;
+  ctx.counters.cross_contacts += cross;
+  ctx.counters.cross_sliding += cross_slide;
+  ctx.counters.sliding += slide;
+  if (worst > ctx.overlap.max) {
+    ctx.overlap.max = worst;
+    ctx.overlap.id = P.id[pairs.i[worst_k]], ctx.overlap.partner = P.id[pairs.j[worst_k]];
+  }
 }
 
 template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>

@@ -4,6 +4,7 @@
 /// forces) adds its models next to these.
 #include "px/config/case.hpp"
 #include "px/dem/contact.hpp"
+#include "px/dem/contact_lanes.hpp"
 #include "px/dem/force_model.hpp"
 
 #include <vector>
@@ -76,6 +77,9 @@ public:
 private:
   template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
   void run(ForceContext& ctx);
+  /// The linear law without rolling resistance, in vector lanes (dem/contact_lanes.hpp);
+  /// kMixed: more than one particle type (the law per pair).
+  template <bool kClip, bool kPredict, bool kMixed> void run_lanes(ForceContext& ctx);
   int ntypes_;
 };
 
