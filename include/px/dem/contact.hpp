@@ -104,7 +104,8 @@ inline double wall_gap(int w, const Vec3& x, const Vec3& L) {
 /// fn = kn delta + A vn + B dvn, with (h = dt/2, c = cn, m* = sm^2)
 ///   A = c (m* + c h sm - kn h dt) / (sm + c h),  B = c sm (sm - c h) / (sm + c h),
 /// which depend on the law and sm only: `memo` keeps them for the last (law, sm), so a bed of
-/// one size pays no division per contact (dt is fixed over one force evaluation).
+/// one size pays no division per contact (dt is fixed over one force evaluation). The vector
+/// lanes (dem/contact_lanes.hpp) compute the same A and B per lane.
 struct DashpotMemo {
   const LawCoeffs* law = nullptr;
   double sm = -1, a = 0, b = 0;
