@@ -66,6 +66,20 @@ void PairContacts::compute(ForceContext& ctx) {
 }
 
 namespace {
+/// A pair loop's counters and its largest overlap (`worst` at pair `worst_k`) into the context.
+void publish_counts(ForceContext& ctx, const PairList& pairs, std::int64_t cross,
+                    std::int64_t cross_slide, std::int64_t slide, double worst,
+                    std::size_t worst_k) {
+  ctx.counters.cross_contacts += cross;
+  ctx.counters.cross_sliding += cross_slide;
+  ctx.counters.sliding += slide;
+  if (worst > ctx.overlap.max) {
+    const auto& id = ctx.p.id;
+    ctx.overlap.max = worst;
+    ctx.overlap.id = id[pairs.i[worst_k]], ctx.overlap.partner = id[pairs.j[worst_k]];
+  }
+}
+
 /// pair_contact (linear law) for the rare pairs of the lanes, out of line: inlined, its
 /// registers would push the lane loop's accumulators onto the stack
 template <bool kClip, bool kPredict>
@@ -173,13 +187,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
     }
   }
   if (np > 0) P.f[cur] += fi, P.t[cur] += ti;
-  ctx.counters.cross_contacts += cross;
-  ctx.counters.cross_sliding += cross_slide;
-  ctx.counters.sliding += slide;
-  if (worst > ctx.overlap.max) {
-    ctx.overlap.max = worst;
-    ctx.overlap.id = P.id[pairs.i[worst_k]], ctx.overlap.partner = P.id[pairs.j[worst_k]];
-  }
+  publish_counts(ctx, pairs, cross, cross_slide, slide, worst, worst_k);
 }
 
 template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
@@ -239,13 +247,7 @@ void PairContacts::run(ForceContext& ctx) {
     P.f[i] += fi;
     P.t[i] += ti;
   }
-  ctx.counters.cross_contacts += cross;
-  ctx.counters.cross_sliding += cross_slide;
-  ctx.counters.sliding += slide;
-  if (worst > ctx.overlap.max) {
-    ctx.overlap.max = worst;
-    ctx.overlap.id = P.id[pairs.i[worst_k]], ctx.overlap.partner = P.id[pairs.j[worst_k]];
-  }
+  publish_counts(ctx, pairs, cross, cross_slide, slide, worst, worst_k);
 }
 
 /// Elastic energy of a contact at overlap delta > 0 with tangential spring s [J]: linear

@@ -1,4 +1,5 @@
 // The vector-lane pair contact (dem/contact_lanes.hpp) against the scalar kernel pair_contact.
+#include "laws.hpp"
 #include "px/dem/contact.hpp"
 #include "px/dem/contact_lanes.hpp"
 
@@ -11,11 +12,7 @@ using namespace px;
 
 namespace {
 dem::LawCoeffs law(double kn, double e, double mu) {
-  config::ContactLaw l;
-  l.kn = kn, l.kt = 2.0 / 7.0 * kn, l.restitution = e, l.friction = mu;
-  const double ln = std::log(e);
-  l.zeta_n = l.zeta_t = -ln / std::sqrt(std::numbers::pi * std::numbers::pi + ln * ln);
-  return dem::coeffs(l);
+  return pxtest::linear_law(kn, e, mu);
 }
 
 /// One random pair of 1 mm spheres near contact: overlaps of +-5 um (a few steps' travel at

@@ -1,4 +1,5 @@
 // Contact kernels and size sampling against formulas.
+#include "laws.hpp"
 #include "px/config/hertz.hpp"
 #include "px/dem/contact.hpp"
 #include "px/dem/neighbor.hpp"
@@ -13,11 +14,7 @@ using namespace px;
 
 namespace {
 dem::LawCoeffs law(double kn, double e, double mu) {
-  config::ContactLaw l;
-  l.kn = kn, l.kt = 2.0 / 7.0 * kn, l.restitution = e, l.friction = mu;
-  const double ln = std::log(e);
-  l.zeta_n = l.zeta_t = -ln / std::sqrt(std::numbers::pi * std::numbers::pi + ln * ln);
-  return dem::coeffs(l);
+  return pxtest::linear_law(kn, e, mu);
 }
 } // namespace
 
