@@ -31,7 +31,6 @@ void Engine::save(io::CheckpointWriter& w) const {
   w.block("dem/pair_i", lists_.contacts.i);
   w.block("dem/pair_j", lists_.contacts.j);
   w.block("dem/pair_shear", flat(lists_.contacts.shear), lists_.contacts.size(), 3);
-  w.block("dem/pair_sqrt_meff", lists_.contacts.sqrt_meff);
   if (models_.needs_near()) { // the longer-range list of this layout
     w.block("dem/near_i", lists_.near.i);
     w.block("dem/near_j", lists_.near.j);
@@ -181,7 +180,6 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
   r.read_block("dem/pair_i", me, 1, lists_.contacts.i);
   r.read_block("dem/pair_j", me, 1, lists_.contacts.j);
   read_vec3("dem/pair_shear", lists_.contacts.shear);
-  r.read_block("dem/pair_sqrt_meff", me, 1, lists_.contacts.sqrt_meff);
   lists_.near.clear();
   if (models_.needs_near()) {
     r.read_block("dem/near_i", me, 1, lists_.near.i);
@@ -201,7 +199,6 @@ void Engine::restore_exact(const io::CheckpointReader& r) {
   const std::size_t np = lists_.contacts.i.size(), nw = lists_.walls.i.size();
   if (need("dem/pair_j", lists_.contacts.j.size(), np) &&
       need("dem/pair_shear", lists_.contacts.shear.size(), np) &&
-      need("dem/pair_sqrt_meff", lists_.contacts.sqrt_meff.size(), np) &&
       need("dem/wall_w", lists_.walls.wall.size(), nw) &&
       need("dem/wall_shear", lists_.walls.shear.size(), nw) &&
       need("dem/wall_sqrt_m", lists_.walls.sqrt_m.size(), nw)) {

@@ -84,11 +84,11 @@ void publish_counts(ForceContext& ctx, const PairList& pairs, std::int64_t cross
 /// registers would push the lane loop's accumulators onto the stack
 template <bool kClip, bool kPredict>
 [[gnu::noinline]] bool scalar_pair(const LawCoeffs& L, const ParticleStore& P, const Vec3* DV,
-                                   std::uint32_t i, std::uint32_t j, double sm, double dt,
-                                   double band, Vec3& shear, ContactOut& out) {
-  return pair_contact<kClip, kPredict>(L, P.x[i], P.x[j], P.v[i], P.v[j], DV[kPredict ? i : 0],
-                                       DV[kPredict ? j : 0], P.w[i], P.w[j], P.radius[i],
-                                       P.radius[j], sm, dt, band, shear, out);
+                                   std::uint32_t i, std::uint32_t j, double dt, double band,
+                                   Vec3& shear, ContactOut& out) {
+  return pair_contact<kClip, kPredict>(
+      L, P.x[i], P.x[j], P.v[i], P.v[j], DV[kPredict ? i : 0], DV[kPredict ? j : 0], P.w[i], P.w[j],
+      P.radius[i], P.radius[j], sqrt_meff(P.mass[i], P.mass[j]), dt, band, shear, out);
 }
 } // namespace
 
@@ -122,7 +122,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
       if (k + kLanes < np) {
         const std::uint32_t jn = J[k + kLanes];
         __builtin_prefetch(&P.x[jn]), __builtin_prefetch(&P.v[jn]), __builtin_prefetch(&P.w[jn]);
-        __builtin_prefetch(&P.radius[jn]);
+        __builtin_prefetch(&P.radius[jn]), __builtin_prefetch(&P.mass[jn]);
         if constexpr (kPredict) __builtin_prefetch(&DV[jn]);
       }
       const double ri = P.radius[i], rj = P.radius[j];
@@ -135,7 +135,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
         const Vec3 dv = DV[i] - DV[j];
         b.ex[l] = dv[0], b.ey[l] = dv[1], b.ez[l] = dv[2];
       }
-      b.ri[l] = ri, b.rj[l] = rj, b.sm[l] = pairs.sqrt_meff[k];
+      b.ri[l] = ri, b.rj[l] = rj, b.mi[l] = P.mass[i], b.mj[l] = P.mass[j];
       const Vec3& s = pairs.shear[k];
       b.sx[l] = s[0], b.sy[l] = s[1], b.sz[l] = s[2];
       if constexpr (kMixed) {
@@ -160,8 +160,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
       if (b.state[l] == 2) [[unlikely]] { // a case the lanes leave to the scalar kernel
         ContactOut out;
         const LawCoeffs& L = kMixed ? laws_.of(P.type[i], P.type[j]) : L0;
-        if (!scalar_pair<kClip, kPredict>(L, P, DV, i, j, pairs.sqrt_meff[k], dt, band, shear, out))
-          continue;
+        if (!scalar_pair<kClip, kPredict>(L, P, DV, i, j, dt, band, shear, out)) continue;
         fi += out.f;
         ti += ri * out.nxft;
         P.f[j] -= out.f;
@@ -231,7 +230,7 @@ void PairContacts::run(ForceContext& ctx) {
       if constexpr (kRoll) istar = 1.0 / (P.inv_inertia[i] + P.inv_inertia[j]);
       if (!pair_contact<kClip, kPredict, kLaw, kRoll>(
               L, xi, P.x[j], vi, P.v[j], dvi, DV[kPredict ? j : 0], wi, P.w[j], ri, rj,
-              pairs.sqrt_meff[k], dt, band, pairs.shear[k], out, istar, &memo))
+              sqrt_meff(P.mass[i], P.mass[j]), dt, band, pairs.shear[k], out, istar, &memo))
         continue;
       fi += out.f;
       ti += ri * out.nxft;

@@ -114,11 +114,10 @@ void NeighborGrid::release_scratch() {
 void NeighborGrid::build(const ParticleStore& p, double bin, double extra, PairList& out) {
   collect(p, bin, extra);
   const std::size_t np = keys_.size();
-  fit(out.i, np), fit(out.j, np), fit(out.shear, np), fit(out.sqrt_meff, np);
+  fit(out.i, np), fit(out.j, np), fit(out.shear, np);
   for (std::size_t k = 0; k < np; ++k) {
     const std::uint32_t a = order_[keys_[k] >> 32], b = order_[keys_[k] & 0xffffffffu];
     out.i[k] = a, out.j[k] = b;
-    out.sqrt_meff[k] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
     out.shear[k].setZero();
   }
   release_scratch();
@@ -142,14 +141,13 @@ void contact_subset(const ParticleStore& p, const PairIndex& near, double skin, 
     const double rc = p.radius[a] + p.radius[b] + skin;
     np += (p.x[a] - p.x[b]).squaredNorm() < rc * rc;
   }
-  fit(out.i, np), fit(out.j, np), fit(out.shear, np), fit(out.sqrt_meff, np);
+  fit(out.i, np), fit(out.j, np), fit(out.shear, np);
   std::size_t q = 0;
   for (std::size_t k = 0; k < near.size(); ++k) {
     const std::uint32_t a = near.i[k], b = near.j[k];
     const double rc = p.radius[a] + p.radius[b] + skin;
     if ((p.x[a] - p.x[b]).squaredNorm() >= rc * rc) continue;
     out.i[q] = a, out.j[q] = b;
-    out.sqrt_meff[q] = std::sqrt(p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]));
     out.shear[q].setZero();
     ++q;
   }

@@ -78,7 +78,6 @@ std::vector<std::string> dem_differences(const std::string& fa, const std::strin
                                                  {"inv_mass", 1},
                                                  {"inv_inertia", 1},
                                                  {"pair_shear", 3},
-                                                 {"pair_sqrt_meff", 1},
                                                  {"wall_shear", 3},
                                                  {"wall_sqrt_m", 1},
                                                  {"contact_shear", 3},

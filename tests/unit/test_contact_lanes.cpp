@@ -21,7 +21,7 @@ dem::LawCoeffs law(double kn, double e, double mu) {
 /// friction low enough that many slide.
 struct Pair {
   Vec3 xi, xj, vi, vj, dvi, dvj, wi, wj, shear;
-  double ri, rj, sm;
+  double ri, rj, mi, mj, sm;
 };
 Pair random_pair(std::mt19937_64& g) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -39,8 +39,8 @@ Pair random_pair(std::mt19937_64& g) {
   const int kind = static_cast<int>(g() % 4);
   p.shear = kind == 0 ? Vec3::Zero() : vec(1e-5);
   if (kind == 1) p.shear -= p.shear.dot(n) * n; // in the tangent plane: the series turn
-  const double mi = 4.19e-6 * (1 + 0.3 * u(g)), mj = 4.19e-6 * (1 + 0.3 * u(g));
-  p.sm = std::sqrt(mi * mj / (mi + mj));
+  p.mi = 4.19e-6 * (1 + 0.3 * u(g)), p.mj = 4.19e-6 * (1 + 0.3 * u(g));
+  p.sm = dem::sqrt_meff(p.mi, p.mj);
   return p;
 }
 
@@ -50,7 +50,7 @@ void load(dem::LaneBlock& b, int l, const Pair& p) {
   b.vx[l] = vr[0], b.vy[l] = vr[1], b.vz[l] = vr[2];
   b.ox[l] = om[0], b.oy[l] = om[1], b.oz[l] = om[2];
   b.ex[l] = dv[0], b.ey[l] = dv[1], b.ez[l] = dv[2];
-  b.ri[l] = p.ri, b.rj[l] = p.rj, b.sm[l] = p.sm;
+  b.ri[l] = p.ri, b.rj[l] = p.rj, b.mi[l] = p.mi, b.mj[l] = p.mj;
   b.sx[l] = p.shear[0], b.sy[l] = p.shear[1], b.sz[l] = p.shear[2];
 }
 

@@ -33,6 +33,12 @@ struct LawTable {
   const LawCoeffs& of(int a, int b) const { return pair[a * ntypes + b]; }
 };
 
+/// sqrt(m*) of a pair, m* = m_a m_b / (m_a + m_b), for the dashpots [kg^0.5]; computed where
+/// it is used (the pair list stores none: 8 B a pair).
+[[gnu::always_inline]] inline double sqrt_meff(double ma, double mb) {
+  return std::sqrt(ma * mb / (ma + mb));
+}
+
 /// Result of one contact evaluation.
 struct ContactOut {
   Vec3 f;         ///< force on the first body [N]

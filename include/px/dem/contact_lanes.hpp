@@ -24,7 +24,7 @@ namespace px::dem {
 inline constexpr int kLanes = 32;
 
 /// One block of pairs, structure of arrays. Inputs: d = xj - xi, vr = vi - vj, om = ri wi + rj wj,
-/// dv = dvi - dvj (predicted dashpot), the radii, sm = sqrt(m*), the spring s (updated in
+/// dv = dvi - dvj (predicted dashpot), the radii and masses, the spring s (updated in
 /// place), the law per lane when the block mixes laws. Outputs: f (force on i) and the torques
 /// r_i n x F_t (on i), r_j n x F_t (on j), all zero when apart; the overlap; and per lane
 /// whether it touches, slides, or needs the scalar kernel.
@@ -33,7 +33,7 @@ struct LaneBlock {
   alignas(64) double vx[kLanes], vy[kLanes], vz[kLanes];
   alignas(64) double ox[kLanes], oy[kLanes], oz[kLanes];
   alignas(64) double ex[kLanes], ey[kLanes], ez[kLanes]; // dv (kPredict)
-  alignas(64) double ri[kLanes], rj[kLanes], sm[kLanes];
+  alignas(64) double ri[kLanes], rj[kLanes], mi[kLanes], mj[kLanes];
   alignas(64) double sx[kLanes], sy[kLanes], sz[kLanes];
   // the law of each lane (mixed laws only): kn, cn, kt, 1/kt, ct, mu
   alignas(64) double kn[kLanes], cn[kLanes], kt[kLanes], ikt[kLanes], ct[kLanes], mu[kLanes];
@@ -51,7 +51,7 @@ struct LaneBlock {
   /// A lane that is apart and carries no spring (the padding of a short block).
   void pad(int l) {
     dx[l] = 1, dy[l] = dz[l] = 0, vx[l] = vy[l] = vz[l] = 0, ox[l] = oy[l] = oz[l] = 0;
-    ex[l] = ey[l] = ez[l] = 0, ri[l] = rj[l] = 0.25, sm[l] = 1, sx[l] = sy[l] = sz[l] = 0;
+    ex[l] = ey[l] = ez[l] = 0, ri[l] = rj[l] = 0.25, mi[l] = mj[l] = 1, sx[l] = sy[l] = sz[l] = 0;
     kn[l] = cn[l] = kt[l] = ikt[l] = ct[l] = mu[l] = 0;
   }
 };
@@ -66,7 +66,8 @@ inline void linear_lanes(LaneBlock& b, const LawCoeffs& L, double dt) {
     const double Lkn = kMixed ? b.kn[l] : L.kn, Lcn = kMixed ? b.cn[l] : L.cn;
     const double Lkt = kMixed ? b.kt[l] : L.kt, Likt = kMixed ? b.ikt[l] : L.inv_kt;
     const double Lct = kMixed ? b.ct[l] : L.ct, Lmu = kMixed ? b.mu[l] : L.mu;
-    const double dx = b.dx[l], dy = b.dy[l], dz = b.dz[l], sm = b.sm[l];
+    const double dx = b.dx[l], dy = b.dy[l], dz = b.dz[l];
+    const double sm = sqrt_meff(b.mi[l], b.mj[l]);
     const double ri = b.ri[l], rj = b.rj[l], rs = ri + rj;
     const double r2 = dx * dx + dy * dy + dz * dz;
     const bool touch = r2 < rs * rs;

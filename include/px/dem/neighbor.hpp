@@ -25,9 +25,8 @@ inline std::size_t sprung_count(const std::vector<Vec3>& shear) {
 struct PairList {
   std::vector<std::uint32_t> i, j; ///< particle slots, i before j in the canonical order
   std::vector<Vec3> shear;         ///< tangential spring per pair [m]
-  std::vector<double> sqrt_meff;   ///< sqrt(m_i m_j / (m_i + m_j)), for the dashpots [kg^0.5]
   std::size_t size() const { return i.size(); }
-  void clear() { i.clear(), j.clear(), shear.clear(), sqrt_meff.clear(); }
+  void clear() { i.clear(), j.clear(), shear.clear(); }
   /// Pairs with a tangential spring (touching: the ones a rebuild or a checkpoint carries).
   std::size_t sprung() const { return sprung_count(shear); }
 };
