@@ -106,7 +106,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
   double worst = 0;
   std::size_t worst_k = 0;
   std::int64_t cross = 0, cross_slide = 0, slide = 0;
-  LaneBlock b; // on the stack: about 7 kB, in L1 for the whole loop
+  LaneBlock b; // on the stack: 9.5 kB, in L1 for the whole loop
   // Pairs are sorted by their first particle: its force and torque are summed over the run of
   // pairs that share it and added when the run ends, the partners' as each pair is done (the
   // order of the scalar loop run<>: the same sums on every rank count).

@@ -19,7 +19,7 @@
 
 namespace px::dem {
 
-/// Pairs per block: four AVX-512 or eight AVX2 vectors; the scratch (about 30 doubles a pair)
+/// Pairs per block: four AVX-512 or eight AVX2 vectors; the scratch (37 values a pair, 9.5 kB)
 /// stays in L1.
 inline constexpr int kLanes = 32;
 
