@@ -55,10 +55,15 @@ void PairContacts::compute(ForceContext& ctx) {
   dispatch(ctx, [&]<config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>() {
     // the linear law without rolling resistance (the common case) in vector lanes
     if constexpr (kLaw == config::ContactKind::Linear && !kRoll) {
+      // a loose bed (most listed pairs apart) first drops the pairs without a force; a dense
+      // one evaluates every pair (a test per pair would cost more than the lanes it spares)
+      const bool filter = touching_ < 0.5;
       if (ntypes_ == 1)
-        run_lanes<kClip, kPredict, false>(ctx);
+        filter ? run_lanes<kClip, kPredict, false, true>(ctx)
+               : run_lanes<kClip, kPredict, false, false>(ctx);
       else
-        run_lanes<kClip, kPredict, true>(ctx);
+        filter ? run_lanes<kClip, kPredict, true, true>(ctx)
+               : run_lanes<kClip, kPredict, true, false>(ctx);
     } else {
       run<kLaw, kClip, kPredict, kRoll>(ctx);
     }
@@ -92,7 +97,8 @@ template <bool kClip, bool kPredict>
 }
 } // namespace
 
-template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(ForceContext& ctx) {
+template <bool kClip, bool kPredict, bool kMixed, bool kFilter>
+void PairContacts::run_lanes(ForceContext& ctx) {
   const double dt = ctx.dt;
   auto& P = ctx.p;
   auto& pairs = ctx.lists.contacts;
@@ -105,19 +111,24 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
   const LawCoeffs& L0 = laws_.pair[0];
   double worst = 0;
   std::size_t worst_k = 0;
-  std::int64_t cross = 0, cross_slide = 0, slide = 0;
-  LaneBlock b; // on the stack: 9.5 kB, in L1 for the whole loop
+  std::int64_t cross = 0, cross_slide = 0, slide = 0, near = 0;
+  LaneBlock b; // on the stack: 9.7 kB, in L1 for the whole loop
   // Pairs are sorted by their first particle: its force and torque are summed over the run of
   // pairs that share it and added when the run ends, the partners' as each pair is done (the
   // order of the scalar loop run<>: the same sums on every rank count).
   std::uint32_t cur = np > 0 ? I[0] : 0;
   Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
-  for (std::size_t k0 = 0; k0 < np; k0 += kLanes) {
-    const int nb = static_cast<int>(std::min<std::size_t>(kLanes, np - k0));
-    // gather: the block's pairs into the lanes (the partners' lines load in parallel; the
-    // next block's partners are prefetched)
-    for (int l = 0; l < nb; ++l) {
-      const std::size_t k = k0 + static_cast<std::size_t>(l);
+  // a pair farther apart than this has no force this step (the predicted dashpot's
+  // separation inside the step lies within the band); the factor keeps the filter a superset
+  // of the lanes' own test, whatever the rounding of r2
+  const double grow = kPredict && !kClip ? band : 0.0;
+  for (std::size_t next = 0; next < np;) {
+    // gather: the next kLanes pairs that touch or may have separated in this step into the
+    // lanes, in list order (the partners' lines load in parallel; the partners a block ahead
+    // are prefetched). A pair apart beyond that has no force: its spring is cleared here.
+    int nb = 0;
+    for (; next < np && nb < kLanes; ++next) {
+      const std::size_t k = next;
       const std::uint32_t i = I[k], j = J[k];
       if (k + kLanes < np) {
         const std::uint32_t jn = J[k + kLanes];
@@ -126,7 +137,16 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
         if constexpr (kPredict) __builtin_prefetch(&DV[jn]);
       }
       const double ri = P.radius[i], rj = P.radius[j];
-      const Vec3 d = P.x[j] - P.x[i], vr = P.v[i] - P.v[j];
+      const Vec3 d = P.x[j] - P.x[i];
+      const double reach = (ri + rj + grow) * (1.0 + 1e-12);
+      if (kFilter && !(d.squaredNorm() < reach * reach)) {
+        Vec3& s = pairs.shear[k];
+        if (s[0] != 0 || s[1] != 0 || s[2] != 0) s.setZero(); // no store if clean
+        continue;
+      }
+      const int l = nb++;
+      b.k[l] = static_cast<std::int64_t>(k);
+      const Vec3 vr = P.v[i] - P.v[j];
       const Vec3 om = ri * P.w[i] + rj * P.w[j];
       b.dx[l] = d[0], b.dy[l] = d[1], b.dz[l] = d[2];
       b.vx[l] = vr[0], b.vy[l] = vr[1], b.vz[l] = vr[2];
@@ -148,7 +168,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
     linear_lanes<kClip, kPredict, kMixed>(b, L0, dt);
     // scatter, in pair order
     for (int l = 0; l < nb; ++l) {
-      const std::size_t k = k0 + static_cast<std::size_t>(l);
+      const std::size_t k = static_cast<std::size_t>(b.k[l]);
       const std::uint32_t i = I[k], j = J[k];
       if (i != cur) {
         P.f[cur] += fi, P.t[cur] += ti;
@@ -169,6 +189,7 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
           worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
         slide += out.sliding;
         if ((i >= no || j >= no) && out.overlap > 0) ++cross, cross_slide += out.sliding;
+        ++near;
         continue;
       }
       // touching, or apart with a zero force (added without a branch)
@@ -181,11 +202,13 @@ template <bool kClip, bool kPredict, bool kMixed> void PairContacts::run_lanes(F
       // overlap / smaller diameter, tested without a division in the common case
       if (b.overlap[l] > worst * 2.0 * std::min(ri, rj)) [[unlikely]]
         worst = b.overlap[l] / (2.0 * std::min(ri, rj)), worst_k = k;
+      near += b.state[l] != 0;
       const std::int64_t sl = b.sliding[l], cr = (i >= no) | (j >= no);
       slide += sl, cross += cr & (b.state[l] == 1), cross_slide += cr & sl;
     }
   }
   if (np > 0) P.f[cur] += fi, P.t[cur] += ti;
+  touching_ = np > 0 ? static_cast<double>(near) / static_cast<double>(np) : 1.0;
   publish_counts(ctx, pairs, cross, cross_slide, slide, worst, worst_k);
 }
 

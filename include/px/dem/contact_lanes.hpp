@@ -19,7 +19,7 @@
 
 namespace px::dem {
 
-/// Pairs per block: four AVX-512 or eight AVX2 vectors; the scratch (37 values a pair, 9.5 kB)
+/// Pairs per block: four AVX-512 or eight AVX2 vectors; the scratch (38 values a pair, 9.7 kB)
 /// stays in L1.
 inline constexpr int kLanes = 32;
 
@@ -47,6 +47,7 @@ struct LaneBlock {
   /// one apart now that touched at the step's start); 0: apart, no force
   alignas(64) std::int64_t state[kLanes];
   alignas(64) std::int64_t sliding[kLanes];
+  alignas(64) std::int64_t k[kLanes]; ///< the pair's index in the list (the loop's, not the lanes')
 
   /// A lane that is apart and carries no spring (the padding of a short block).
   void pad(int l) {

@@ -78,9 +78,13 @@ private:
   template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
   void run(ForceContext& ctx);
   /// The linear law without rolling resistance, in vector lanes (dem/contact_lanes.hpp);
-  /// kMixed: more than one particle type (the law per pair).
-  template <bool kClip, bool kPredict, bool kMixed> void run_lanes(ForceContext& ctx);
+  /// kMixed: more than one particle type (the law per pair); kFilter: the pairs without a
+  /// force this step are dropped before the lanes (the results are the same either way).
+  template <bool kClip, bool kPredict, bool kMixed, bool kFilter> void run_lanes(ForceContext& ctx);
   int ntypes_;
+  /// share of the listed pairs that reached the lanes' force path in the last evaluation
+  /// (touching or a rare case); below 1/2 the next one filters
+  double touching_ = 1.0;
 };
 
 /// The same law against the planes of the box that are walls (not periodic), over the wall
