@@ -1,5 +1,6 @@
 #include "px/dem/models.hpp"
 
+#include "px/dem/contact_lanes.hpp"
 #include "px/dem/magnetic.hpp"
 
 #include <algorithm>
@@ -71,19 +72,35 @@ void PairContacts::compute(ForceContext& ctx) {
 }
 
 namespace {
-/// A pair loop's counters and its largest overlap (`worst` at pair `worst_k`) into the context.
-void publish_counts(ForceContext& ctx, const PairList& pairs, std::int64_t cross,
-                    std::int64_t cross_slide, std::int64_t slide, double worst,
-                    std::size_t worst_k) {
-  ctx.counters.cross_contacts += cross;
-  ctx.counters.cross_sliding += cross_slide;
-  ctx.counters.sliding += slide;
-  if (worst > ctx.overlap.max) {
-    const auto& id = ctx.p.id;
-    ctx.overlap.max = worst;
-    ctx.overlap.id = id[pairs.i[worst_k]], ctx.overlap.partner = id[pairs.j[worst_k]];
+/// What a pair loop counts over one evaluation: the largest overlap / smaller diameter and its
+/// pair, the sliding contacts, the contacts across ranks (a pair with a ghost) and those of
+/// them sliding. Branch-free counts, so the lane loop can call it for every pair.
+struct PairTally {
+  double worst = 0;
+  std::size_t worst_k = 0;
+  std::int64_t cross = 0, cross_slide = 0, slide = 0;
+  /// pair k with overlap delta (<= 0 apart: no change); tested without a division in the
+  /// common case
+  void overlap(double delta, double ri, double rj, std::size_t k) {
+    if (delta > worst * 2.0 * std::min(ri, rj)) [[unlikely]]
+      worst = delta / (2.0 * std::min(ri, rj)), worst_k = k;
   }
-}
+  /// a pair that touches (`touching`), slides (implies touching), has a ghost (`ghost`)
+  void count(std::int64_t touching, std::int64_t sliding, std::int64_t ghost) {
+    slide += sliding, cross += ghost & touching, cross_slide += ghost & sliding;
+  }
+  /// into the context: the counters, and the largest overlap with the ids of its pair
+  void publish(ForceContext& ctx, const PairList& pairs) const {
+    ctx.counters.cross_contacts += cross;
+    ctx.counters.cross_sliding += cross_slide;
+    ctx.counters.sliding += slide;
+    if (worst > ctx.overlap.max) {
+      const auto& id = ctx.p.id;
+      ctx.overlap.max = worst;
+      ctx.overlap.id = id[pairs.i[worst_k]], ctx.overlap.partner = id[pairs.j[worst_k]];
+    }
+  }
+};
 
 /// pair_contact (linear law) for the rare pairs of the lanes, out of line: inlined, its
 /// registers would push the lane loop's accumulators onto the stack
@@ -109,9 +126,8 @@ void PairContacts::run_lanes(ForceContext& ctx) {
   const Vec3* DV = kPredict ? P.dv_pred.data() : &zero; // half kicks (predicted dashpot)
   const double band = ctx.sep_band;
   const LawCoeffs& L0 = laws_.pair[0];
-  double worst = 0;
-  std::size_t worst_k = 0;
-  std::int64_t cross = 0, cross_slide = 0, slide = 0, near = 0;
+  PairTally tally;
+  std::int64_t near = 0;
   LaneBlock b; // on the stack: 9.7 kB, in L1 for the whole loop
   // Pairs are sorted by their first particle: its force and torque are summed over the run of
   // pairs that share it and added when the run ends, the partners' as each pair is done (the
@@ -177,6 +193,7 @@ void PairContacts::run_lanes(ForceContext& ctx) {
       }
       Vec3& shear = pairs.shear[k];
       const double ri = b.ri[l], rj = b.rj[l];
+      const std::int64_t ghost = (i >= no) | (j >= no);
       if (b.state[l] == 2) [[unlikely]] { // a case the lanes leave to the scalar kernel
         ContactOut out;
         const LawCoeffs& L = kMixed ? laws_.of(P.type[i], P.type[j]) : L0;
@@ -185,10 +202,8 @@ void PairContacts::run_lanes(ForceContext& ctx) {
         ti += ri * out.nxft;
         P.f[j] -= out.f;
         P.t[j] += rj * out.nxft;
-        if (out.overlap > worst * 2.0 * std::min(ri, rj))
-          worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
-        slide += out.sliding;
-        if ((i >= no || j >= no) && out.overlap > 0) ++cross, cross_slide += out.sliding;
+        tally.overlap(out.overlap, ri, rj, k);
+        tally.count(out.overlap > 0, out.sliding, ghost);
         ++near;
         continue;
       }
@@ -199,17 +214,14 @@ void PairContacts::run_lanes(ForceContext& ctx) {
       P.f[j] -= f;
       P.t[j] += Vec3(b.tjx[l], b.tjy[l], b.tjz[l]);
       shear = Vec3(b.sx[l], b.sy[l], b.sz[l]);
-      // overlap / smaller diameter, tested without a division in the common case
-      if (b.overlap[l] > worst * 2.0 * std::min(ri, rj)) [[unlikely]]
-        worst = b.overlap[l] / (2.0 * std::min(ri, rj)), worst_k = k;
+      tally.overlap(b.overlap[l], ri, rj, k);
+      tally.count(b.state[l] == 1, b.sliding[l], ghost);
       near += b.state[l] != 0;
-      const std::int64_t sl = b.sliding[l], cr = (i >= no) | (j >= no);
-      slide += sl, cross += cr & (b.state[l] == 1), cross_slide += cr & sl;
     }
   }
   if (np > 0) P.f[cur] += fi, P.t[cur] += ti;
   touching_ = np > 0 ? static_cast<double>(near) / static_cast<double>(np) : 1.0;
-  publish_counts(ctx, pairs, cross, cross_slide, slide, worst, worst_k);
+  tally.publish(ctx, pairs);
 }
 
 template <config::ContactKind kLaw, bool kClip, bool kPredict, bool kRoll>
@@ -224,9 +236,7 @@ void PairContacts::run(ForceContext& ctx) {
   const Vec3 zero = Vec3::Zero();
   const Vec3* DV = kPredict ? P.dv_pred.data() : &zero; // half kicks (predicted dashpot)
   const double band = ctx.sep_band;
-  double worst = 0;
-  std::size_t worst_k = 0;
-  std::int64_t cross = 0, cross_slide = 0, slide = 0;
+  PairTally tally;
   ContactOut out;
   DashpotMemo memo;
   // Pairs are sorted by their first particle: accumulate its force and torque in registers
@@ -260,16 +270,13 @@ void PairContacts::run(ForceContext& ctx) {
       P.f[j] -= out.f;
       P.t[j] += rj * out.nxft;
       if constexpr (kRoll) ti += out.mr, P.t[j] -= out.mr;
-      // overlap / smaller diameter, tested without a division in the common case
-      if (out.overlap > worst * 2.0 * std::min(ri, rj))
-        worst = out.overlap / (2.0 * std::min(ri, rj)), worst_k = k;
-      slide += out.sliding;
-      if ((i >= no || j >= no) && out.overlap > 0) ++cross, cross_slide += out.sliding;
+      tally.overlap(out.overlap, ri, rj, k);
+      tally.count(out.overlap > 0, out.sliding, (i >= no) | (j >= no));
     }
     P.f[i] += fi;
     P.t[i] += ti;
   }
-  publish_counts(ctx, pairs, cross, cross_slide, slide, worst, worst_k);
+  tally.publish(ctx, pairs);
 }
 
 /// Elastic energy of a contact at overlap delta > 0 with tangential spring s [J]: linear

@@ -1,8 +1,9 @@
 #pragma once
 /// \file The linear spring-dashpot pair contact (dem/contact.hpp: pair_contact with the linear
 /// law, no rolling resistance) in vector lanes: a block of pairs gathered into
-/// structure-of-arrays scratch, evaluated without branches (every path computed, the right one
-/// selected), so that the compiler keeps the whole block in SIMD registers. The arithmetic is
+/// structure-of-arrays scratch and evaluated without branches (sliding or not, touching or
+/// apart: both computed, one selected), so that the compiler keeps the block in SIMD
+/// registers. The arithmetic is
 /// pair_contact's, operation for operation (the rounding differs only where the compiler
 /// contracts a multiply-add differently); `ContactLanes.AgreeWithThePairContact` compares the
 /// two over random pairs of every kind (ongoing, new, clipped, sliding, turned, apart).

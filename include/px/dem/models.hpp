@@ -4,7 +4,6 @@
 /// forces) adds its models next to these.
 #include "px/config/case.hpp"
 #include "px/dem/contact.hpp"
-#include "px/dem/contact_lanes.hpp"
 #include "px/dem/force_model.hpp"
 
 #include <vector>
